@@ -1,0 +1,7 @@
+description: hydraulic motor position servo (circuit 3), P control, two turns
+bench: ../bench.yaml
+bench_overrides: {actuator: motor}
+circuit: motor_position_servo
+duration: 3 s
+stimulus: {kind: steps, initial: 0 rad, steps: [[0.2 s, 12.566 rad]]}
+controller: {kp: 2.0}          # V per rad

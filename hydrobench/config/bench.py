@@ -1,0 +1,198 @@
+"""Schema of the bench file: every component's parameters, datasheet units, defaults.
+
+Each default names its source. Pressures in the file are gauge (as datasheets
+and gauges read them) except ``fluid.min_pressure`` and
+``fluid.atmospheric_pressure``, which are absolute.
+"""
+
+from __future__ import annotations
+
+from hydrobench.config.schema import Check, Field, Section, greater_than, less_than
+
+FLUID = Section({
+    "bulk_modulus": Field("pressure", "1.0 GPa", unit="bar", min=0, min_exclusive=True,
+                          doc="effective bulk modulus Be of oil, hoses and entrained air",
+                          source="between Merritt's practical 0.69 GPa (100 000 psi) and the "
+                                 "1.6 GPa of pure oil in the slides' exercise, for hoses and "
+                                 "air; gives the paper's w_h = 803 rad/s within 2 %"),
+    "density": Field("density", 880, unit="kg/m^3", min=0, min_exclusive=True,
+                     source="paper Table 1, HLP oil 880 kg/m^3"),
+    "atmospheric_pressure": Field("pressure", "1.01325 bar", unit="bar", min=0,
+                                  min_exclusive=True, doc="absolute",
+                                  source="standard atmosphere"),
+    "tank_pressure": Field("pressure", 0, unit="bar", min=0, doc="gauge",
+                           source="tank open to atmosphere"),
+    "min_pressure": Field("pressure", 0, unit="bar", min=0,
+                          doc="absolute lower bound of any volume's pressure (chapter: p >= 0)",
+                          source="chapter section 2.2 boundary p >= 0"),
+    "orifice_smoothing": Field("pressure", "1e4 Pa", unit="Pa", min=0, min_exclusive=True,
+                               doc="dp0 of the smoothing function Eq. 2.14",
+                               source="chapter Eq. 2.14, recommended 1e4 Pa"),
+})
+
+_EDGE = Section({
+    "k_full": Field("orifice", doc="K at full opening (10 V), replaces the datasheet value"),
+    "k_zero": Field("orifice", doc="K at 0 V (leakage), replaces the datasheet value"),
+    "overlap": Field("voltage", doc="lap of this edge, V (positive overlap, negative underlap)"),
+}, optional=True)
+
+VALVE = Section({
+    "nominal_flow": Field("flow", 40, unit="l/min", min=0, min_exclusive=True,
+                          doc="flow through one edge at full opening (10 V)",
+                          source="course valve datasheet: 40 l/min at 35 bar (slides)"),
+    "nominal_pressure_drop": Field("pressure", 35, unit="bar", min=0, min_exclusive=True,
+                                   source="course valve datasheet (slides)"),
+    "leakage_flow": Field("flow", 0.9, unit="l/min", min=0,
+                          doc="total leakage P->T at 0 V, ports A and B blocked",
+                          source="course valve datasheet: 0.9 l/min at 100 bar (slides)"),
+    "leakage_pressure_drop": Field("pressure", 100, unit="bar", min=0, min_exclusive=True,
+                                   source="course valve datasheet (slides)"),
+    "dynamics": Field("choice", "first_order", choices=("first_order", "second_order"),
+                      source="slides 'Spool system dynamics': first order"),
+    "tau": Field("time", "4.34 ms", unit="ms", min=0, min_exclusive=True,
+                 doc="spool time constant of the first-order dynamics (Eq. 2.127)",
+                 source="datasheet step 0->100 % in 10 ms (slides), read as the 90 % time: "
+                        "tau = 10 ms / ln 10"),
+    "natural_frequency": Field("frequency", 60, unit="Hz", min=0, min_exclusive=True,
+                               doc="spool natural frequency of the second-order option",
+                               source="typical of a 6 mm direct-operated proportional valve"),
+    "damping": Field("number", 0.8, min=0, min_exclusive=True,
+                     doc="spool damping ratio of the second-order option",
+                     source="typical, no overshoot in the datasheet step"),
+    "overlap": Field("voltage", 0, unit="V", min=-10, max=10,
+                     doc="lap of every edge in volts of spool travel (Eq. 2.111-2.112)",
+                     source="zero-lapped, as the slides' 3-point K table assumes"),
+    "edges": Section({"pa": _EDGE, "pb": _EDGE, "at": _EDGE, "bt": _EDGE}, optional=True,
+                     doc="per-edge values for an asymmetric valve"),
+})
+
+CYLINDER = Section({
+    "bore": Field("length", 40, unit="mm", min=0, min_exclusive=True,
+                  source="paper: cylinder CD70F40/25-300"),
+    "rod": Field("length", 25, unit="mm", min=0, min_exclusive=True,
+                 source="paper: cylinder CD70F40/25-300"),
+    "stroke": Field("length", 300, unit="mm", min=0, min_exclusive=True,
+                    source="paper Table 1: stroke 0.3 m"),
+    "dead_volume_a": Field("volume", 97, unit="cm^3", min=0, min_exclusive=True,
+                           doc="oil volume of chamber A at x = 0, with its hose",
+                           source="paper Table 1 total volume 5.70e-4 m^3 less the swept "
+                                  "3.77e-4 m^3, shared by the two sides"),
+    "dead_volume_b": Field("volume", 97, unit="cm^3", min=0, min_exclusive=True,
+                           doc="oil volume of chamber B at x = stroke, with its hose",
+                           source="as dead_volume_a"),
+    "mass": Field("mass", 25, unit="kg", min=0, min_exclusive=True,
+                  doc="piston, rod and load", source="paper Table 1: mass 25 kg"),
+    "load_force": Field("force", 0, unit="N", doc="external force opposing extension",
+                        source="no load, as the slides' open-loop test"),
+    "internal_leakage": Field("leakage", 0, unit="m^3/(s*Pa)", min=0,
+                              doc="leakage conductance A -> B across the piston seal",
+                              source="tight seals"),
+    "initial_position": Field("length", unit="mm", min=0,
+                              doc="piston position at t = 0 (default mid-stroke)"),
+    "initial_pressure_a": Field("pressure", unit="bar",
+                                doc="gauge; default: the bench at rest under the first command"),
+    "initial_pressure_b": Field("pressure", unit="bar", doc="gauge; default as for A"),
+}, checks=(less_than("rod", "bore"),
+           less_than("initial_position", "stroke", or_equal=True)))
+
+FRICTION = Section({
+    "model": Field("choice", "stribeck", choices=("stribeck", "lugre"),
+                   source="slides: static model; LuGre as the dynamic option"),
+    "static_force": Field("force", 650, unit="N", min=0,
+                          doc="FS, break-away force", source="1.3 FC, a usual seal ratio"),
+    "coulomb_force": Field("force", 500, unit="N", min=0, doc="FC",
+                           source="slides 'Realization of static friction model': 500 N"),
+    "stribeck_velocity": Field("velocity", 20, unit="mm/s", min=0, min_exclusive=True,
+                               doc="vs", source="typical of rod seals, 0.01-0.05 m/s"),
+    "viscous": Field("viscous", 1000, unit="N*s/m", min=0, doc="b",
+                     source="slides: b = 1000 N/(m/s)"),
+    "sign_velocity": Field("velocity", 1, unit="mm/s", min=0, min_exclusive=True,
+                           doc="width of tanh(v/v_sgn), the slides' substitute for sgn",
+                           source="small against vs so the Stribeck dip is kept"),
+    "pressure_coefficient": Field("number", 0, min=0,
+                                  doc="N/Pa: FC grows by this times (pA + pB) gauge",
+                                  source="off"),
+    "sigma0": Field("number", 1.0e6, min=0, min_exclusive=True,
+                    doc="LuGre bristle stiffness, N/m", source="Canudas de Wit et al. 1995 order"),
+    "sigma1": Field("viscous", 2000, unit="N*s/m", min=0, doc="LuGre bristle damping",
+                    source="about 0.4 sqrt(sigma0 m), well damped bristles"),
+}, checks=(greater_than("static_force", "coulomb_force", or_equal=True),))
+
+MOTOR = Section({
+    "displacement": Field("displacement", 10, unit="cm^3/rev", min=0, min_exclusive=True,
+                          source="a small gear motor for the course's 40 l/min valve"),
+    "inertia": Field("inertia", 0.01, unit="kg*m^2", min=0, min_exclusive=True,
+                     doc="motor and load", source="small flywheel load"),
+    "viscous": Field("rotational_viscous", 0.002, unit="N*m*s/rad", min=0,
+                     source="bearing and churning losses"),
+    "load_torque": Field("torque", 0, unit="N*m", doc="opposes positive rotation",
+                         source="no load"),
+    "volumetric_efficiency": Field("ratio", 0.95, min=0, max=1, min_exclusive=True,
+                                   source="gear motor datasheet order"),
+    "hydromechanical_efficiency": Field("ratio", 0.9, min=0, max=1, min_exclusive=True,
+                                        source="gear motor datasheet order"),
+    "nominal_speed": Field("angular_velocity", 1500, unit="rpm", min=0, min_exclusive=True,
+                           doc="where the volumetric efficiency holds"),
+    "nominal_pressure_drop": Field("pressure", 100, unit="bar", min=0, min_exclusive=True),
+    "line_volume_a": Field("volume", 100, unit="cm^3", min=0, min_exclusive=True,
+                           source="hose between valve and motor"),
+    "line_volume_b": Field("volume", 100, unit="cm^3", min=0, min_exclusive=True),
+    "initial_angle": Field("angle", 0, unit="rad"),
+    "initial_pressure_a": Field("pressure", unit="bar", doc="gauge; default at rest"),
+    "initial_pressure_b": Field("pressure", unit="bar", doc="gauge; default at rest"),
+})
+
+SUPPLY = Section({
+    "type": Field("choice", "ideal", choices=("ideal", "pump", "pressure_controlled"),
+                  source="ideal source: the course test keeps the supply at 100 bar"),
+    "pressure": Field("pressure", 100, unit="bar", min=0, min_exclusive=True,
+                      doc="gauge; the ideal source's pressure, the pumps' initial one",
+                      source="design card: supply 100 bar"),
+    "line_volume": Field("volume", 0.5, unit="l", min=0, min_exclusive=True,
+                         doc="pump line volume between pump, relief valve and valve P"),
+    "pump": Section({
+        "displacement": Field("displacement", 16, unit="cm^3/rev", min=0, min_exclusive=True),
+        "speed": Field("angular_velocity", 1450, unit="rpm", min=0),
+        "volumetric_efficiency": Field("ratio", 0.95, min=0, max=1, min_exclusive=True),
+    }),
+    "relief": Section({
+        "cracking_pressure": Field("pressure", 100, unit="bar", min=0, doc="gauge"),
+        "full_flow_pressure": Field("pressure", 110, unit="bar", min=0,
+                                    doc="gauge, where the relief passes full_flow"),
+        "full_flow": Field("flow", unit="l/min", min=0, min_exclusive=True,
+                           doc="default: the pump's delivery"),
+    }, checks=(greater_than("full_flow_pressure", "cracking_pressure"),)),
+    "pressure_control": Section({
+        "set_pressure": Field("pressure", 100, unit="bar", min=0, min_exclusive=True),
+        "gain": Field("number", 4.0e-10, min=0, min_exclusive=True,
+                      doc="K_p in m^3/(s Pa) (first order) or K_i in m^3/(s^2 Pa)",
+                      source="full delivery at 10 bar below set pressure"),
+        "time_constant": Field("time", 20, unit="ms", min=0, min_exclusive=True,
+                               source="Viersma's first-order pump regulator, order"),
+        "max_flow": Field("flow", 30, unit="l/min", min=0, min_exclusive=True),
+        "dynamics": Field("choice", "first_order", choices=("first_order", "integrator")),
+    }),
+})
+
+SOLVER = Section({
+    "method": Field("choice", "fixed", choices=("fixed", "adaptive"),
+                    doc="fixed: real-time RODAS3 steps; adaptive: error-controlled (offline)"),
+    "step": Field("time", 0.2, unit="ms", min=0, min_exclusive=True,
+                  doc="fixed sub-step (the adaptive mode's largest step)",
+                  source="5 sub-steps per 1 kHz tick keep open_loop_step within 0.5 % of "
+                         "a Radau reference"),
+    "rtol": Field("number", 1e-5, min=0, min_exclusive=True, doc="adaptive tolerance"),
+})
+
+BENCH = Section({
+    "fluid": FLUID,
+    "valve": VALVE,
+    "actuator": Field("choice", "cylinder", choices=("cylinder", "motor")),
+    "cylinder": CYLINDER,
+    "friction": FRICTION,
+    "motor": MOTOR,
+    "supply": SUPPLY,
+    "solver": SOLVER,
+}, checks=(Check(lambda c: c["supply"]["type"] != "pump"
+                 or c["supply"]["relief"]["cracking_pressure"] > 0.0,
+                 "supply.relief.cracking_pressure", "must be above 0 bar with a pump"),))

@@ -1,0 +1,234 @@
+"""Scenario files: which circuit, which stimulus, how long, at what rates.
+
+A scenario names its bench file (relative to itself) and may override any bench
+key inline under ``bench_overrides``; the merged bench is validated as a whole,
+each problem named against the file that wrote it.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from hydrobench import signals
+from hydrobench.config.bench import BENCH
+from hydrobench.config.errors import ConfigError, Issue
+from hydrobench.config.loader import load_layered, load_yaml
+from hydrobench.config.schema import Field, Section, validate
+from hydrobench.config.units import UnitError, describe_value, to_si
+from hydrobench.control.pid import ANTI_WINDUP, PIDGains
+
+CIRCUITS = {
+    # circuit: (actuator, closed loop, kind of the stimulus value, its default unit)
+    "open_loop": ("cylinder", False, "voltage", "V"),
+    "valve_test": ("cylinder", False, "voltage", "V"),
+    "friction_test": ("cylinder", False, "velocity", "m/s"),
+    "position_servo": ("cylinder", True, "length", "mm"),
+    "motor_open_loop": ("motor", False, "voltage", "V"),
+    "motor_velocity_servo": ("motor", True, "angular_velocity", "rpm"),
+    "motor_position_servo": ("motor", True, "angle", "rad"),
+}
+
+STIMULUS_KINDS = ("steps", "ramp", "sine", "chirp", "square", "table")
+
+SCENARIO = Section({
+    "description": Field("string", ""),
+    "bench": Field("string", "../bench.yaml", doc="bench file, relative to this scenario"),
+    "circuit": Field("choice", "open_loop", choices=tuple(CIRCUITS)),
+    "duration": Field("time", required=True, unit="s", min=0, min_exclusive=True),
+    "rate": Field("frequency", 1000, unit="Hz", min=0, min_exclusive=True,
+                  doc="plant tick and control rate"),
+    "output_rate": Field("frequency", 1000, unit="Hz", min=0, min_exclusive=True,
+                         doc="rate of the recorded samples (divides the tick rate)"),
+    "controller": Section({
+        "kp": Field("number", 0.0, doc="V per unit of error (SI: m, rad, rad/s)"),
+        "ki": Field("number", 0.0, min=0, doc="V per unit of error and second"),
+        "kd": Field("number", 0.0, min=0, doc="V s per unit of error"),
+        "derivative_filter": Field("time", 0, unit="ms", min=0),
+        "setpoint_weight": Field("number", 1.0),
+        "derivative_setpoint_weight": Field("number", 0.0),
+        "feedforward": Field("number", 0.0),
+        "output_min": Field("voltage", -10, unit="V", min=-10, max=10),
+        "output_max": Field("voltage", 10, unit="V", min=-10, max=10),
+        "anti_windup": Field("choice", "clamping", choices=ANTI_WINDUP),
+        "tracking_time": Field("time", 0, unit="s", min=0),
+    }, optional=True),
+    "valve_test": Section({
+        "pressure_a": Field("pressure", 50, unit="bar", doc="gauge, held"),
+        "pressure_b": Field("pressure", 50, unit="bar", doc="gauge, held"),
+    }),
+    "stimulus": Field("string", doc="placeholder: validated by parse_stimulus"),
+    "bench_overrides": Field("string", doc="placeholder: merged into the bench"),
+})
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A loaded scenario: the validated SI bench and what to run on it."""
+
+    name: str
+    file: str
+    bench: dict[str, Any]
+    circuit: str
+    duration: float
+    rate: float
+    output_rate: float
+    stimulus: signals.Stimulus
+    controller: PIDGains | None
+    valve_test: dict[str, float]
+    description: str = ""
+
+    @property
+    def actuator(self) -> str:
+        """'cylinder' or 'motor'."""
+        return CIRCUITS[self.circuit][0]
+
+    @property
+    def closed_loop(self) -> bool:
+        """True when the stimulus is a setpoint for the controller."""
+        return CIRCUITS[self.circuit][1]
+
+
+def _quantity(value: Any, kind: str, unit: str, key: str, issues: list[Issue],
+              file: str) -> float:
+    try:
+        return to_si(value, kind, unit)
+    except UnitError as exc:
+        issues.append(Issue(file, key, str(exc)))
+        return 0.0
+
+
+def parse_stimulus(raw: Any, kind: str, unit: str, file: str) -> signals.Stimulus:
+    """Build the stimulus from its YAML mapping; values in ``kind`` (plain numbers in unit)."""
+    issues: list[Issue] = []
+    key = "stimulus"
+    if not isinstance(raw, dict):
+        raise ConfigError(file, key, f"must be a mapping with 'kind', got {describe_value(raw)}")
+    shape = raw.get("kind", "steps")
+    allowed = {
+        "steps": {"initial", "steps"},
+        "ramp": {"start_value", "end_value", "start", "end"},
+        "sine": {"amplitude", "frequency", "offset", "start"},
+        "chirp": {"amplitude", "f0", "f1", "duration", "offset", "start"},
+        "square": {"amplitude", "frequency", "offset", "start", "stop"},
+        "table": {"points"},
+    }
+    if shape not in allowed:
+        raise ConfigError(file, f"{key}.kind",
+                          f"must be one of {', '.join(STIMULUS_KINDS)}, got {shape!r}")
+    for name in raw:
+        if name != "kind" and name not in allowed[shape]:
+            issues.append(Issue(file, f"{key}.{name}", f"unknown key for a {shape} stimulus "
+                                f"(allowed: {', '.join(sorted(allowed[shape]))})"))
+
+    def val(name: str, default: Any = None) -> float:
+        if name not in raw:
+            if default is None:
+                issues.append(Issue(file, f"{key}.{name}", f"missing value for a {shape} "
+                                    "stimulus"))
+                return 0.0
+            return default
+        return _quantity(raw[name], kind, unit, f"{key}.{name}", issues, file)
+
+    def time(name: str, default: float | None = None) -> float:
+        if name not in raw:
+            if default is None:
+                issues.append(Issue(file, f"{key}.{name}", "missing time"))
+                return 0.0
+            return default
+        return _quantity(raw[name], "time", "s", f"{key}.{name}", issues, file)
+
+    def freq(name: str) -> float:
+        if name not in raw:
+            issues.append(Issue(file, f"{key}.{name}", "missing frequency"))
+            return 1.0
+        value = _quantity(raw[name], "frequency", "Hz", f"{key}.{name}", issues, file)
+        if value <= 0.0:
+            issues.append(Issue(file, f"{key}.{name}", "must be above 0 Hz"))
+        return value
+
+    def pairs(name: str) -> list[tuple[float, float]]:
+        items = raw.get(name, [])
+        result = []
+        if not isinstance(items, list):
+            issues.append(Issue(file, f"{key}.{name}", "must be a list of [time, value] pairs"))
+            return result
+        for i, item in enumerate(items):
+            if not isinstance(item, list) or len(item) != 2:
+                issues.append(Issue(file, f"{key}.{name}[{i}]",
+                                    f"must be a [time, value] pair, got {describe_value(item)}"))
+                continue
+            t = _quantity(item[0], "time", "s", f"{key}.{name}[{i}]", issues, file)
+            v = _quantity(item[1], kind, unit, f"{key}.{name}[{i}]", issues, file)
+            if t < 0.0:
+                issues.append(Issue(file, f"{key}.{name}[{i}]", "time must be >= 0 s"))
+            result.append((t, v))
+        return result
+
+    stimulus: signals.Stimulus
+    if shape == "steps":
+        stimulus = signals.Steps(val("initial", 0.0), pairs("steps"))
+    elif shape == "ramp":
+        start, end = time("start", 0.0), time("end")
+        if end <= start and not issues:
+            issues.append(Issue(file, f"{key}.end", "must be after start"))
+        stimulus = signals.Ramp(val("start_value"), val("end_value"), start, max(end, start + 1))
+    elif shape == "sine":
+        stimulus = signals.Sine(val("amplitude"), freq("frequency"), val("offset", 0.0),
+                                time("start", 0.0))
+    elif shape == "chirp":
+        stimulus = signals.Chirp(val("amplitude"), freq("f0"), freq("f1"),
+                                 max(time("duration"), 1e-9), val("offset", 0.0),
+                                 time("start", 0.0))
+    elif shape == "square":
+        stimulus = signals.Square(val("amplitude"), freq("frequency"), val("offset", 0.0),
+                                  time("start", 0.0), time("stop", float("inf")))
+    else:
+        points = pairs("points")
+        if not points and not issues:
+            issues.append(Issue(file, f"{key}.points", "needs at least one [time, value] pair"))
+        times = [t for t, _ in points]
+        if any(b < a for a, b in zip(times, times[1:], strict=False)):
+            issues.append(Issue(file, f"{key}.points", "times must not decrease"))
+        stimulus = signals.Table(times or [0.0], [v for _, v in points] or [0.0])
+    if issues:
+        raise ConfigError.from_issues(issues)
+    return stimulus
+
+
+def load_scenario(path: str | os.PathLike[str]) -> Scenario:
+    """Load and validate a scenario file and the bench it names (ConfigError on problems)."""
+    file = os.fspath(path)
+    raw = load_yaml(file)
+    stimulus_raw = raw.pop("stimulus", {"kind": "steps"})
+    overrides = raw.pop("bench_overrides", None) or {}
+    if not isinstance(overrides, dict):
+        raise ConfigError(file, "bench_overrides", "must be a mapping of bench keys")
+    top = validate(raw, SCENARIO, file)
+    if top["output_rate"] > top["rate"]:
+        raise ConfigError(file, "output_rate", "must not exceed rate")
+    actuator, closed, kind, unit = CIRCUITS[top["circuit"]]
+    bench_file = str(Path(file).parent / top["bench"])
+    layer = dict(overrides)
+    layer.setdefault("actuator", actuator)
+    if layer["actuator"] != actuator:
+        raise ConfigError(file, "bench_overrides.actuator",
+                          f"circuit {top['circuit']} needs actuator {actuator}")
+    bench = load_layered(bench_file, BENCH, [(file, layer)])
+    stimulus = parse_stimulus(stimulus_raw, kind, unit, file)
+    gains = None
+    if closed:
+        c = top["controller"]
+        if c is None:
+            raise ConfigError(file, "controller", f"circuit {top['circuit']} closes a loop: "
+                                                  "give at least controller.kp")
+        if c["output_min"] >= c["output_max"]:
+            raise ConfigError(file, "controller.output_min", "must be below output_max")
+        gains = PIDGains(**c)
+    return Scenario(
+        name=Path(file).stem, file=file, bench=bench, circuit=top["circuit"],
+        duration=top["duration"], rate=top["rate"], output_rate=top["output_rate"],
+        stimulus=stimulus, controller=gains, valve_test=top["valve_test"],
+        description=top["description"])

@@ -1,0 +1,182 @@
+"""The assembled bench: valve + cylinder (circuits 1-2) or motor (circuit 3) + supply.
+
+:func:`bench_rhs` is the right-hand side dy/dt = f(t, y, U_in) of the whole
+circuit, composed of the component kernels; :func:`project` applies the hard
+boundaries (end stops, spool limit, p >= p_min, pump delivery limits) after an
+integrator step. Both are compiled; parameters come packed by
+:mod:`hydrobench.model.params`.
+"""
+
+from __future__ import annotations
+
+from hydrobench.model import layout as L
+from hydrobench.model._jit import kernel
+from hydrobench.model.cylinder import (
+    acceleration,
+    chamber_volumes,
+    hydraulic_force,
+    project_end_stops,
+)
+from hydrobench.model.friction import LUGRE, lugre, stribeck_force
+from hydrobench.model.motor import motor_flow, motor_torque
+from hydrobench.model.supply import (
+    IDEAL,
+    PRESSURE_CONTROLLED,
+    pressure_controlled_rate,
+    relief_flow,
+)
+from hydrobench.model.valve import SPOOL_LIMIT_V, spool_rates, valve_flows
+from hydrobench.model.volume import pressure_rate_bounded
+
+
+@kernel
+def bench_rhs(y, u_in: float, p, edges, dy, out) -> None:
+    """Write dy/dt of the bench into ``dy`` and its algebraic outputs into ``out``.
+
+    ``y``: state (layout.N_STATE), ``u_in``: valve command in V (already limited
+    to +-10 V), ``p``: parameters (layout.N_PARAMS), ``edges``: (4, 4) edge table.
+    Two test drives reuse the same equations: with the ports held (valve test) the
+    chamber pressures stay at their set values, and with the velocity imposed
+    (friction test) the command is the piston velocity in m/s.
+    """
+    beta = p[L.BETA]
+    p_min = p[L.P_MIN]
+    p_tank = p[L.P_TANK]
+    drive = int(p[L.DRIVE])
+    x = y[L.X]
+    v = y[L.V]
+    p_a = y[L.PA]
+    p_b = y[L.PB]
+    p_s = y[L.PS]
+    if drive == L.DRIVE_VELOCITY:
+        v = u_in
+        u_in = 0.0
+
+    spool = y[L.U]
+    if spool > SPOOL_LIMIT_V:
+        spool = SPOOL_LIMIT_V
+    elif spool < -SPOOL_LIMIT_V:
+        spool = -SPOOL_LIMIT_V
+    du, ddu = spool_rates(u_in, y[L.U], y[L.DU], int(p[L.SPOOL_ORDER]), p[L.SPOOL_TAU],
+                          p[L.SPOOL_OMEGA], p[L.SPOOL_ZETA])
+    dy[L.U] = du
+    dy[L.DU] = ddu
+
+    q_a, q_b, q_p, q_t = valve_flows(spool, p_s, p_a, p_b, p_tank, edges, p[L.DP0])
+
+    dz = 0.0
+    if p[L.ACTUATOR] == 0.0:
+        v_a, v_b = chamber_volumes(x, p[L.AREA_A], p[L.AREA_B], p[L.STROKE], p[L.V0_A],
+                                   p[L.V0_B])
+        leak = p[L.CYL_LEAK] * (p_a - p_b)
+        rate_va = p[L.AREA_A] * v
+        rate_vb = -p[L.AREA_B] * v
+        into_a = q_a - leak
+        into_b = q_b + leak
+        effort = hydraulic_force(p_a, p_b, p[L.P_ATM], p[L.AREA_A], p[L.AREA_B])
+        fc = p[L.FC] + p[L.FC_PRESSURE] * (p_a + p_b - 2.0 * p[L.P_ATM])
+        if p[L.FRICTION_MODEL] == LUGRE:
+            friction, dz = lugre(v, y[L.Z], p[L.FS], fc, p[L.VS], p[L.VISCOUS], p[L.SIGMA0],
+                                 p[L.SIGMA1])
+        else:
+            friction = stribeck_force(v, p[L.FS], fc, p[L.VS], p[L.VISCOUS], p[L.V_SGN])
+        accel = acceleration(x, v, effort - friction - p[L.LOAD], p[L.MASS], p[L.STROKE])
+    else:
+        v_a = p[L.LINE_V_A]
+        v_b = p[L.LINE_V_B]
+        q_m = motor_flow(v, p_a, p_b, p[L.DISPLACEMENT], 0.0)
+        leak = p[L.MOTOR_LEAK] * (p_a - p_b)
+        rate_va = 0.0
+        rate_vb = 0.0
+        into_a = q_a - q_m - leak
+        into_b = q_b + q_m + leak
+        effort = motor_torque(p_a, p_b, p[L.DISPLACEMENT], p[L.ETA_HM])
+        friction = p[L.ROT_VISCOUS] * v
+        accel = (effort - friction - p[L.LOAD_TORQUE]) / p[L.INERTIA]
+
+    dy[L.X] = v
+    dy[L.Z] = dz
+    if drive == L.DRIVE_VALVE:
+        dy[L.V] = accel
+        dy[L.PA] = pressure_rate_bounded(beta, v_a, into_a, rate_va, p_a, p_min)
+        dy[L.PB] = pressure_rate_bounded(beta, v_b, into_b, rate_vb, p_b, p_min)
+    else:
+        dy[L.V] = 0.0
+        dy[L.PA] = 0.0
+        dy[L.PB] = 0.0
+
+    mode = int(p[L.SUPPLY_MODE])
+    q_pump = 0.0
+    q_prv = 0.0
+    if mode == IDEAL:
+        dy[L.PS] = 0.0
+        dy[L.QPC] = 0.0
+    else:
+        if mode == PRESSURE_CONTROLLED:
+            q_pump = min(max(y[L.QPC], 0.0), p[L.PC_QMAX])
+            dy[L.QPC] = pressure_controlled_rate(y[L.QPC], p_s, p[L.PC_SET], p[L.PC_GAIN],
+                                                 p[L.PC_TAU], int(p[L.PC_DYNAMICS]),
+                                                 p[L.PC_QMAX])
+        else:
+            q_pump = p[L.PUMP_FLOW]
+            dy[L.QPC] = 0.0
+        q_prv = relief_flow(p_s, p[L.PRV_CRACK], p[L.PRV_GAIN])
+        dy[L.PS] = pressure_rate_bounded(beta, p[L.LINE_V_S], q_pump - q_p - q_prv, 0.0, p_s,
+                                         p_min)
+
+    power = effort * v
+    dy[L.INT_QP] = q_p
+    dy[L.INT_QT] = q_t
+    dy[L.INT_LEAK] = leak
+    dy[L.INT_COMP_A] = v_a / beta * dy[L.PA]
+    dy[L.INT_COMP_B] = v_b / beta * dy[L.PB]
+    dy[L.INT_COMP_S] = p[L.LINE_V_S] / beta * dy[L.PS] if mode != IDEAL else 0.0
+    dy[L.INT_PUMP] = q_pump
+    dy[L.INT_PRV] = q_prv
+    dy[L.INT_WORK] = power
+
+    out[L.OUT_QA] = q_a
+    out[L.OUT_QB] = q_b
+    out[L.OUT_QP] = q_p
+    out[L.OUT_QT] = q_t
+    out[L.OUT_FRICTION] = friction
+    out[L.OUT_EFFORT] = effort
+    out[L.OUT_POWER] = power
+    out[L.OUT_PUMP] = q_pump
+    out[L.OUT_PRV] = q_prv
+    out[L.OUT_LEAK] = leak
+
+
+@kernel
+def _floor_pressure(y, i: int, i_comp: int, volume: float, beta: float, p_min: float) -> None:
+    """Lift a pressure that stepped below p_min back onto it (cavitation boundary)."""
+    if y[i] < p_min:
+        dp = p_min - y[i]
+        y[i] = p_min
+        y[i_comp] += volume / beta * dp
+
+
+@kernel
+def project(y, p) -> None:
+    """Apply the bench's hard boundaries to ``y`` in place after an integrator step."""
+    beta = p[L.BETA]
+    if p[L.ACTUATOR] == 0.0:
+        project_end_stops(y, L.X, L.V, L.PA, L.PB, L.INT_COMP_A, L.INT_COMP_B, p[L.AREA_A],
+                          p[L.AREA_B], p[L.STROKE], p[L.V0_A], p[L.V0_B], beta)
+        v_a, v_b = chamber_volumes(y[L.X], p[L.AREA_A], p[L.AREA_B], p[L.STROKE], p[L.V0_A],
+                                   p[L.V0_B])
+    else:
+        v_a = p[L.LINE_V_A]
+        v_b = p[L.LINE_V_B]
+    _floor_pressure(y, L.PA, L.INT_COMP_A, v_a, beta, p[L.P_MIN])
+    _floor_pressure(y, L.PB, L.INT_COMP_B, v_b, beta, p[L.P_MIN])
+    if p[L.SUPPLY_MODE] != IDEAL:
+        _floor_pressure(y, L.PS, L.INT_COMP_S, p[L.LINE_V_S], beta, p[L.P_MIN])
+    if p[L.SUPPLY_MODE] == PRESSURE_CONTROLLED:
+        y[L.QPC] = min(max(y[L.QPC], 0.0), p[L.PC_QMAX])
+    if y[L.U] > SPOOL_LIMIT_V:
+        y[L.U] = SPOOL_LIMIT_V
+        y[L.DU] = min(y[L.DU], 0.0)
+    elif y[L.U] < -SPOOL_LIMIT_V:
+        y[L.U] = -SPOOL_LIMIT_V
+        y[L.DU] = max(y[L.DU], 0.0)

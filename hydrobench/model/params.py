@@ -1,0 +1,160 @@
+"""Pack a validated bench configuration (nested dict of SI values) into kernel arrays.
+
+The configuration schema lives in :mod:`hydrobench.config.bench`; this module
+only turns its SI values into the flat vectors of :mod:`layout`, deriving the
+quantities the equations use (areas, K values, leakage conductances, pump flow).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hydrobench.model import layout as L
+from hydrobench.model.cylinder import piston_areas
+from hydrobench.model.friction import LUGRE, STRIBECK
+from hydrobench.model.motor import leakage_conductance
+from hydrobench.model.orifice import k_from_nominal
+from hydrobench.model.supply import FIRST_ORDER, FIXED_PUMP, IDEAL, INTEGRATOR, PRESSURE_CONTROLLED
+from hydrobench.model.valve import edge_table
+
+EDGE_NAMES = ("PA", "PB", "AT", "BT")
+_OPENS_POSITIVE = {"PA": True, "PB": False, "AT": False, "BT": True}
+_SUPPLY_MODES = {"ideal": IDEAL, "pump": FIXED_PUMP, "pressure_controlled": PRESSURE_CONTROLLED}
+
+
+@dataclass(frozen=True)
+class PackedBench:
+    """The arrays the kernels take, plus the initial state."""
+
+    params: np.ndarray
+    edges: np.ndarray
+    initial_state: np.ndarray
+    actuator: str
+
+
+def valve_k_values(valve: dict[str, Any]) -> tuple[float, float]:
+    """(K10, K0) per edge from the datasheet numbers (slides "K values from data sheet").
+
+    K10 = q_nom / sqrt(dp_nom) with the nominal flow through one edge at its
+    pressure drop; K0 from the leakage at 0 V, which divides into two equal paths
+    P->A->T and P->B->T, each path's pressure difference shared equally by its
+    two edges in series (0.9 l/min at 100 bar -> 0.45 l/min at 50 bar per edge).
+    """
+    k_full = k_from_nominal(valve["nominal_flow"], valve["nominal_pressure_drop"])
+    k_zero = k_from_nominal(valve["leakage_flow"] / 2.0, valve["leakage_pressure_drop"] / 2.0)
+    return k_full, k_zero
+
+
+def edge_array(valve: dict[str, Any]) -> np.ndarray:
+    """(4, 4) table of the edges PA, PB, AT, BT: K at -10, 0, +10 V and lap (V)."""
+    k_full, k_zero = valve_k_values(valve)
+    rows = []
+    custom = valve.get("edges") or {}
+    for name in EDGE_NAMES:
+        edge = custom.get(name.lower()) or {}
+        rows.append(edge_table(
+            edge.get("k_zero", k_zero) if edge.get("k_zero") is not None else k_zero,
+            edge.get("k_full", k_full) if edge.get("k_full") is not None else k_full,
+            _OPENS_POSITIVE[name],
+            edge.get("overlap", valve["overlap"]) if edge.get("overlap") is not None
+            else valve["overlap"],
+        ))
+    return np.array(rows, dtype=np.float64)
+
+
+def pack(cfg: dict[str, Any]) -> PackedBench:
+    """Pack the SI bench configuration ``cfg`` into parameter, edge and state arrays."""
+    p = np.zeros(L.N_PARAMS)
+    fluid = cfg["fluid"]
+    p_atm = fluid["atmospheric_pressure"]
+    p[L.BETA] = fluid["bulk_modulus"]
+    p[L.P_ATM] = p_atm
+    p[L.P_TANK] = p_atm + fluid["tank_pressure"]
+    p[L.P_MIN] = fluid["min_pressure"]
+    p[L.DP0] = fluid["orifice_smoothing"]
+
+    valve = cfg["valve"]
+    p[L.SPOOL_ORDER] = 1 if valve["dynamics"] == "first_order" else 2
+    p[L.SPOOL_TAU] = valve["tau"]
+    p[L.SPOOL_OMEGA] = 2.0 * math.pi * valve["natural_frequency"]
+    p[L.SPOOL_ZETA] = valve["damping"]
+    edges = edge_array(valve)
+
+    supply = cfg["supply"]
+    mode = _SUPPLY_MODES[supply["type"]]
+    p[L.SUPPLY_MODE] = mode
+    p_supply = p_atm + supply["pressure"]
+    p[L.P_SUPPLY] = p_supply
+    p[L.LINE_V_S] = supply["line_volume"]
+    pump = supply["pump"]
+    p[L.PUMP_FLOW] = pump["volumetric_efficiency"] * pump["displacement"] * pump["speed"]
+    relief = supply["relief"]
+    p[L.PRV_CRACK] = p_atm + relief["cracking_pressure"]
+    full_flow = relief["full_flow"] if relief["full_flow"] is not None else p[L.PUMP_FLOW]
+    p[L.PRV_GAIN] = full_flow / (relief["full_flow_pressure"] - relief["cracking_pressure"])
+    control = supply["pressure_control"]
+    p[L.PC_SET] = p_atm + control["set_pressure"]
+    p[L.PC_GAIN] = control["gain"]
+    p[L.PC_TAU] = control["time_constant"]
+    p[L.PC_QMAX] = control["max_flow"]
+    p[L.PC_DYNAMICS] = FIRST_ORDER if control["dynamics"] == "first_order" else INTEGRATOR
+
+    y = np.zeros(L.N_STATE)
+    actuator = cfg["actuator"]
+    if actuator == "cylinder":
+        cyl = cfg["cylinder"]
+        area_a, area_b = piston_areas(cyl["bore"], cyl["rod"])
+        p[L.ACTUATOR] = 0.0
+        p[L.AREA_A] = area_a
+        p[L.AREA_B] = area_b
+        p[L.STROKE] = cyl["stroke"]
+        p[L.V0_A] = cyl["dead_volume_a"]
+        p[L.V0_B] = cyl["dead_volume_b"]
+        p[L.MASS] = cyl["mass"]
+        p[L.LOAD] = cyl["load_force"]
+        p[L.CYL_LEAK] = cyl["internal_leakage"]
+        x0 = cyl["initial_position"]
+        y[L.X] = cyl["stroke"] / 2.0 if x0 is None else x0
+        fr = cfg["friction"]
+        p[L.FRICTION_MODEL] = LUGRE if fr["model"] == "lugre" else STRIBECK
+        p[L.FS] = fr["static_force"]
+        p[L.FC] = fr["coulomb_force"]
+        p[L.VS] = fr["stribeck_velocity"]
+        p[L.VISCOUS] = fr["viscous"]
+        p[L.V_SGN] = fr["sign_velocity"]
+        p[L.FC_PRESSURE] = fr["pressure_coefficient"]
+        p[L.SIGMA0] = fr["sigma0"]
+        p[L.SIGMA1] = fr["sigma1"]
+        init = cyl
+    else:
+        mot = cfg["motor"]
+        p[L.ACTUATOR] = 1.0
+        p[L.DISPLACEMENT] = mot["displacement"]
+        p[L.INERTIA] = mot["inertia"]
+        p[L.ROT_VISCOUS] = mot["viscous"]
+        p[L.LOAD_TORQUE] = mot["load_torque"]
+        p[L.MOTOR_LEAK] = leakage_conductance(mot["displacement"], mot["nominal_speed"],
+                                              mot["nominal_pressure_drop"],
+                                              mot["volumetric_efficiency"])
+        p[L.ETA_HM] = mot["hydromechanical_efficiency"]
+        p[L.LINE_V_A] = mot["line_volume_a"]
+        p[L.LINE_V_B] = mot["line_volume_b"]
+        y[L.X] = mot["initial_angle"]
+        init = mot
+        p[L.SIGMA0] = 1.0
+        p[L.VS] = 1.0
+        p[L.V_SGN] = 1.0
+        p[L.MASS] = 1.0
+
+    p_mid = 0.5 * (p_supply + p[L.P_TANK])
+    pa0 = init.get("initial_pressure_a")
+    pb0 = init.get("initial_pressure_b")
+    y[L.PA] = p_mid if pa0 is None else p_atm + pa0
+    y[L.PB] = p_mid if pb0 is None else p_atm + pb0
+    y[L.PS] = p_supply
+    y[L.QPC] = 0.0
+    return PackedBench(params=p, edges=edges, initial_state=y, actuator=actuator)

@@ -1,0 +1,144 @@
+"""The bench as one object: configuration in, ticks of the integrator, measurements out.
+
+The plant node, ``hydrobench simulate`` and the analysis tools all use this
+class, so they run the same model with the same integrator. No ROS here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.optimize import root
+
+from hydrobench.errors import HydrobenchError
+from hydrobench.model import layout as L
+from hydrobench.model.bench import bench_rhs
+from hydrobench.model.params import pack
+from hydrobench.model.valve import SPOOL_LIMIT_V
+from hydrobench.solver import Integrator
+from hydrobench.solver.rosenbrock import _is_active
+
+
+@dataclass(frozen=True)
+class Sample:
+    """What the bench's sensors read at one instant, SI (pressures absolute Pa)."""
+
+    time: float
+    command: float
+    spool: float
+    p_a: float
+    p_b: float
+    p_supply: float
+    p_tank: float
+    position: float
+    velocity: float
+    effort: float
+    q_a: float
+    q_b: float
+    q_supply: float
+    q_tank: float
+    friction: float
+    power: float
+    work: float
+
+
+class Plant:
+    """Valve, actuator and supply of one bench configuration, advanced tick by tick."""
+
+    def __init__(self, bench: dict[str, Any], *, drive: int = L.DRIVE_VALVE,
+                 held_pressures: tuple[float, float] | None = None,
+                 initial_command: float = 0.0) -> None:
+        packed = pack(bench)
+        self.actuator = packed.actuator
+        params = packed.params.copy()
+        state = packed.initial_state.copy()
+        params[L.DRIVE] = drive
+        if held_pressures is not None:
+            p_atm = params[L.P_ATM]
+            state[L.PA] = p_atm + held_pressures[0]
+            state[L.PB] = p_atm + held_pressures[1]
+        solver = bench["solver"]
+        self.integrator = Integrator(params, packed.edges, state, method=solver["method"],
+                                     step=solver["step"], rtol=solver["rtol"])
+        self.command = float(initial_command)
+        init = bench["cylinder"] if self.actuator == "cylinder" else bench["motor"]
+        given = init.get("initial_pressure_a") is not None or init.get(
+            "initial_pressure_b") is not None
+        if drive == L.DRIVE_VALVE and not given:
+            self.settle(initial_command)
+        self.integrator.evaluate(self._spool_input(initial_command))
+
+    @property
+    def params(self) -> np.ndarray:
+        """The packed parameter vector (layout.N_PARAMS)."""
+        return self.integrator.params
+
+    @property
+    def state(self) -> np.ndarray:
+        """The integrator's state vector (layout.N_STATE), live."""
+        return self.integrator.state
+
+    @property
+    def time(self) -> float:
+        """Simulation time, s."""
+        return self.integrator.time
+
+    def _spool_input(self, command: float) -> float:
+        if self.params[L.DRIVE] == L.DRIVE_VELOCITY:
+            return command
+        return min(max(command, -SPOOL_LIMIT_V), SPOOL_LIMIT_V)
+
+    def settle(self, command: float) -> None:
+        """Start at rest under ``command``: the dynamic states (all but the position)
+        solved for zero rate with a root finder; a leaking valve may leave a creep speed.
+        """
+        p = self.params
+        free = [j for j in range(L.N_DYN) if j != L.X and _is_active(j, p)]
+        y = self.state.copy()
+        y[L.U] = self._spool_input(command)
+        dy = np.empty(L.N_STATE)
+        out = np.empty(L.N_OUT)
+        scale = np.array([1e-2, 1e-2, 1e6, 1e6, 1.0, 1.0, 1e-5, 1e6, 1e-4])[free]
+
+        def residual(z: np.ndarray) -> np.ndarray:
+            y[free] = z * scale
+            bench_rhs(y, y[L.U], p, self.integrator.edges, dy, out)
+            rate = dy[free].copy()
+            rate[[i for i, j in enumerate(free) if j == L.V]] *= p[L.MASS] if (
+                p[L.ACTUATOR] == 0.0) else p[L.INERTIA]
+            return rate / scale
+
+        start = y[free] / scale
+        sol = root(residual, start, method="hybr")
+        if not sol.success:
+            raise HydrobenchError(f"could not find the bench's rest state: {sol.message}")
+        y[free] = sol.x * scale
+        self.integrator.state[:] = y
+        self.command = float(command)
+
+    def advance(self, t_end: float, command: float) -> None:
+        """Integrate to ``t_end`` s holding ``command`` (V; m/s in the friction test)."""
+        self.command = float(command)
+        self.integrator.advance(t_end, self._spool_input(command))
+
+    def set_supply_pressure(self, pressure_abs: float) -> None:
+        """Impose the supply pressure (absolute Pa), e.g. a measured one."""
+        self.integrator.state[L.PS] = pressure_abs
+
+    def sample(self) -> Sample:
+        """The sensors' reading at the current time."""
+        y = self.integrator.state
+        out = self.integrator.outputs
+        p = self.params
+        velocity = self.command if p[L.DRIVE] == L.DRIVE_VELOCITY else y[L.V]
+        return Sample(
+            time=self.integrator.time, command=self.command,
+            spool=float(min(max(y[L.U], -SPOOL_LIMIT_V), SPOOL_LIMIT_V)),
+            p_a=float(y[L.PA]), p_b=float(y[L.PB]), p_supply=float(y[L.PS]),
+            p_tank=float(p[L.P_TANK]), position=float(y[L.X]), velocity=float(velocity),
+            effort=float(out[L.OUT_EFFORT]), q_a=float(out[L.OUT_QA]),
+            q_b=float(out[L.OUT_QB]), q_supply=float(out[L.OUT_QP]),
+            q_tank=float(out[L.OUT_QT]), friction=float(out[L.OUT_FRICTION]),
+            power=float(out[L.OUT_POWER]), work=float(y[L.INT_WORK]))

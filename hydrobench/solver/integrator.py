@@ -1,0 +1,97 @@
+"""The bench integrator as a small stateful object: call :meth:`advance` once per tick.
+
+The plant node, ``hydrobench simulate`` and the analysis tools all drive the
+model through this class, so they integrate identically.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hydrobench.errors import HydrobenchError
+from hydrobench.model import layout as L
+from hydrobench.solver import rosenbrock as ros
+
+FIXED = "fixed"
+ADAPTIVE = "adaptive"
+
+_STATUS_TEXT = {
+    ros.NOT_FINITE: "a state became NaN or infinite",
+    ros.RUNAWAY: "a state ran away (pressure above 1e10 Pa or speed above 1e3 m/s)",
+    ros.STEP_UNDERFLOW: "the adaptive step size fell below 1e-14 s",
+}
+
+
+class SolverError(HydrobenchError):
+    """The integration failed; carries the time and the state where it did."""
+
+    def __init__(self, problem: str, time: float, state: np.ndarray) -> None:
+        named = ", ".join(f"{n}={v:.6g}" for n, v in zip(L.STATE_NAMES, state, strict=True))
+        super().__init__(f"solver stopped at t = {time:.6f} s: {problem}; state: {named}")
+        self.time = time
+        self.state = state.copy()
+
+
+@dataclass
+class SolverStats:
+    """Counters of the integration so far (for diagnostics and benchmarks)."""
+
+    steps: int = 0
+    rejected: int = 0
+    calls: int = 0
+
+
+class Integrator:
+    """Fixed-step (real time) or adaptive (offline) RODAS3 integration of the bench.
+
+    ``params`` and ``edges`` come from :func:`hydrobench.model.params.pack`;
+    ``state`` is the initial state (copied). ``step`` is the fixed sub-step in s
+    (the adaptive mode's largest step); ``rtol`` the adaptive tolerance.
+    """
+
+    def __init__(self, params: np.ndarray, edges: np.ndarray, state: np.ndarray, *,
+                 method: str = FIXED, step: float = 1e-4, rtol: float = 1e-6,
+                 time: float = 0.0) -> None:
+        if method not in (FIXED, ADAPTIVE):
+            raise ValueError(f"method must be {FIXED!r} or {ADAPTIVE!r}")
+        self.params = np.ascontiguousarray(params, dtype=np.float64)
+        self.edges = np.ascontiguousarray(edges, dtype=np.float64)
+        self.state = np.array(state, dtype=np.float64)
+        self.outputs = np.zeros(L.N_OUT)
+        self.time = float(time)
+        self.method = method
+        self.step = float(step)
+        self.rtol = float(rtol)
+        self.stats = SolverStats()
+        self._h_next = self.step
+        self.evaluate(0.0)
+
+    def evaluate(self, command: float) -> None:
+        """Refresh :attr:`outputs` for the current state without advancing."""
+        ros.advance_fixed(self.state, self.time, self.time, self.step, command, self.params,
+                          self.edges, self.outputs)
+
+    def advance(self, t_end: float, command: float) -> None:
+        """Integrate to ``t_end`` s holding the valve command ``command`` V (zero-order hold).
+
+        Raises :class:`SolverError` with the time and state if the integration fails;
+        the state is then left as it was at the failure.
+        """
+        if self.method == FIXED:
+            status, reached, steps = ros.advance_fixed(
+                self.state, self.time, t_end, self.step, command, self.params, self.edges,
+                self.outputs)
+            rejected = 0
+        else:
+            status, reached, h_next, steps, rejected = ros.advance_adaptive(
+                self.state, self.time, t_end, self._h_next, self.step, command, self.params,
+                self.edges, self.rtol, 1.0, self.outputs)
+            self._h_next = h_next if h_next > 0.0 else self.step
+        self.stats.steps += steps
+        self.stats.rejected += rejected
+        self.stats.calls += 1
+        if status != ros.OK:
+            raise SolverError(_STATUS_TEXT.get(status, f"status {status}"), reached, self.state)
+        self.time = float(t_end)

@@ -1,0 +1,313 @@
+"""Linearly implicit (Rosenbrock) integration of the bench, compiled.
+
+The bench is stiff: small oil volumes behind wide-open edges, the smoothed sign
+of the friction force near v = 0, end stops. An explicit method would need
+microsecond steps. RODAS3 (Sandu, Verwer, Blom, Spee, Carmichael, Potra 1997;
+Hairer & Wanner, *Solving ODEs II*, section IV.7) is an L-stable, stiffly
+accurate Rosenbrock method of order 3 with an embedded order-2 solution. In the
+transformed form, with ``W = I/(g h) - J``::
+
+    W u1 = f(y)
+    W u2 = f(y) + 4/h u1
+    W u3 = f(y + 2 u1) + (u1 - u2)/h
+    W u4 = f(y + 2 u1 + u3) + (u1 - u2 - 8/3 u3)/h
+    y_n+1 = y_n + 2 u1 + u3 + u4,      error estimate u4,      g = 1/2
+
+Per step: one Jacobian, one LU and two new right-hand sides (stage 2 reuses
+f(y)). The fixed-step mode takes equal steps over each call (a plant tick); the
+adaptive mode controls the local error by the embedded solution.
+
+The Jacobian is taken by forward differences over the N_DYN states that feed
+back; the running integrals (flows, work) get their rows too, so that linear
+invariants such as the fluid balance are kept to rounding error.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hydrobench.model import layout as L
+from hydrobench.model._jit import kernel
+from hydrobench.model.bench import bench_rhs, project
+
+GAMMA = 0.5
+
+OK = 0
+NOT_FINITE = 1
+RUNAWAY = 2
+STEP_UNDERFLOW = 3
+
+PRESSURE_RUNAWAY_PA = 1.0e10
+VELOCITY_RUNAWAY = 1.0e3
+
+
+@kernel
+def difference_scales():
+    """Typical magnitudes of the dynamic states, used for difference steps and tolerances."""
+    s = np.empty(L.N_DYN)
+    s[L.X] = 1e-2
+    s[L.V] = 1e-2
+    s[L.PA] = 1e5
+    s[L.PB] = 1e5
+    s[L.U] = 1e-1
+    s[L.DU] = 1e1
+    s[L.Z] = 1e-6
+    s[L.PS] = 1e5
+    s[L.QPC] = 1e-5
+    return s
+
+
+@kernel
+def _is_active(j: int, p) -> bool:
+    """False for states that the configured bench never changes (their column is zero)."""
+    if j == L.DU:
+        return p[L.SPOOL_ORDER] == 2.0
+    if j == L.Z:
+        return p[L.ACTUATOR] == 0.0 and p[L.FRICTION_MODEL] == 1.0
+    if j == L.PS:
+        return p[L.SUPPLY_MODE] != 0.0
+    if j == L.QPC:
+        return p[L.SUPPLY_MODE] == 2.0
+    if j in (L.V, L.PA, L.PB):
+        return p[L.DRIVE] == 0.0
+    return True
+
+
+@kernel
+def jacobian(y, u_in: float, p, edges, f0, jac, scales) -> None:
+    """Forward-difference Jacobian df/dy over the dynamic columns; f0 = f(y) on return."""
+    out = np.empty(L.N_OUT)
+    f1 = np.empty(L.N_STATE)
+    bench_rhs(y, u_in, p, edges, f0, out)
+    for j in range(L.N_DYN):
+        if not _is_active(j, p):
+            for i in range(L.N_STATE):
+                jac[i, j] = 0.0
+            continue
+        keep = y[j]
+        delta = 1e-7 * max(abs(keep), scales[j])
+        y[j] = keep + delta
+        bench_rhs(y, u_in, p, edges, f1, out)
+        y[j] = keep
+        inv = 1.0 / delta
+        for i in range(L.N_STATE):
+            jac[i, j] = (f1[i] - f0[i]) * inv
+
+
+@kernel
+def lu_factor(a, piv) -> bool:
+    """In-place LU with partial pivoting of a small dense matrix; False if singular."""
+    n = a.shape[0]
+    for k in range(n):
+        m = k
+        big = abs(a[k, k])
+        for i in range(k + 1, n):
+            if abs(a[i, k]) > big:
+                big = abs(a[i, k])
+                m = i
+        piv[k] = m
+        if big == 0.0:
+            return False
+        if m != k:
+            for j in range(n):
+                tmp = a[k, j]
+                a[k, j] = a[m, j]
+                a[m, j] = tmp
+        inv = 1.0 / a[k, k]
+        for i in range(k + 1, n):
+            a[i, k] *= inv
+            lik = a[i, k]
+            if lik != 0.0:
+                for j in range(k + 1, n):
+                    a[i, j] -= lik * a[k, j]
+    return True
+
+
+@kernel
+def lu_solve(a, piv, b) -> None:
+    """Solve a x = b in place for the LU factors of :func:`lu_factor`."""
+    n = a.shape[0]
+    for k in range(n):
+        m = piv[k]
+        if m != k:
+            tmp = b[k]
+            b[k] = b[m]
+            b[m] = tmp
+    for i in range(n):
+        s = b[i]
+        for j in range(i):
+            s -= a[i, j] * b[j]
+        b[i] = s
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for j in range(i + 1, n):
+            s -= a[i, j] * b[j]
+        b[i] = s / a[i, i]
+
+
+@kernel
+def _factor_w(jac, gh: float, w, piv) -> bool:
+    """Factorise M = I - g h J over the dynamic block (W = M / (g h))."""
+    for i in range(L.N_DYN):
+        for j in range(L.N_DYN):
+            w[i, j] = -gh * jac[i, j]
+        w[i, i] += 1.0
+    return lu_factor(w, piv)
+
+
+@kernel
+def _stage(w, piv, jac, gh: float, rhs, u) -> None:
+    """u = W^-1 rhs = g h M^-1 rhs; the integrals' rows by their Jacobian rows."""
+    for i in range(L.N_DYN):
+        u[i] = gh * rhs[i]
+    lu_solve(w, piv, u[: L.N_DYN])
+    for i in range(L.N_DYN, L.N_STATE):
+        s = rhs[i]
+        for j in range(L.N_DYN):
+            s += jac[i, j] * u[j]
+        u[i] = gh * s
+
+
+@kernel
+def _health(y) -> int:
+    """OK, NOT_FINITE or RUNAWAY for a state after a step."""
+    for i in range(L.N_STATE):
+        if not math.isfinite(y[i]):
+            return NOT_FINITE
+    if (abs(y[L.PA]) > PRESSURE_RUNAWAY_PA or abs(y[L.PB]) > PRESSURE_RUNAWAY_PA
+            or abs(y[L.PS]) > PRESSURE_RUNAWAY_PA or abs(y[L.V]) > VELOCITY_RUNAWAY):
+        return RUNAWAY
+    return OK
+
+
+@kernel
+def rodas3_step(y, h: float, u_in: float, p, edges, scales, work, jac, w, piv, out,
+                y_new) -> bool:
+    """One RODAS3 step of length h from y into y_new; work[3] = error estimate u4.
+
+    ``work`` (7, N_STATE), ``jac`` (N_STATE, N_DYN), ``w`` (N_DYN, N_DYN), ``piv``
+    and ``out`` are scratch arrays. Returns False when the iteration matrix is
+    singular.
+    """
+    u1 = work[0]
+    u2 = work[1]
+    u3 = work[2]
+    u4 = work[3]
+    f0 = work[4]
+    f = work[5]
+    ys = work[6]
+    jacobian(y, u_in, p, edges, f0, jac, scales)
+    gh = GAMMA * h
+    if not _factor_w(jac, gh, w, piv):
+        return False
+    inv_h = 1.0 / h
+    _stage(w, piv, jac, gh, f0, u1)
+    for i in range(L.N_STATE):
+        f[i] = f0[i] + 4.0 * inv_h * u1[i]
+    _stage(w, piv, jac, gh, f, u2)
+    for i in range(L.N_STATE):
+        ys[i] = y[i] + 2.0 * u1[i]
+    bench_rhs(ys, u_in, p, edges, f, out)
+    for i in range(L.N_STATE):
+        f[i] += inv_h * (u1[i] - u2[i])
+    _stage(w, piv, jac, gh, f, u3)
+    for i in range(L.N_STATE):
+        ys[i] = y[i] + 2.0 * u1[i] + u3[i]
+    bench_rhs(ys, u_in, p, edges, f, out)
+    for i in range(L.N_STATE):
+        f[i] += inv_h * (u1[i] - u2[i] - 8.0 / 3.0 * u3[i])
+    _stage(w, piv, jac, gh, f, u4)
+    for i in range(L.N_STATE):
+        y_new[i] = ys[i] + u4[i]
+    return True
+
+
+@kernel
+def advance_fixed(y, t: float, t_end: float, h_max: float, u_in: float, p, edges, out):
+    """Integrate from t to t_end in equal RODAS3 steps no longer than h_max.
+
+    ``y`` is updated in place, ``out`` holds the outputs at t_end. Returns
+    (status, time reached, steps taken).
+    """
+    f = np.empty(L.N_STATE)
+    span = t_end - t
+    if span <= 0.0:
+        bench_rhs(y, u_in, p, edges, f, out)
+        return OK, t, 0
+    n = max(1, int(math.ceil(span / h_max - 1e-9)))
+    h = span / n
+    scales = difference_scales()
+    work = np.empty((7, L.N_STATE))
+    jac = np.empty((L.N_STATE, L.N_DYN))
+    w = np.empty((L.N_DYN, L.N_DYN))
+    piv = np.empty(L.N_DYN, dtype=np.int64)
+    y_new = np.empty(L.N_STATE)
+    for step in range(n):
+        if not rodas3_step(y, h, u_in, p, edges, scales, work, jac, w, piv, out, y_new):
+            return NOT_FINITE, t + step * h, step
+        for i in range(L.N_STATE):
+            y[i] = y_new[i]
+        project(y, p)
+        status = _health(y)
+        if status != OK:
+            return status, t + (step + 1) * h, step + 1
+    bench_rhs(y, u_in, p, edges, f, out)
+    return OK, t_end, n
+
+
+@kernel
+def advance_adaptive(y, t: float, t_end: float, h_try: float, h_max: float, u_in: float, p,
+                     edges, rtol: float, atol_scale: float, out):
+    """Integrate from t to t_end with error-controlled RODAS3 steps (offline mode).
+
+    The embedded error u4 of each dynamic state is kept below
+    ``rtol * (|y| + atol_scale * typical(y))`` in the RMS norm. Returns (status,
+    time reached, step to try next, accepted steps, rejected steps).
+    """
+    scales = difference_scales()
+    work = np.empty((7, L.N_STATE))
+    jac = np.empty((L.N_STATE, L.N_DYN))
+    w = np.empty((L.N_DYN, L.N_DYN))
+    piv = np.empty(L.N_DYN, dtype=np.int64)
+    y_new = np.empty(L.N_STATE)
+    f = np.empty(L.N_STATE)
+    h = min(h_try, h_max)
+    accepted = 0
+    rejected = 0
+    while t < t_end:
+        last = False
+        h_full = h
+        if t + h >= t_end - 1e-15 * max(1.0, abs(t_end)):
+            h = t_end - t
+            last = True
+        ok = rodas3_step(y, h, u_in, p, edges, scales, work, jac, w, piv, out, y_new)
+        err = 0.0
+        if ok:
+            for i in range(L.N_DYN):
+                sc = rtol * (max(abs(y[i]), abs(y_new[i])) + atol_scale * scales[i])
+                e = work[3, i] / sc
+                err += e * e
+            err = math.sqrt(err / L.N_DYN)
+        if ok and err <= 1.0 and math.isfinite(err):
+            for i in range(L.N_STATE):
+                y[i] = y_new[i]
+            project(y, p)
+            status = _health(y)
+            if status != OK:
+                return status, t + h, h, accepted, rejected
+            t = t_end if last else t + h
+            accepted += 1
+            factor = 5.0 if err < 1e-12 else min(5.0, max(0.2, 0.9 * err ** (-1.0 / 3.0)))
+            h = min((h_full if last else h) * factor, h_max)
+        else:
+            rejected += 1
+            if ok and math.isfinite(err):
+                h *= max(0.2, 0.9 * err ** (-1.0 / 3.0))
+            else:
+                h *= 0.2
+            if h < 1e-14 * max(1.0, abs(t)):
+                return STEP_UNDERFLOW, t, h, accepted, rejected
+    bench_rhs(y, u_in, p, edges, f, out)
+    return OK, t, h, accepted, rejected
