@@ -61,7 +61,8 @@ class Plant:
             state[L.PB] = p_atm + held_pressures[1]
         solver = bench["solver"]
         self.integrator = Integrator(params, packed.edges, state, method=solver["method"],
-                                     step=solver["step"], rtol=solver["rtol"])
+                                     step=solver["step"], rtol=solver["rtol"],
+                                     max_step=solver["max_step"])
         self.command = float(initial_command)
         init = bench["cylinder"] if self.actuator == "cylinder" else bench["motor"]
         given = init.get("initial_pressure_a") is not None or init.get(
@@ -127,18 +128,37 @@ class Plant:
         """Impose the supply pressure (absolute Pa), e.g. a measured one."""
         self.integrator.state[L.PS] = pressure_abs
 
+    def columns(self, times: np.ndarray, commands: np.ndarray, states: np.ndarray,
+                outputs: np.ndarray) -> dict[str, np.ndarray]:
+        """Sensor readings as arrays (one per Sample field) from integrator rows."""
+        p = self.params
+        velocity = commands if p[L.DRIVE] == L.DRIVE_VELOCITY else states[:, L.V]
+        return {
+            "time": np.asarray(times, dtype=np.float64),
+            "command": np.asarray(commands, dtype=np.float64),
+            "spool": np.clip(states[:, L.U], -SPOOL_LIMIT_V, SPOOL_LIMIT_V),
+            "p_a": states[:, L.PA], "p_b": states[:, L.PB], "p_supply": states[:, L.PS],
+            "p_tank": np.full(len(times), p[L.P_TANK]), "position": states[:, L.X],
+            "velocity": np.asarray(velocity, dtype=np.float64),
+            "effort": outputs[:, L.OUT_EFFORT], "q_a": outputs[:, L.OUT_QA],
+            "q_b": outputs[:, L.OUT_QB], "q_supply": outputs[:, L.OUT_QP],
+            "q_tank": outputs[:, L.OUT_QT], "friction": outputs[:, L.OUT_FRICTION],
+            "power": outputs[:, L.OUT_POWER], "work": states[:, L.INT_WORK],
+        }
+
+    def run_schedule(self, times: np.ndarray, commands: np.ndarray,
+                     record: np.ndarray) -> dict[str, np.ndarray]:
+        """Advance through ``times`` holding ``commands`` (see Integrator.run_schedule) and
+        return the recorded sensor readings as columns."""
+        limited = commands if self.params[L.DRIVE] == L.DRIVE_VELOCITY else np.clip(
+            commands, -SPOOL_LIMIT_V, SPOOL_LIMIT_V)
+        states, outputs = self.integrator.run_schedule(times, limited, record)
+        self.command = float(commands[-1])
+        return self.columns(np.asarray(times)[record], np.asarray(commands)[record], states,
+                            outputs)
+
     def sample(self) -> Sample:
         """The sensors' reading at the current time."""
-        y = self.integrator.state
-        out = self.integrator.outputs
-        p = self.params
-        velocity = self.command if p[L.DRIVE] == L.DRIVE_VELOCITY else y[L.V]
-        return Sample(
-            time=self.integrator.time, command=self.command,
-            spool=float(min(max(y[L.U], -SPOOL_LIMIT_V), SPOOL_LIMIT_V)),
-            p_a=float(y[L.PA]), p_b=float(y[L.PB]), p_supply=float(y[L.PS]),
-            p_tank=float(p[L.P_TANK]), position=float(y[L.X]), velocity=float(velocity),
-            effort=float(out[L.OUT_EFFORT]), q_a=float(out[L.OUT_QA]),
-            q_b=float(out[L.OUT_QB]), q_supply=float(out[L.OUT_QP]),
-            q_tank=float(out[L.OUT_QT]), friction=float(out[L.OUT_FRICTION]),
-            power=float(out[L.OUT_POWER]), work=float(y[L.INT_WORK]))
+        row = self.columns(np.array([self.time]), np.array([self.command]),
+                           self.integrator.state[None, :], self.integrator.outputs[None, :])
+        return Sample(**{name: float(values[0]) for name, values in row.items()})

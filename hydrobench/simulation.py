@@ -31,7 +31,7 @@ class Recording:
     """The recorded samples of a run as SI arrays, one per Sample field, plus setpoint."""
 
     actuator: str
-    columns: dict[str, list[float]] = field(default_factory=dict)
+    columns: dict[str, list[float] | np.ndarray] = field(default_factory=dict)
 
     def append(self, sample: Sample, setpoint: float) -> None:
         """Add one sample row."""
@@ -41,6 +41,55 @@ class Recording:
 
     def __getitem__(self, name: str) -> np.ndarray:
         return np.asarray(self.columns[name])
+
+    def samples(self) -> list[tuple[int, Sample, float | None]]:
+        """(t_ns, sample, setpoint) rows, as a sink receives them."""
+        cols = {name: self[name] for name in SAMPLE_FIELDS}
+        setpoints = self["setpoint"]
+        rows = []
+        for i in range(len(cols["time"])):
+            sample = Sample(**{name: float(cols[name][i]) for name in SAMPLE_FIELDS})
+            sp = float(setpoints[i])
+            rows.append((round(sample.time * NS), sample, None if np.isnan(sp) else sp))
+        return rows
+
+
+def open_loop_schedule(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(times s, commands, recorded flags) of an open-loop run: the tick grid with the
+    stimulus's discontinuities inserted, the stimulus held from each time to the next
+    (zero-order hold per tick, exact at events), output ticks flagged."""
+    period_ns = round(NS / scenario.rate)
+    ticks = round(scenario.duration * scenario.rate)
+    decimation = max(1, round(scenario.rate / scenario.output_rate))
+    grid = np.arange(ticks + 1, dtype=np.int64) * period_ns
+    events = np.array([round(t * NS) for t in event_times(scenario.stimulus, scenario.duration)],
+                      dtype=np.int64)
+    extra = events[(events % period_ns != 0) & (events < grid[-1])]
+    times_ns = np.union1d(grid, extra)
+    record = (times_ns % (period_ns * decimation) == 0) | (times_ns == grid[-1])
+    times = times_ns / NS
+    value = scenario.stimulus.value
+    commands = np.array([value(t) for t in times])
+    on_tick = times_ns % period_ns == 0
+    last_tick_command = 0.0
+    for i in range(len(times)):
+        if on_tick[i]:
+            last_tick_command = commands[i]
+        elif times_ns[i] not in set(extra.tolist()):
+            commands[i] = last_tick_command
+    return times, commands, record
+
+
+def _run_open_loop(scenario: Scenario, plant: Plant, sink: SampleSink | None) -> Recording:
+    """The open-loop run in one compiled call; the samples then go to ``sink``."""
+    times, commands, record = open_loop_schedule(scenario)
+    columns = plant.run_schedule(times, commands, record)
+    columns["setpoint"] = np.full(len(columns["time"]), np.nan)
+    recording = Recording(plant.actuator, columns)
+    if sink is not None:
+        for t_ns, sample, setpoint in recording.samples():
+            sink(t_ns, sample, setpoint)
+    return recording
 
 
 def _drive(scenario: Scenario) -> int:
@@ -103,6 +152,8 @@ def run(scenario: Scenario, *, sink: SampleSink | None = None, method: str | Non
     plant = plant or make_plant(scenario)
     if method is not None:
         plant.integrator.method = method
+    if scenario.controller is None:
+        return _run_open_loop(scenario, plant, sink)
     period_ns = round(NS / scenario.rate)
     ticks = round(scenario.duration * scenario.rate)
     decimation = max(1, round(scenario.rate / scenario.output_rate))

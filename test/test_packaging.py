@@ -80,8 +80,8 @@ def test_colcon_build_installs_ros_executables(
         assert not (prefix / 'bin' / exe).exists()
     site = prefix / 'lib' / f'python{sys.version_info.major}.{sys.version_info.minor}'
     assert list(site.glob('site-packages/hydrobench-0.1.0*-info'))
-    if (REPO / 'hydrobench' / '__init__.py').is_file():
-        assert (site / 'site-packages' / 'hydrobench' / 'io' / 'bag.py').is_file()
+    for module in ('io/bag.py', 'model/bench.py', 'solver/rosenbrock.py', 'cli.py'):
+        assert (site / 'site-packages' / 'hydrobench' / module).is_file(), module
 
 
 def test_pip_editable_install_puts_scripts_in_bin(tmp_path: Path) -> None:

@@ -182,6 +182,8 @@ SOLVER = Section({
                   source="5 sub-steps per 1 kHz tick keep open_loop_step within 0.5 % of "
                          "a Radau reference"),
     "rtol": Field("number", 1e-5, min=0, min_exclusive=True, doc="adaptive tolerance"),
+    "max_step": Field("time", 20, unit="ms", min=0, min_exclusive=True,
+                      doc="largest adaptive step of an offline open-loop run"),
 })
 
 BENCH = Section({

@@ -47,13 +47,14 @@ class Integrator:
     """Fixed-step (real time) or adaptive (offline) RODAS3 integration of the bench.
 
     ``params`` and ``edges`` come from :func:`hydrobench.model.params.pack`;
-    ``state`` is the initial state (copied). ``step`` is the fixed sub-step in s
-    (the adaptive mode's largest step); ``rtol`` the adaptive tolerance.
+    ``state`` is the initial state (copied). ``step`` is the fixed sub-step in s (and
+    the adaptive mode's largest step tick by tick); ``rtol`` the adaptive tolerance and
+    ``max_step`` its largest step in a whole-run schedule (:meth:`run_schedule`).
     """
 
     def __init__(self, params: np.ndarray, edges: np.ndarray, state: np.ndarray, *,
                  method: str = FIXED, step: float = 1e-4, rtol: float = 1e-6,
-                 time: float = 0.0) -> None:
+                 max_step: float = 0.02, time: float = 0.0) -> None:
         if method not in (FIXED, ADAPTIVE):
             raise ValueError(f"method must be {FIXED!r} or {ADAPTIVE!r}")
         self.params = np.ascontiguousarray(params, dtype=np.float64)
@@ -64,6 +65,7 @@ class Integrator:
         self.method = method
         self.step = float(step)
         self.rtol = float(rtol)
+        self.max_step = float(max_step)
         self.stats = SolverStats()
         self._h_next = self.step
         self.evaluate(0.0)
@@ -95,3 +97,30 @@ class Integrator:
         if status != ros.OK:
             raise SolverError(_STATUS_TEXT.get(status, f"status {status}"), reached, self.state)
         self.time = float(t_end)
+
+    def run_schedule(self, times: np.ndarray, commands: np.ndarray,
+                     record: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Advance through ``times`` (s, starting at the current time) holding
+        ``commands[i]`` over [times[i], times[i+1]]; return the (states, outputs) rows at
+        the times flagged in ``record``. Same arithmetic as calling :meth:`advance`
+        per interval, without the Python round trip.
+        """
+        times = np.ascontiguousarray(times, dtype=np.float64)
+        commands = np.ascontiguousarray(commands, dtype=np.float64)
+        record = np.ascontiguousarray(record, dtype=np.bool_)
+        rows = int(record.sum())
+        states = np.empty((rows, L.N_STATE))
+        outputs = np.empty((rows, L.N_OUT))
+        status, failed, steps, rejected, _ = ros.integrate_schedule(
+            self.state, times, commands, record,
+            self.max_step if self.method == ADAPTIVE else self.step, self.method == ADAPTIVE,
+            self.rtol, self.params, self.edges, states, outputs)
+        self.stats.steps += steps
+        self.stats.rejected += rejected
+        self.stats.calls += 1
+        if status != ros.OK:
+            raise SolverError(_STATUS_TEXT.get(status, f"status {status}"),
+                              float(times[failed + 1]), self.state)
+        self.time = float(times[-1])
+        self.outputs[:] = outputs[-1] if rows else self.outputs
+        return states, outputs

@@ -311,3 +311,164 @@ def advance_adaptive(y, t: float, t_end: float, h_try: float, h_max: float, u_in
                 return STEP_UNDERFLOW, t, h, accepted, rejected
     bench_rhs(y, u_in, p, edges, f, out)
     return OK, t, h, accepted, rejected
+
+
+@kernel
+def _hermite(y0, f0, y1, f1, h: float, theta: float, y) -> None:
+    """Cubic Hermite interpolation between two accepted steps (third order, as RODAS3)."""
+    t2 = theta * theta
+    t3 = t2 * theta
+    h00 = 2.0 * t3 - 3.0 * t2 + 1.0
+    h10 = t3 - 2.0 * t2 + theta
+    h01 = -2.0 * t3 + 3.0 * t2
+    h11 = t3 - t2
+    for i in range(L.N_STATE):
+        y[i] = h00 * y0[i] + h10 * h * f0[i] + h01 * y1[i] + h11 * h * f1[i]
+
+
+@kernel
+def _dense_segment(y, t: float, t_end: float, u_in: float, h_try: float, h_max: float,
+                   rtol: float, p, edges, out_times, first: int, last: int, states_out,
+                   outputs_out, row: int):
+    """Adaptive RODAS3 from t to t_end at command u_in, writing the interpolated state
+    and outputs at ``out_times[first:last]`` (all inside (t, t_end]) from ``row`` on.
+    Returns (status, time reached, next step, accepted, rejected, next row)."""
+    scales = difference_scales()
+    work = np.empty((7, L.N_STATE))
+    jac = np.empty((L.N_STATE, L.N_DYN))
+    w = np.empty((L.N_DYN, L.N_DYN))
+    piv = np.empty(L.N_DYN, dtype=np.int64)
+    out = np.empty(L.N_OUT)
+    y_new = np.empty(L.N_STATE)
+    y_old = np.empty(L.N_STATE)
+    f_old = np.empty(L.N_STATE)
+    f_new = np.empty(L.N_STATE)
+    y_int = np.empty(L.N_STATE)
+    f_int = np.empty(L.N_STATE)
+    h = min(h_try, h_max)
+    accepted = 0
+    rejected = 0
+    k = first
+    while t < t_end:
+        last_step = False
+        h_full = h
+        if t + h >= t_end - 1e-15 * max(1.0, abs(t_end)):
+            h = t_end - t
+            last_step = True
+        ok = rodas3_step(y, h, u_in, p, edges, scales, work, jac, w, piv, out, y_new)
+        err = 0.0
+        if ok:
+            for i in range(L.N_DYN):
+                sc = rtol * (max(abs(y[i]), abs(y_new[i])) + scales[i])
+                e = work[3, i] / sc
+                err += e * e
+            err = math.sqrt(err / L.N_DYN)
+        if ok and err <= 1.0 and math.isfinite(err):
+            for i in range(L.N_STATE):
+                y_old[i] = y[i]
+                f_old[i] = work[4, i]
+                y[i] = y_new[i]
+            project(y, p)
+            status = _health(y)
+            if status != OK:
+                return status, t + h, h, accepted, rejected, row
+            bench_rhs(y, u_in, p, edges, f_new, out)
+            t_new = t_end if last_step else t + h
+            while k < last and out_times[k] <= t_new + 1e-12:
+                theta = (out_times[k] - t) / (t_new - t)
+                if theta >= 1.0:
+                    for i in range(L.N_STATE):
+                        y_int[i] = y[i]
+                else:
+                    _hermite(y_old, f_old, y, f_new, t_new - t, theta, y_int)
+                bench_rhs(y_int, u_in, p, edges, f_int, out)
+                for i in range(L.N_STATE):
+                    states_out[row, i] = y_int[i]
+                for i in range(L.N_OUT):
+                    outputs_out[row, i] = out[i]
+                row += 1
+                k += 1
+            t = t_new
+            accepted += 1
+            factor = 5.0 if err < 1e-12 else min(5.0, max(0.2, 0.9 * err ** (-1.0 / 3.0)))
+            h = min((h_full if last_step else h) * factor, h_max)
+        else:
+            rejected += 1
+            if ok and math.isfinite(err):
+                h *= max(0.2, 0.9 * err ** (-1.0 / 3.0))
+            else:
+                h *= 0.2
+            if h < 1e-14 * max(1.0, abs(t)):
+                return STEP_UNDERFLOW, t, h, accepted, rejected, row
+    return OK, t, h, accepted, rejected, row
+
+
+@kernel
+def integrate_schedule(y, times, commands, record, h_max: float, adaptive: bool, rtol: float,
+                       p, edges, states_out, outputs_out):
+    """Integrate over consecutive intervals [times[i], times[i+1]] holding commands[i].
+
+    Fixed step: the same per-interval kernel as tick-by-tick calls, so the results are
+    bit for bit those of a plant ticked at ``times``. Adaptive: each run of equal
+    commands is one error-controlled segment whose steps may span many output times,
+    interpolated there (cubic Hermite). Rows of ``states_out``/``outputs_out`` receive
+    the state and outputs at each time whose ``record`` flag is set, in order.
+    Returns (status, index of the failing interval or -1, steps, rejected steps, rows).
+    """
+    out = np.empty(L.N_OUT)
+    steps = 0
+    rejected = 0
+    row = 0
+    f = np.empty(L.N_STATE)
+    n = times.shape[0]
+    bench_rhs(y, commands[0], p, edges, f, out)
+    if record[0]:
+        for j in range(L.N_STATE):
+            states_out[row, j] = y[j]
+        for j in range(L.N_OUT):
+            outputs_out[row, j] = out[j]
+        row += 1
+    if adaptive:
+        out_times = np.empty(n)
+        for i in range(n):
+            out_times[i] = times[i]
+        h_next = h_max
+        i = 0
+        while i < n - 1:
+            j = i + 1
+            while j < n - 1 and commands[j] == commands[i]:
+                j += 1
+            m = 0
+            for q in range(i + 1, j + 1):
+                if record[q]:
+                    m += 1
+            sel = np.empty(m)
+            m = 0
+            for q in range(i + 1, j + 1):
+                if record[q]:
+                    sel[m] = times[q]
+                    m += 1
+            status, _, h_next, acc, rej, row = _dense_segment(
+                y, times[i], times[j], commands[i], h_next, h_max, rtol, p, edges, sel, 0, m,
+                states_out, outputs_out, row)
+            steps += acc
+            rejected += rej
+            if status != OK:
+                return status, i, steps, rejected, row
+            i = j
+        return OK, -1, steps, rejected, row
+    for i in range(n - 1):
+        status, _, taken = advance_fixed(y, times[i], times[i + 1], h_max, commands[i], p,
+                                         edges, out)
+        steps += taken
+        if status != OK:
+            return status, i, steps, rejected, row
+        if record[i + 1]:
+            if i + 2 < n and commands[i + 1] != commands[i]:
+                bench_rhs(y, commands[i + 1], p, edges, f, out)
+            for j in range(L.N_STATE):
+                states_out[row, j] = y[j]
+            for j in range(L.N_OUT):
+                outputs_out[row, j] = out[j]
+            row += 1
+    return OK, -1, steps, rejected, row

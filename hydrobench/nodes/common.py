@@ -1,0 +1,348 @@
+"""Shared rclpy helpers of the bench nodes: QoS, parameters, messages, statistics, main loop.
+
+The nodes are thin adapters over the core (plant, signals, PID, bag writer); what they
+have in common lives here: the contract's QoS, the plant's preallocated sensor messages
+(filled from a Sample through the io.samples tables, so the graph and the offline run
+publish the same topics), lateness statistics, start-up checks and a main loop that turns
+SIGINT/SIGTERM into an orderly stop and bad configuration into one line and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import struct
+import sys
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
+from rclpy.utilities import remove_ros_args
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import FluidPressure, JointState
+from std_msgs.msg import Float64
+
+from hydrobench.errors import HydrobenchError
+from hydrobench.io import samples as S
+from hydrobench.io import topics as T
+
+NS = 1_000_000_000
+REALTIME = 'realtime'
+LOCKSTEP = 'lockstep'
+CLOCK_MODES = (REALTIME, LOCKSTEP)
+
+LOCKSTEP_DEPTH = 10_000
+"""Queue depth of lockstep subscriptions: a reader may fall this many ticks behind."""
+
+EXIT_CONFIG = 2
+EXIT_SOLVER = 3
+
+_STAMP = struct.Struct('<iI')
+_STAMP_BE = struct.Struct('>iI')
+
+
+class NodeConfigError(HydrobenchError):
+    """A node parameter is invalid; ``str()`` is the one line shown to the user."""
+
+
+def bench_qos(depth: int | None = None) -> QoSProfile:
+    """The contract's QoS (reliable, volatile, keep last), optionally with a deeper queue."""
+    q = T.BENCH_QOS
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth or q.depth,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
+
+
+def period_ns(rate_hz: float) -> int:
+    """Tick period in integer ns, rounded as the offline run rounds it."""
+    return round(NS / rate_hz)
+
+
+def cdr_stamp_ns(raw: bytes) -> int:
+    """Header stamp (ns) of a serialised stamped message (the header comes first in CDR)."""
+    sec, nsec = (_STAMP if raw[1] == 1 else _STAMP_BE).unpack_from(raw, 4)
+    return sec * NS + nsec
+
+
+def stamp_to_ns(stamp: Any) -> int:
+    """builtin_interfaces/Time as integer ns."""
+    return stamp.sec * NS + stamp.nanosec
+
+
+def set_stamp(stamp: Any, t_ns: int) -> None:
+    """Write ``t_ns`` into a builtin_interfaces/Time in place."""
+    stamp.sec, stamp.nanosec = divmod(t_ns, NS)
+
+
+class SampleMessages:
+    """The plant's sensor publishers with one preallocated message each.
+
+    ``publish(sample, t_ns)`` fills and sends every measurement of a Sample on the topics of
+    io.samples (Float64: spool, flows; FluidPressure: pressures; JointState), stamped ``t_ns``.
+    """
+
+    def __init__(self, node: Node, actuator: str, qos: QoSProfile) -> None:
+        self.floats = [
+            (node.create_publisher(Float64, topic, qos), Float64(), field)
+            for topic, field in S.FLOAT_FIELDS
+        ]
+        self.pressures = [
+            (node.create_publisher(FluidPressure, topic, qos), FluidPressure(), field)
+            for topic, field in S.PRESSURE_FIELDS
+        ]
+        name = S.JOINT_NAMES[actuator]
+        self.joint_msg = JointState(name=[name], position=[0.0], velocity=[0.0], effort=[0.0])
+        self.joint = node.create_publisher(JointState, S.joint_topic(actuator), qos)
+
+    @property
+    def sensor_publishers(self) -> list[Publisher]:
+        """Every publisher except the joint state's."""
+        return [p for p, _, _ in self.floats] + [p for p, _, _ in self.pressures]
+
+    @property
+    def publishers(self) -> list[Publisher]:
+        """Every publisher, the joint state's last."""
+        return [*self.sensor_publishers, self.joint]
+
+    def publish(self, sample: Any, t_ns: int) -> None:
+        """Publish ``sample`` stamped ``t_ns``; the joint state goes last (it is the trigger)."""
+        sec, nsec = divmod(t_ns, NS)
+        for pub, msg, field in self.floats:
+            msg.data = getattr(sample, field)
+            pub.publish(msg)
+        for pub, msg, field in self.pressures:
+            msg.header.stamp.sec = sec
+            msg.header.stamp.nanosec = nsec
+            msg.fluid_pressure = getattr(sample, field)
+            pub.publish(msg)
+        js = self.joint_msg
+        js.header.stamp.sec = sec
+        js.header.stamp.nanosec = nsec
+        js.position[0] = sample.position
+        js.velocity[0] = sample.velocity
+        js.effort[0] = sample.effort
+        self.joint.publish(js)
+
+
+def clock_message(t_ns: int, msg: ClockMsg | None = None) -> ClockMsg:
+    """A rosgraph_msgs/Clock holding ``t_ns`` (``msg`` reused when given)."""
+    msg = msg or ClockMsg()
+    set_stamp(msg.clock, t_ns)
+    return msg
+
+
+class LatencyStats:
+    """Latencies in ns: a window (percentiles, reset by the caller) and a whole-run histogram.
+
+    Adding is O(1) without allocation; the histogram has 1 us bins up to ``max_us``.
+    """
+
+    def __init__(self, window: int = 4096, max_us: int = 100_000) -> None:
+        self._window = np.zeros(window, dtype=np.int64)
+        self._n = 0
+        self._hist = np.zeros(max_us + 1, dtype=np.int64)
+        self._max_us = max_us
+        self.count = 0
+        self.max_ns = 0
+        self.window_max_ns = 0
+
+    def add(self, ns: int) -> None:
+        """Record one latency (ns)."""
+        n = self._n
+        if n < self._window.shape[0]:
+            self._window[n] = ns
+            self._n = n + 1
+        us = ns // 1000
+        self._hist[us if 0 <= us < self._max_us else (0 if us < 0 else self._max_us)] += 1
+        self.count += 1
+        if ns > self.max_ns:
+            self.max_ns = ns
+        if ns > self.window_max_ns:
+            self.window_max_ns = ns
+
+    def window(self) -> tuple[int, float, float, float]:
+        """Samples, p50, p99 and max (us) of the window; then the window is emptied."""
+        n = self._n
+        if n == 0:
+            return 0, float('nan'), float('nan'), float('nan')
+        p50, p99 = np.percentile(self._window[:n], (50, 99)) / 1e3
+        top = self.window_max_ns / 1e3
+        self._n = 0
+        self.window_max_ns = 0
+        return n, float(p50), float(p99), top
+
+    def total(self) -> tuple[int, float, float, float]:
+        """Samples, p50, p99 and max (us) of the whole run (percentiles to 1 us)."""
+        if self.count == 0:
+            return 0, float('nan'), float('nan'), float('nan')
+        cum = np.cumsum(self._hist)
+        p50 = float(np.searchsorted(cum, 0.5 * self.count))
+        p99 = float(np.searchsorted(cum, 0.99 * self.count))
+        return self.count, p50, p99, self.max_ns / 1e3
+
+
+def declare(node: Node, name: str, default: Any, description: str = '') -> Any:
+    """Declare parameter ``name`` (overridable by -p or --params-file) and return its value.
+
+    A float parameter also takes an integer (``-p kp:=200``); other types must match.
+    """
+    from rcl_interfaces.msg import ParameterDescriptor
+
+    numeric = isinstance(default, float)
+    descriptor = ParameterDescriptor(description=description, dynamic_typing=numeric)
+    try:
+        param = node.declare_parameter(name, default, descriptor)
+    except ParameterException as exc:
+        raise NodeConfigError(f'parameter {name}: {exc}') from exc
+    return checked_value(name, param.value, default)
+
+
+def checked_value(name: str, value: Any, default: Any) -> Any:
+    """``value`` of parameter ``name`` in the type of ``default`` (int accepted for float)."""
+    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if default is not None and type(value) is not type(default):
+        raise NodeConfigError(
+            f'parameter {name}: expected {type(default).__name__}, got {value!r}'
+        )
+    return value
+
+
+def clock_mode(node: Node) -> str:
+    """The ``clock_mode`` parameter, checked: 'realtime' or 'lockstep'."""
+    mode = declare(node, 'clock_mode', REALTIME, "'realtime' (wall clock) or 'lockstep'")
+    if mode not in CLOCK_MODES:
+        raise NodeConfigError(f"parameter clock_mode: must be one of {CLOCK_MODES}, got {mode!r}")
+    return mode
+
+
+def load_scenario_param(node: Node, default: str) -> Any:
+    """The scenario named by the ``scenario`` parameter (None if empty); ConfigError if bad."""
+    path = declare(node, 'scenario', default, 'scenario YAML file (hydrobench format)')
+    if not path:
+        return None
+    from hydrobench.config.scenario import load_scenario
+
+    return load_scenario(path)
+
+
+def steady_clock() -> Clock:
+    """A steady clock for wall-time timers of nodes that run on sim time."""
+    return Clock(clock_type=ClockType.STEADY_TIME)
+
+
+def matched(publishers: Sequence[Publisher], needed: int) -> bool:
+    """Whether every publisher has at least ``needed`` matched subscriptions."""
+    return all(p.get_subscription_count() >= needed for p in publishers)
+
+
+def flush_publishers(publishers: Sequence[Publisher], timeout_s: float = 2.0) -> None:
+    """Wait (bounded) until the reliable subscribers acknowledged what was published."""
+    from rclpy.duration import Duration
+
+    deadline = time.monotonic() + timeout_s
+    for pub in publishers:
+        left = max(0.0, deadline - time.monotonic())
+        pub.wait_for_all_acked(Duration(nanoseconds=int(left * NS)))
+
+
+class BenchNode(Node):
+    """A node that can end its own process (``request_stop``) and stops on SIGINT/SIGTERM.
+
+    The main loop (``run``) spins until ``done`` completes, then calls ``finish`` while ROS
+    is still up, so a node can drain queues, flush publishers or close a bag.
+    """
+
+    def __init__(self, name: str, **kwargs: Any) -> None:
+        super().__init__(name, **kwargs)
+        self.done = Future()
+        self.exit_code = 0
+        self.stop_reason = ''
+        # Python runs signal handlers between bytecodes; a steady poll keeps an idle node
+        # responsive while the executor waits in C++.
+        self._poll = self.create_timer(0.1, _noop, clock=steady_clock())
+
+    def request_stop(self, code: int = 0, reason: str = '') -> None:
+        """End the main loop with exit status ``code``."""
+        if not self.done.done():
+            self.exit_code = code
+            self.stop_reason = reason
+            self.done.set_result(code)
+
+    def finish(self, executor: Any) -> None:
+        """Last work before the node is destroyed (ROS still running); default nothing."""
+        del executor
+
+
+def _noop() -> None:
+    pass
+
+
+def node_arguments(prog: str, argv: Sequence[str] | None) -> tuple[argparse.Namespace, list[str]]:
+    """Split ``argv`` into this node's own options and the ROS arguments for rclpy.init."""
+    full = list(sys.argv if argv is None else [prog, *argv])
+    parser = argparse.ArgumentParser(
+        prog=prog,
+        description=f'hydrobench {prog} node; parameters with --ros-args -p NAME:=VALUE '
+        'or --params-file FILE (docs/interface.md).',
+    )
+    parser.add_argument('scenario', nargs='?', default='', help='scenario YAML (default '
+                        'for the scenario parameter)')
+    own = parser.parse_args(remove_ros_args(full)[1:])
+    return own, full
+
+
+def run(prog: str, make: Callable[[argparse.Namespace], BenchNode],
+        argv: Sequence[str] | None = None) -> int:
+    """Run one node in the foreground until it ends itself, SIGINT or SIGTERM; exit status.
+
+    Configuration errors print ``prog: error: ...`` and give EXIT_CONFIG, no traceback.
+    """
+    own, full = node_arguments(prog, argv)
+    from hydrobench.config.errors import ConfigError
+
+    try:
+        rclpy.init(args=full, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # rcl reports bad --ros-args as a bare RCLError
+        print(f'{prog}: error: bad ROS arguments: {exc}', file=sys.stderr)
+        return EXIT_CONFIG
+    node: BenchNode | None = None
+    try:
+        try:
+            node = make(own)
+        except (ConfigError, HydrobenchError, ValueError) as exc:
+            print(f'{prog}: error: {exc}', file=sys.stderr)
+            return EXIT_CONFIG
+        from rclpy.experimental import EventsExecutor
+
+        executor = EventsExecutor()
+        executor.add_node(node)
+        stop_node = node
+
+        def on_signal(signum: int, frame: object) -> None:
+            del frame
+            stop_node.request_stop(0, signal.Signals(signum).name)
+
+        signal.signal(signal.SIGINT, on_signal)
+        signal.signal(signal.SIGTERM, on_signal)
+        executor.spin_until_future_complete(node.done)
+        node.finish(executor)
+        return node.exit_code
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

@@ -1,0 +1,450 @@
+"""The plant node: the bench model ticking in real time or in lockstep with its controller.
+
+Each tick publishes the sensors at the tick's time (spool, flows, pressures, joint state:
+the topics and units of the offline run) and then advances the model one period, with
+model sub-steps inside, holding the latest valve command (zero-order hold).
+
+* Real time: a wall-clock timer ticks; the lateness of every tick (TimerInfo) is measured.
+  Stamps are the tick's scheduled ROS time.
+* Lockstep: the plant owns /clock. Tick k publishes /clock = t_k and the state at t_k, waits
+  (bounded, wall time) for the k-th command received, then advances. A command that does
+  not come is counted missing; the plant then holds the last command and runs on without
+  waiting until commands return. Stamps are sim time from 0, so the bag equals the
+  offline run's.
+
+Commands that are NaN/Inf are rejected (last good value held), those beyond the valve's
++-10 V clamped; both are counted. A watchdog puts the valve to 0 V when no command came for
+``watchdog_timeout``. /diagnostics reports all of it once a second.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import math
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.timer import TimerInfo
+from rosgraph_msgs.msg import Clock as ClockMsg
+from std_msgs.msg import Float64
+
+from hydrobench.io import topics as T
+from hydrobench.nodes import common as C
+
+COMMAND_LIMIT_V = 10.0
+BURST_GAP_NS = C.NS
+"""A rejection or clamp after this long without one starts a new burst (logged again)."""
+
+
+class _Burst:
+    """Counts events and says when one starts a new burst (for once-per-burst logging)."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self.in_burst = 0
+        self._last = -(1 << 62)
+
+    def hit(self, now_ns: int) -> bool:
+        """Count one event at ``now_ns``; True if it starts a burst."""
+        self.count += 1
+        new = now_ns - self._last > BURST_GAP_NS
+        self._last = now_ns
+        self.in_burst = 1 if new else self.in_burst + 1
+        return new
+
+
+class PlantNode(C.BenchNode):
+    """The bench model as a ROS 2 node (see the module docstring)."""
+
+    def __init__(self, scenario_arg: str = '') -> None:
+        super().__init__('plant')
+        scenario = C.load_scenario_param(self, scenario_arg)
+        bench_file = C.declare(self, 'bench', '', 'bench YAML, used when no scenario is given')
+        if scenario is None and not bench_file:
+            raise C.NodeConfigError('give the scenario (or bench) parameter: a YAML file')
+        self.mode = C.clock_mode(self)
+        rate = C.declare(self, 'rate', scenario.rate if scenario else 1000.0, 'tick rate, Hz')
+        duration = C.declare(self, 'duration', scenario.duration if scenario else 0.0,
+                             'run length, s (0: until stopped)')
+        self.watchdog_ns = round(C.NS * C.declare(
+            self, 'watchdog_timeout', 0.1, 'no command for this long: valve to 0 V, s'))
+        self.lockstep_timeout_ns = round(C.NS * C.declare(
+            self, 'lockstep_timeout', 1.0, 'lockstep: wall time to wait for a command, s'))
+        self.expect_subscribers = C.declare(
+            self, 'expect_subscribers', 1, 'joint-state subscriptions to wait for before tick 0')
+        self.expect_sensor_subscribers = C.declare(
+            self, 'expect_sensor_subscribers', 0,
+            'subscriptions each other sensor topic waits for before tick 0')
+        self.expect_command_publishers = C.declare(
+            self, 'expect_command_publishers', 1, 'command publishers to wait for before tick 0')
+        self.startup_timeout_ns = round(C.NS * C.declare(
+            self, 'startup_timeout', 60.0, 'start anyway after this long, s (0: wait forever)'))
+        diag_period = C.declare(self, 'diagnostics_period', 1.0, '/diagnostics period, s')
+        for name, value in (('rate', rate), ('watchdog_timeout', self.watchdog_ns),
+                            ('lockstep_timeout', self.lockstep_timeout_ns),
+                            ('diagnostics_period', diag_period)):
+            if not value > 0:
+                raise C.NodeConfigError(f'parameter {name}: must be > 0')
+        if duration < 0:
+            raise C.NodeConfigError('parameter duration: must be >= 0')
+
+        self.plant = _make_plant(scenario, bench_file)
+        self.period_ns = C.period_ns(rate)
+        self.final_tick = round(duration * rate) if duration > 0 else -1
+        self.lockstep = self.mode == C.LOCKSTEP
+
+        depth = C.LOCKSTEP_DEPTH if self.lockstep else None
+        qos = C.bench_qos(1000 if self.lockstep else None)
+        self.sensors = C.SampleMessages(self, self.plant.actuator, qos)
+        self.clock_pub = self.create_publisher(ClockMsg, T.CLOCK_TOPIC.name, qos)
+        self.clock_msg = ClockMsg()
+        self.diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS.name, 10)
+        self.command_sub = self.create_subscription(
+            Float64, T.VALVE_COMMAND.name, self._on_command, C.bench_qos(depth))
+
+        # Command state (all times monotonic ns).
+        self.good_command = self.plant.command
+        self.last_command_ns = time.monotonic_ns()
+        self.last_command_tick = 0
+        self.received = 0
+        self.rejected = _Burst()
+        self.clamped = _Burst()
+        self.missing = 0
+        self.watchdog_tripped = False
+        self.watchdog_trips = 0
+        self.pending: collections.deque[float] = collections.deque()
+
+        # Tick state.
+        self.k = 0
+        self.t0_ns: int | None = None
+        self.started = False
+        self.finished = False
+        self.waiting = False
+        self.free_running = False
+        self.wait_since_ns = 0
+        self.published_at_ns = 0
+        self.awaiting_reply = False
+        self.solver_error = ''
+        self.ticks_late = 0
+        self.ticks_skipped = 0
+        self.lateness = C.LatencyStats(window=max(64, int(2 * rate * diag_period)))
+        self.round_trip = C.LatencyStats(window=max(64, int(2 * rate * diag_period)))
+        self.window_ticks = 0
+        self.window_late = 0
+        self.window_rejected = 0
+        self.cpu_mark = (time.monotonic(), time.process_time())
+
+        steady = C.steady_clock()
+        self.start_ns = time.monotonic_ns()
+        self.ready_since_ns: int | None = None
+        self.ready_timer = self.create_timer(0.02, self._check_ready, clock=steady)
+        self.diag_timer = self.create_timer(diag_period, self._publish_diagnostics,
+                                            clock=steady)
+        self.tick_timer = None
+        self.check_timer = None
+        self.get_logger().info(
+            f'{self.plant.actuator} plant, {self.mode}, {rate:g} Hz, '
+            + (f'{duration:g} s' if self.final_tick >= 0 else 'until stopped')
+            + f'; waiting for {self.expect_subscribers} joint-state subscriber(s) and '
+            f'{self.expect_command_publishers} command publisher(s)')
+
+    # ---- start-up -------------------------------------------------------------------
+
+    def _check_ready(self) -> None:
+        """Start tick 0 once the graph is connected (checked twice, 50 ms apart)."""
+        now = time.monotonic_ns()
+        ok = (self.sensors.joint.get_subscription_count() >= self.expect_subscribers
+              and C.matched(self.sensors.sensor_publishers, self.expect_sensor_subscribers)
+              and self.command_sub.get_publisher_count() >= self.expect_command_publishers)
+        if ok:
+            self.ready_since_ns = self.ready_since_ns or now
+            if now - self.ready_since_ns < 50_000_000:
+                return
+        else:
+            self.ready_since_ns = None
+            if not (self.startup_timeout_ns and now - self.start_ns > self.startup_timeout_ns):
+                return
+            self.get_logger().warn('graph not connected within startup_timeout: starting anyway')
+        self.ready_timer.cancel()
+        self._start()
+
+    def _start(self) -> None:
+        self.started = True
+        self.last_command_ns = time.monotonic_ns()
+        self.cpu_mark = (time.monotonic(), time.process_time())
+        self.get_logger().info('graph connected: tick 0')
+        if self.lockstep:
+            self.check_timer = self.create_timer(0.005, self._lockstep_check,
+                                                 clock=C.steady_clock())
+            self._publish_tick(0)
+            self._wait_for_command()
+        else:
+            self.tick_timer = self.create_timer(self.period_ns / C.NS, self._tick)
+
+    # ---- commands -------------------------------------------------------------------
+
+    def _on_command(self, msg: Float64) -> None:
+        """Filter one command (reject non-finite, clamp to +-10 V); lockstep: drive a tick."""
+        now = time.monotonic_ns()
+        value = msg.data
+        self.received += 1
+        if self.awaiting_reply:
+            self.round_trip.add(now - self.published_at_ns)
+            self.awaiting_reply = False
+        if not math.isfinite(value):
+            if self.rejected.hit(now):
+                self.get_logger().warn(f'rejecting non-finite valve command {value}: '
+                                       f'holding {self.good_command:g} V')
+            value = self.good_command
+        else:
+            if value > COMMAND_LIMIT_V or value < -COMMAND_LIMIT_V:
+                if self.clamped.hit(now):
+                    self.get_logger().warn(f'clamping valve command {value:g} V to +-10 V')
+                value = COMMAND_LIMIT_V if value > 0 else -COMMAND_LIMIT_V
+            self.good_command = value
+        self.last_command_ns = now
+        self.last_command_tick = self.k
+        if self.watchdog_tripped:
+            self.watchdog_tripped = False
+            self.get_logger().info('valve commands are back')
+        if self.lockstep and self.started and not self.finished:
+            if self.free_running:
+                self.free_running = False
+                self.get_logger().info('lockstep: waiting for commands again')
+                self.waiting = True
+            self.pending.append(value)
+            while self.waiting and self.pending:
+                self._lockstep_advance(self.pending.popleft())
+
+    def _held_command(self, now_ns: int) -> float:
+        """The command for this tick: the last good one, or 0 V after the watchdog timeout."""
+        if self.lockstep:
+            silent = (self.k - self.last_command_tick) * self.period_ns
+        else:
+            silent = now_ns - self.last_command_ns
+        if silent > self.watchdog_ns:
+            if not self.watchdog_tripped:
+                self.watchdog_tripped = True
+                self.watchdog_trips += 1
+                self.get_logger().warn(f'no valve command for {silent / 1e9:.3f} s: valve to 0 V')
+            return 0.0
+        return self.good_command
+
+    # ---- ticks ----------------------------------------------------------------------
+
+    def _publish_tick(self, k: int) -> None:
+        """Publish the state at tick ``k`` (lockstep: /clock first)."""
+        if self.lockstep:
+            t_ns = k * self.period_ns
+            C.set_stamp(self.clock_msg.clock, t_ns)
+            self.clock_pub.publish(self.clock_msg)
+        else:
+            t_ns = self.t0_ns + k * self.period_ns
+        self.sensors.publish(self.plant.sample(), t_ns)
+        self.published_at_ns = time.monotonic_ns()
+        self.awaiting_reply = True
+        self.window_ticks += 1
+
+    def _advance_to(self, k: int, command: float) -> bool:
+        """Advance the model to tick ``k`` holding ``command``; False if the solver failed."""
+        try:
+            self.plant.advance(k * self.period_ns / C.NS, command)
+        except Exception as exc:  # SolverError, or a numba error on a broken state
+            self._solver_failed(exc)
+            return False
+        return True
+
+    def _tick(self, info: TimerInfo) -> None:
+        """Real-time tick: publish the state at t_k, then advance to t_k+1."""
+        expected = info.expected_call_time.nanoseconds
+        late = info.actual_call_time.nanoseconds - expected
+        if self.t0_ns is None:
+            self.t0_ns = expected
+        k = (expected - self.t0_ns + self.period_ns // 2) // self.period_ns
+        self.lateness.add(late)
+        if late > self.period_ns:
+            self.ticks_late += 1
+            self.window_late += 1
+        if k > self.k:
+            self.ticks_skipped += k - self.k
+            if not self._advance_to(k, self.plant.command):
+                return
+            self.k = k
+        elif k < self.k:
+            return
+        self._publish_tick(k)
+        if k == self.final_tick:
+            self._complete()
+            return
+        if self._advance_to(k + 1, self._held_command(time.monotonic_ns())):
+            self.k = k + 1
+
+    def _wait_for_command(self) -> None:
+        self.waiting = True
+        self.wait_since_ns = time.monotonic_ns()
+
+    def _lockstep_advance(self, command: float) -> None:
+        """Tick k got its command: advance to k+1 and publish it (or end after the last)."""
+        k = self.k
+        self.waiting = False
+        if k == self.final_tick:
+            self._complete()
+            return
+        if not self._advance_to(k + 1, command):
+            return
+        self.k = k + 1
+        self._publish_tick(k + 1)
+        self._wait_for_command()
+
+    def _lockstep_check(self) -> None:
+        """Bounded wait: a command overdue by lockstep_timeout is missing; then run freely."""
+        if self.finished:
+            return
+        now = time.monotonic_ns()
+        if self.waiting and now - self.wait_since_ns > self.lockstep_timeout_ns:
+            self.get_logger().warn(f'lockstep: no command for tick {self.k} within '
+                                   f'{self.lockstep_timeout_ns / 1e9:g} s: holding the last '
+                                   'one and running on until commands return')
+            self.free_running = True
+            self.waiting = False
+        if not self.free_running:
+            return
+        deadline = now + 4_000_000
+        while self.free_running and not self.finished and time.monotonic_ns() < deadline:
+            self.missing += 1
+            self.waiting = True
+            self._lockstep_advance(self._held_command(now))
+            self.waiting = False
+
+    def _complete(self) -> None:
+        """The scenario is over: deliver what was published, report, end the process."""
+        if self.finished:
+            return
+        self.finished = True
+        self.waiting = False
+        for timer in (self.tick_timer, self.check_timer):
+            if timer is not None:
+                timer.cancel()
+        self._publish_diagnostics()
+        C.flush_publishers([*self.sensors.publishers, self.diag_pub])
+        self.get_logger().info(f'scenario done at tick {self.k}')
+        self.request_stop(0, 'done')
+
+    def _solver_failed(self, exc: Exception) -> None:
+        self.solver_error = str(exc)
+        self.finished = True
+        for timer in (self.tick_timer, self.check_timer):
+            if timer is not None:
+                timer.cancel()
+        self.get_logger().error(f'solver failed, plant stopped: {exc}')
+        self._publish_diagnostics()
+        C.flush_publishers([*self.sensors.publishers, self.diag_pub])
+        self.request_stop(C.EXIT_SOLVER, 'solver failed')
+
+    def finish(self, executor: object) -> None:
+        """On SIGINT/SIGTERM: deliver what was published before the process ends."""
+        del executor
+        if not self.finished:
+            self.finished = True
+            C.flush_publishers(self.sensors.publishers, 1.0)
+
+    # ---- diagnostics ----------------------------------------------------------------
+
+    def _publish_diagnostics(self) -> None:
+        """One DiagnosticArray: timing, commands, watchdog, solver and CPU of the plant."""
+        wall, cpu = time.monotonic(), time.process_time()
+        cpu_share = (cpu - self.cpu_mark[1]) / max(wall - self.cpu_mark[0], 1e-9)
+        self.cpu_mark = (wall, cpu)
+        n, p50, p99, top = self.lateness.window()
+        total_n, total_p50, total_p99, total_max = self.lateness.total()
+        rt_n, rt_p50, rt_p99, rt_max = self.round_trip.window()
+        rt_total = self.round_trip.total()
+        rejected_now = self.rejected.count - self.window_rejected
+        self.window_rejected = self.rejected.count
+        status = DiagnosticStatus(name='hydrobench: plant', hardware_id='hydrobench')
+        if self.solver_error:
+            status.level, status.message = DiagnosticStatus.ERROR, 'solver failed'
+        elif self.watchdog_tripped:
+            status.level, status.message = DiagnosticStatus.WARN, 'no valve command: valve at 0 V'
+        elif self.free_running:
+            status.level, status.message = DiagnosticStatus.WARN, 'lockstep: commands missing'
+        elif self.window_late or rejected_now:
+            status.level = DiagnosticStatus.WARN
+            status.message = 'late ticks' if self.window_late else 'rejected commands'
+        elif not self.started:
+            status.level, status.message = DiagnosticStatus.OK, 'waiting for the graph'
+        else:
+            status.level, status.message = DiagnosticStatus.OK, 'running'
+        values = {
+            'clock_mode': self.mode,
+            'started': self.started,
+            'tick': self.k,
+            'sim_time_s': f'{self.plant.time:.6f}',
+            'tick_rate_hz': f'{C.NS / self.period_ns:g}',
+            'ticks_window': self.window_ticks,
+            'lateness_p50_us': f'{p50:.1f}',
+            'lateness_p99_us': f'{p99:.1f}',
+            'lateness_max_us': f'{top:.1f}',
+            'lateness_samples': n,
+            'ticks_late_window': self.window_late,
+            'ticks_late_total': self.ticks_late,
+            'ticks_skipped_total': self.ticks_skipped,
+            'lateness_total_samples': total_n,
+            'lateness_total_p50_us': f'{total_p50:.0f}',
+            'lateness_total_p99_us': f'{total_p99:.0f}',
+            'lateness_total_max_us': f'{total_max:.1f}',
+            'round_trip_p50_us': f'{rt_p50:.1f}',
+            'round_trip_p99_us': f'{rt_p99:.1f}',
+            'round_trip_max_us': f'{rt_max:.1f}',
+            'round_trip_samples': rt_n,
+            'round_trip_total_p50_us': f'{rt_total[1]:.0f}',
+            'round_trip_total_p99_us': f'{rt_total[2]:.0f}',
+            'commands_received': self.received,
+            'commands_rejected': self.rejected.count,
+            'commands_clamped': self.clamped.count,
+            'commands_missing': self.missing,
+            'command_applied_v': f'{self.plant.command:.6g}',
+            'watchdog': 'tripped' if self.watchdog_tripped else 'ok',
+            'watchdog_trips': self.watchdog_trips,
+            'solver': self.solver_error or 'ok',
+            'cpu_percent': f'{100.0 * cpu_share:.1f}',
+        }
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        array = DiagnosticArray(status=[status])
+        if self.lockstep:
+            C.set_stamp(array.header.stamp, self.k * self.period_ns)
+        else:
+            array.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(array)
+        self.window_ticks = 0
+        self.window_late = 0
+
+
+def _make_plant(scenario: Any, bench_file: str) -> Any:
+    """The scenario's plant (as the offline run builds it), or an open-loop bench plant."""
+    from hydrobench.plant import Plant
+    from hydrobench.simulation import make_plant
+
+    if scenario is not None:
+        return make_plant(scenario)
+    from hydrobench.config.bench import BENCH
+    from hydrobench.config.loader import load
+
+    return Plant(load(bench_file, BENCH))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``plant`` executable."""
+
+    def make(own: argparse.Namespace) -> PlantNode:
+        return PlantNode(own.scenario)
+
+    return C.run('plant', make, argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

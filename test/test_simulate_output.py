@@ -1,0 +1,80 @@
+"""`hydrobench simulate` writes the node graph's topics, types and units, in sim time."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.highlevel import AnyReader
+
+from hydrobench.cli import main
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "config" / "scenarios"
+
+EXPECTED = {
+    "/bench/valve/command": "std_msgs/msg/Float64",
+    "/bench/valve/spool": "std_msgs/msg/Float64",
+    "/bench/pressure/a": "sensor_msgs/msg/FluidPressure",
+    "/bench/pressure/b": "sensor_msgs/msg/FluidPressure",
+    "/bench/pressure/supply": "sensor_msgs/msg/FluidPressure",
+    "/bench/pressure/tank": "sensor_msgs/msg/FluidPressure",
+    "/bench/cylinder/joint_state": "sensor_msgs/msg/JointState",
+    "/bench/flow/a": "std_msgs/msg/Float64",
+    "/bench/flow/b": "std_msgs/msg/Float64",
+    "/bench/flow/supply": "std_msgs/msg/Float64",
+    "/bench/flow/tank": "std_msgs/msg/Float64",
+}
+
+
+@pytest.fixture(scope="module")
+def open_loop_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("sim") / "open_loop_step"
+    png = out.parent / "open_loop_step.png"
+    assert main(["simulate", str(SCENARIOS / "open_loop_step.yaml"), "-o", str(out),
+                 "--plot", str(png), "--quiet"]) == 0
+    assert png.stat().st_size > 10_000
+    return out
+
+
+def test_topics_and_types(open_loop_bag: Path) -> None:
+    with AnyReader([open_loop_bag]) as reader:
+        topics = {c.topic: c.msgtype for c in reader.connections}
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert topics == EXPECTED
+    assert set(counts.values()) == {6001}
+
+
+def test_units_stamps_and_the_step_lands_on_its_event(open_loop_bag: Path) -> None:
+    command, pressure, joint = [], [], []
+    with open(next(open_loop_bag.glob("*.mcap")), "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _schema, channel, message, msg in reader.iter_decoded_messages(
+                topics=["/bench/valve/command", "/bench/pressure/tank",
+                        "/bench/cylinder/joint_state"]):
+            if channel.topic == "/bench/valve/command":
+                command.append((message.log_time, msg.data))
+            elif channel.topic == "/bench/pressure/tank":
+                stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+                assert stamp == message.log_time
+                pressure.append(msg.fluid_pressure)
+            else:
+                joint.append((msg.position[0], msg.velocity[0]))
+    times = {t: v for t, v in command}
+    assert times[2_922_000_000] == 0.0
+    assert times[2_923_000_000] == -2.0, "the -2 V step must be applied at exactly 2.923 s"
+    assert times[4_116_000_000] == -2.0
+    assert times[4_117_000_000] == 0.0
+    assert np.allclose(pressure, 101325.0), "tank pressure is absolute Pa (1 atm)"
+    positions = np.array([p for p, _ in joint])
+    assert 0.0 < positions.min() < positions.max() <= 0.3, "position in m within the stroke"
+
+
+def test_existing_bag_is_not_overwritten_without_flag(open_loop_bag: Path,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["simulate", str(SCENARIOS / "open_loop_step.yaml"), "-o", str(open_loop_bag),
+                 "--quiet"])
+    assert code == 2
+    assert "--overwrite" in capsys.readouterr().err
