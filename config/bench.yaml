@@ -6,7 +6,7 @@
 
 fluid:
   bulk_modulus: 1.0 GPa        # effective Be: Merritt's practical 0.69 GPa .. pure oil 1.6 GPa
-                               # (slides' exercise); gives the paper's w_h ~ 803 rad/s
+                               # (slides' exercise), for hoses and entrained air
   density: 880 kg/m^3          # paper Table 1, HLP oil
   tank_pressure: 0 bar         # tank open to atmosphere
   orifice_smoothing: 1e4 Pa    # dp0 of the smoothing function, chapter Eq. 2.14

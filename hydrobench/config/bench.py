@@ -14,7 +14,7 @@ FLUID = Section({
                           doc="effective bulk modulus Be of oil, hoses and entrained air",
                           source="between Merritt's practical 0.69 GPa (100 000 psi) and the "
                                  "1.6 GPa of pure oil in the slides' exercise, for hoses and "
-                                 "air; gives the paper's w_h = 803 rad/s within 2 %"),
+                                 "air (the paper's 803 rad/s would imply 1.45 GPa)"),
     "density": Field("density", 880, unit="kg/m^3", min=0, min_exclusive=True,
                      source="paper Table 1, HLP oil 880 kg/m^3"),
     "atmospheric_pressure": Field("pressure", "1.01325 bar", unit="bar", min=0,
