@@ -93,7 +93,7 @@ def test_pip_editable_install_puts_scripts_in_bin(tmp_path: Path) -> None:
     env = {**os.environ, 'PIP_DISABLE_PIP_VERSION_CHECK': '1'}
     _run(
         [
-            sys.executable, '-m', 'pip', 'install', '--quiet', '--no-deps',
+            sys.executable, '-m', 'pip', 'install', '--quiet', '--no-deps', '--ignore-installed',
             '--no-build-isolation', '--no-index', '--prefix', str(prefix), '-e', str(src),
         ],
         tmp_path,

@@ -78,3 +78,18 @@ def test_existing_bag_is_not_overwritten_without_flag(open_loop_bag: Path,
                  "--quiet"])
     assert code == 2
     assert "--overwrite" in capsys.readouterr().err
+
+
+def test_the_installed_command_runs(tmp_path: Path) -> None:
+    """The `hydrobench` console script of this environment (what `make demo` calls)."""
+    import shutil
+    import subprocess
+    import sys
+
+    exe = shutil.which("hydrobench", path=str(Path(sys.executable).parent))
+    assert exe, "the hydrobench command is not installed next to this interpreter"
+    done = subprocess.run([exe, "simulate", str(SCENARIOS / "open_loop_step.yaml"), "-o",
+                           str(tmp_path / "bag"), "--quiet"], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "bag" / "metadata.yaml").exists()
