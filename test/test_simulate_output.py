@@ -93,3 +93,26 @@ def test_the_installed_command_runs(tmp_path: Path) -> None:
                           timeout=300)
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "bag" / "metadata.yaml").exists()
+
+
+@pytest.mark.parametrize("method", ["fixed", "adaptive"])
+def test_offline_run_lands_on_an_event_between_ticks(tmp_path: Path, method: str) -> None:
+    """A step at 0.2345 s (inside a 1 ms tick) starts the spool exactly then (Eq. 2.127)."""
+    import math
+
+    from hydrobench.config.scenario import load_scenario
+    from hydrobench.simulation import run
+
+    (tmp_path / "s.yaml").write_text(
+        f"bench: {SCENARIOS.parent / 'bench.yaml'}\ncircuit: valve_test\nduration: 0.3 s\n"
+        "stimulus: {kind: steps, initial: 0 V, steps: [[0.2345 s, 3 V]]}\n")
+    scenario = load_scenario(tmp_path / "s.yaml")
+    rec = run(scenario, method=method, progress=False)
+    tau = scenario.bench["valve"]["tau"]
+    late = rec["time"] > 0.2345
+    expected = 3.0 * (1 - np.exp(-(rec["time"][late] - 0.2345) / tau))
+    assert np.allclose(rec["spool"][late], expected, rtol=1e-4, atol=1e-6)
+    assert np.all(rec["spool"][~late] == 0.0)
+    assert rec["command"][rec["time"] == 0.234][0] == 0.0
+    assert rec["command"][rec["time"] == 0.235][0] == 3.0
+    assert math.isclose(rec["time"][-1], 0.3)
