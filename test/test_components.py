@@ -197,3 +197,17 @@ def test_nan_state_is_reported_with_time_and_state(bench: dict) -> None:
         plant.advance(0.002, 0.0)
     text = str(info.value)
     assert "t = 0.001" in text and "p_a=nan" in text and "NaN" in text
+
+
+def test_asymmetric_edges_replace_the_datasheet_values(bench: dict) -> None:
+    """A per-edge K (e.g. a bigger meter-out edge) changes only that edge's flow."""
+    bench["valve"]["edges"] = {"at": {"k_full": 2 * K10, "k_zero": None, "overlap": None},
+                               "pa": None, "pb": None, "bt": None}
+    plant = _valve_test(bench, 30e5, 60e5)
+    u = -10.0
+    plant.integrator.state[L.U] = u
+    plant.integrator.evaluate(u)
+    s = plant.sample()
+    p_s, p_a, p_b, p_t = P_ATM + 100e5, P_ATM + 30e5, P_ATM + 60e5, P_ATM
+    assert s.q_a == pytest.approx(-2 * K10 * math.sqrt(p_a - p_t), rel=1e-9)
+    assert s.q_b == pytest.approx(K10 * math.sqrt(p_s - p_b), rel=1e-9)

@@ -52,17 +52,15 @@ def valve_k_values(valve: dict[str, Any]) -> tuple[float, float]:
 def edge_array(valve: dict[str, Any]) -> np.ndarray:
     """(4, 4) table of the edges PA, PB, AT, BT: K at -10, 0, +10 V and lap (V)."""
     k_full, k_zero = valve_k_values(valve)
-    rows = []
+    shared = {"k_zero": k_zero, "k_full": k_full, "overlap": valve["overlap"]}
     custom = valve.get("edges") or {}
+    rows = []
     for name in EDGE_NAMES:
-        edge = custom.get(name.lower()) or {}
-        rows.append(edge_table(
-            edge.get("k_zero", k_zero) if edge.get("k_zero") is not None else k_zero,
-            edge.get("k_full", k_full) if edge.get("k_full") is not None else k_full,
-            _OPENS_POSITIVE[name],
-            edge.get("overlap", valve["overlap"]) if edge.get("overlap") is not None
-            else valve["overlap"],
-        ))
+        given = custom.get(name.lower()) or {}
+        edge = {key: given[key] if given.get(key) is not None else value
+                for key, value in shared.items()}
+        rows.append(edge_table(edge["k_zero"], edge["k_full"], _OPENS_POSITIVE[name],
+                               edge["overlap"]))
     return np.array(rows, dtype=np.float64)
 
 

@@ -89,7 +89,7 @@ class Integrator:
         else:
             status, reached, h_next, steps, rejected = ros.advance_adaptive(
                 self.state, self.time, t_end, self._h_next, self.step, command, self.params,
-                self.edges, self.rtol, 1.0, self.outputs)
+                self.edges, self.rtol, self.outputs)
             self._h_next = h_next if h_next > 0.0 else self.step
         self.stats.steps += steps
         self.stats.rejected += rejected

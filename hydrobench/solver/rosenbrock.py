@@ -258,62 +258,6 @@ def advance_fixed(y, t: float, t_end: float, h_max: float, u_in: float, p, edges
 
 
 @kernel
-def advance_adaptive(y, t: float, t_end: float, h_try: float, h_max: float, u_in: float, p,
-                     edges, rtol: float, atol_scale: float, out):
-    """Integrate from t to t_end with error-controlled RODAS3 steps (offline mode).
-
-    The embedded error u4 of each dynamic state is kept below
-    ``rtol * (|y| + atol_scale * typical(y))`` in the RMS norm. Returns (status,
-    time reached, step to try next, accepted steps, rejected steps).
-    """
-    scales = difference_scales()
-    work = np.empty((7, L.N_STATE))
-    jac = np.empty((L.N_STATE, L.N_DYN))
-    w = np.empty((L.N_DYN, L.N_DYN))
-    piv = np.empty(L.N_DYN, dtype=np.int64)
-    y_new = np.empty(L.N_STATE)
-    f = np.empty(L.N_STATE)
-    h = min(h_try, h_max)
-    accepted = 0
-    rejected = 0
-    while t < t_end:
-        last = False
-        h_full = h
-        if t + h >= t_end - 1e-15 * max(1.0, abs(t_end)):
-            h = t_end - t
-            last = True
-        ok = rodas3_step(y, h, u_in, p, edges, scales, work, jac, w, piv, out, y_new)
-        err = 0.0
-        if ok:
-            for i in range(L.N_DYN):
-                sc = rtol * (max(abs(y[i]), abs(y_new[i])) + atol_scale * scales[i])
-                e = work[3, i] / sc
-                err += e * e
-            err = math.sqrt(err / L.N_DYN)
-        if ok and err <= 1.0 and math.isfinite(err):
-            for i in range(L.N_STATE):
-                y[i] = y_new[i]
-            project(y, p)
-            status = _health(y)
-            if status != OK:
-                return status, t + h, h, accepted, rejected
-            t = t_end if last else t + h
-            accepted += 1
-            factor = 5.0 if err < 1e-12 else min(5.0, max(0.2, 0.9 * err ** (-1.0 / 3.0)))
-            h = min((h_full if last else h) * factor, h_max)
-        else:
-            rejected += 1
-            if ok and math.isfinite(err):
-                h *= max(0.2, 0.9 * err ** (-1.0 / 3.0))
-            else:
-                h *= 0.2
-            if h < 1e-14 * max(1.0, abs(t)):
-                return STEP_UNDERFLOW, t, h, accepted, rejected
-    bench_rhs(y, u_in, p, edges, f, out)
-    return OK, t, h, accepted, rejected
-
-
-@kernel
 def _hermite(y0, f0, y1, f1, h: float, theta: float, y) -> None:
     """Cubic Hermite interpolation between two accepted steps (third order, as RODAS3)."""
     t2 = theta * theta
@@ -382,11 +326,7 @@ def _dense_segment(y, t: float, t_end: float, u_in: float, h_try: float, h_max: 
                 else:
                     _hermite(y_old, f_old, y, f_new, t_new - t, theta, y_int)
                 bench_rhs(y_int, u_in, p, edges, f_int, out)
-                for i in range(L.N_STATE):
-                    states_out[row, i] = y_int[i]
-                for i in range(L.N_OUT):
-                    outputs_out[row, i] = out[i]
-                row += 1
+                row = _record(y_int, out, states_out, outputs_out, row)
                 k += 1
             t = t_new
             accepted += 1
@@ -401,6 +341,34 @@ def _dense_segment(y, t: float, t_end: float, u_in: float, h_try: float, h_max: 
             if h < 1e-14 * max(1.0, abs(t)):
                 return STEP_UNDERFLOW, t, h, accepted, rejected, row
     return OK, t, h, accepted, rejected, row
+
+
+@kernel
+def advance_adaptive(y, t: float, t_end: float, h_try: float, h_max: float, u_in: float, p,
+                     edges, rtol: float, out):
+    """Integrate from t to t_end with error-controlled RODAS3 steps (offline mode).
+
+    ``out`` holds the outputs at t_end. Returns (status, time reached, step to try
+    next, accepted steps, rejected steps).
+    """
+    none = np.empty(0)
+    rows = np.empty((0, L.N_STATE))
+    outs = np.empty((0, L.N_OUT))
+    status, reached, h_next, accepted, rejected, _ = _dense_segment(
+        y, t, t_end, u_in, h_try, h_max, rtol, p, edges, none, 0, 0, rows, outs, 0)
+    f = np.empty(L.N_STATE)
+    bench_rhs(y, u_in, p, edges, f, out)
+    return status, reached, h_next, accepted, rejected
+
+
+@kernel
+def _record(y, out, states_out, outputs_out, row: int) -> int:
+    """Copy a state and its outputs into row ``row``; the next row's index."""
+    for j in range(L.N_STATE):
+        states_out[row, j] = y[j]
+    for j in range(L.N_OUT):
+        outputs_out[row, j] = out[j]
+    return row + 1
 
 
 @kernel
@@ -423,11 +391,7 @@ def integrate_schedule(y, times, commands, record, h_max: float, adaptive: bool,
     n = times.shape[0]
     bench_rhs(y, commands[0], p, edges, f, out)
     if record[0]:
-        for j in range(L.N_STATE):
-            states_out[row, j] = y[j]
-        for j in range(L.N_OUT):
-            outputs_out[row, j] = out[j]
-        row += 1
+        row = _record(y, out, states_out, outputs_out, row)
     if adaptive:
         out_times = np.empty(n)
         for i in range(n):
@@ -466,9 +430,5 @@ def integrate_schedule(y, times, commands, record, h_max: float, adaptive: bool,
         if record[i + 1]:
             if i + 2 < n and commands[i + 1] != commands[i]:
                 bench_rhs(y, commands[i + 1], p, edges, f, out)
-            for j in range(L.N_STATE):
-                states_out[row, j] = y[j]
-            for j in range(L.N_OUT):
-                outputs_out[row, j] = out[j]
-            row += 1
+            row = _record(y, out, states_out, outputs_out, row)
     return OK, -1, steps, rejected, row
