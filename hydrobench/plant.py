@@ -128,6 +128,16 @@ class Plant:
         """Impose the supply pressure (absolute Pa), e.g. a measured one."""
         self.integrator.state[L.PS] = pressure_abs
 
+    def stick_spool(self, stuck: bool = True) -> None:
+        """Freeze the spool where it is (a stuck-spool fault) or free it again."""
+        self.integrator.params[L.SPOOL_STUCK] = 1.0 if stuck else 0.0
+
+    def fail_pump(self) -> None:
+        """The pump stops delivering (fixed or pressure-controlled pump)."""
+        self.integrator.params[L.PUMP_FLOW] = 0.0
+        self.integrator.params[L.PC_QMAX] = 0.0
+        self.integrator.state[L.QPC] = 0.0
+
     def columns(self, times: np.ndarray, commands: np.ndarray, states: np.ndarray,
                 outputs: np.ndarray) -> dict[str, np.ndarray]:
         """Sensor readings as arrays (one per Sample field) from integrator rows."""

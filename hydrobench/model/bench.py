@@ -59,6 +59,9 @@ def bench_rhs(y, u_in: float, p, edges, dy, out) -> None:
         spool = -SPOOL_LIMIT_V
     du, ddu = spool_rates(u_in, y[L.U], y[L.DU], int(p[L.SPOOL_ORDER]), p[L.SPOOL_TAU],
                           p[L.SPOOL_OMEGA], p[L.SPOOL_ZETA])
+    if p[L.SPOOL_STUCK] != 0.0:
+        du = 0.0
+        ddu = 0.0
     dy[L.U] = du
     dy[L.DU] = ddu
 

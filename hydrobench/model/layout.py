@@ -57,7 +57,8 @@ DRIVE = 46        # 0 actuator driven by the valve, 1 ports held (valve test),
                   # 2 velocity imposed by the command (friction test)
 P_A_FIXED = 47    # Pa abs, port A pressure of the valve test
 P_B_FIXED = 48    # Pa abs
-N_PARAMS = 49
+SPOOL_STUCK = 49  # 1: the spool stays where it is (fault injection)
+N_PARAMS = 50
 
 DRIVE_VALVE = 0
 DRIVE_PORTS_HELD = 1
