@@ -84,9 +84,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _extensions():  # noqa: ANN202
     """``register(subparsers)`` functions of the command groups kept in their own modules."""
-    from hydrobench import cli_graph
+    from hydrobench import cli_control, cli_graph
 
-    return [cli_graph.register]
+    return [cli_graph.register, cli_control.register]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -101,6 +101,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("hydrobench: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":
