@@ -13,7 +13,7 @@ ifeq ($(origin ROS_DOMAIN_ID),undefined)
 ROS_DOMAIN_ID := $(shell echo $$(( $$$$ % 80 + 20 )))
 endif
 
-.PHONY: venv demo test lint bench clean
+.PHONY: venv demo test lint bench figures clean
 
 venv: $(STAMP)
 
@@ -34,6 +34,9 @@ test: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
+
+figures: $(STAMP)
+	$(BIN)/python -m hydrobench.circuits.figures -o docs/figures
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py

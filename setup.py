@@ -23,6 +23,7 @@ def _data_files() -> list[tuple[str, list[str]]]:
         (f'share/{PACKAGE}', ['package.xml']),
         (f'share/{PACKAGE}/config', _files('config/*.yaml')),
         (f'share/{PACKAGE}/config/scenarios', _files('config/scenarios/*.yaml')),
+        (f'share/{PACKAGE}/config/components', _files('config/components/*.yaml')),
         (f'share/{PACKAGE}/launch', _files('launch/*.py')),
     ]
     return [(dest, files) for dest, files in groups if files]

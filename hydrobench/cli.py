@@ -84,9 +84,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _extensions():  # noqa: ANN202
     """``register(subparsers)`` functions of the command groups kept in their own modules."""
-    from hydrobench import cli_control, cli_graph
+    from hydrobench import cli_control, cli_graph, cli_valves
 
-    return [cli_graph.register, cli_control.register]
+    return [cli_graph.register, cli_control.register, cli_valves.register]
 
 
 def main(argv: Sequence[str] | None = None) -> int:

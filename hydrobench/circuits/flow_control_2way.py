@@ -1,0 +1,167 @@
+"""Test system of the two-way flow control valve (chapter Fig. 63, Eq. 2.75, 2.96, 2.100).
+
+Constant supply ps, the valve with the intermediate volume eliminated (Eq. 2.95-2.96,
+2.100) and the outlet volume with a load orifice k1 and a consumer k2::
+
+    p2' = Be / V (Q1 - Qe1 - Qe2),   Qe1 = k1 sqrt(p2),   Qe2 = k2 sqrt(p2)     (2.75)
+
+States: p2 (gauge Pa), x (m). Inputs: k1, k2 (m^3/(s Pa^0.5)). Boundaries (chapter):
+0 <= x <= x_max, p2 >= 0. Fig. 66: k1 swept slowly with k2 = 0 gives Q1 against
+ps - p2 for several At; Fig. 67: k2 switched on stepwise gives the p2 response.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from hydrobench.circuits.base import Circuit, Result, input_table
+from hydrobench.circuits.parameters import DAMPING_SPEC, Param, damping_args, load_component
+from hydrobench.model._jit import kernel
+from hydrobench.model.components import flow_control_2way as fcv
+from hydrobench.model.orifice import turbulent_flow
+from hydrobench.model.volume import pressure_rate_bounded
+
+BE = 0
+VOLUME = 1
+PS = 2
+THROTTLE = 3
+OFFSET = 4
+
+STATES = ("p2", "x")
+OUTPUTS = ("q1", "p1", "qe1", "qe2")
+
+SPEC = {
+    "valve": {
+        "compensator_diameter": Param("length", "mm", positive=True),
+        "discharge_coefficient": Param("number", positive=True),
+        "jet_angle": Param("angle", "deg"),
+        "spring_rate": Param("stiffness", "N/mm", positive=True),
+        "setting": Param("pressure", "bar", "compensator pressure drop", positive=True),
+        "max_opening": Param("length", "mm", positive=True),
+        "density": Param("density", "kg/m^3", positive=True),
+        "smoothing": Param("pressure", "Pa", positive=True),
+        **DAMPING_SPEC,
+        "throttle_area": Param("area", "mm^2", positive=True),
+    },
+    "test_circuit": {
+        "bulk_modulus": Param("pressure", "GPa", positive=True),
+        "volume": Param("volume", "l", positive=True),
+        "supply_pressure": Param("pressure", "bar", positive=True),
+        "throttle_areas": Param("list", "mm^2", columns=("area", "")),
+        "sweep_p2_high": Param("pressure", "bar", positive=True),
+        "sweep_p2_low": Param("pressure", "bar", positive=True),
+        "ramp_time": Param("time", "s", positive=True),
+        "step_k1": Param("orifice", "l/(min*bar^0.5)", positive=True),
+        "step_k2": Param("orifice", "l/(min*bar^0.5)", min=0.0),
+        "step_time": Param("time", "ms", min=0.0),
+        "step_duration": Param("time", "ms", positive=True),
+    },
+}
+
+
+def load() -> dict[str, dict[str, Any]]:
+    """The shipped parameter set, SI."""
+    return load_component("flow_control_valve_2way", SPEC)
+
+
+def valve_vector(valve: dict[str, Any]) -> np.ndarray:
+    """The component's parameter vector from the SI ``valve`` section."""
+    d, rho, cd, kj = (valve["compensator_diameter"], valve["density"],
+                      valve["discharge_coefficient"], valve["spring_rate"])
+    damp = damping_args(valve, d, rho, cd)
+    return fcv.pack(diameter=d, discharge_coefficient=cd, jet_angle=valve["jet_angle"],
+                    spring=kj, preload=fcv.preload_from_setting(valve["setting"], d, kj),
+                    damping_kind=damp["damping_kind"], damping_k=damp["damping_k"],
+                    damping_c=damp["damping_c"], max_opening=valve["max_opening"],
+                    density=rho, dp0=valve["smoothing"],
+                    dp0_damping=valve["damping_smoothing"])
+
+
+@kernel
+def rhs(t, y, p, tt, uu, dy, out) -> None:
+    """dy/dt of the test system (Eq. 2.75 with Eq. 2.96, 2.100)."""
+    vp = p[OFFSET:]
+    p2 = max(y[0], 0.0)
+    x = min(max(y[1], 0.0), vp[fcv.X_MAX])
+    k1 = np.interp(t, tt, uu[0])
+    k2 = np.interp(t, tt, uu[1])
+    q1 = fcv.flow(x, p[THROTTLE], p[PS], p2, vp)
+    qe1 = turbulent_flow(k1, p2, vp[fcv.DP0])
+    qe2 = turbulent_flow(k2, p2, vp[fcv.DP0])
+    dy[0] = pressure_rate_bounded(p[BE], p[VOLUME], q1 - qe1 - qe2, 0.0, y[0], 0.0)
+    dy[1] = fcv.velocity(x, p[THROTTLE], p[PS], p2, vp)
+    out[0] = q1
+    out[1] = fcv.intermediate_pressure(x, p[THROTTLE], p[PS], p2, vp)
+    out[2] = qe1
+    out[3] = qe2
+
+
+@kernel
+def project(y, p) -> None:
+    """The boundaries p2 >= 0 and 0 <= x <= x_max after a step."""
+    y[0] = max(y[0], 0.0)
+    y[1] = min(max(y[1], 0.0), p[OFFSET + fcv.X_MAX])
+
+
+def build(values: dict[str, dict[str, Any]] | None = None,
+          inputs: tuple[np.ndarray, np.ndarray] | None = None,
+          throttle: float | None = None) -> Circuit:
+    """The test circuit; default inputs: the k2 step of Fig. 67 (settled before it)."""
+    values = load() if values is None else values
+    valve, rig = values["valve"], values["test_circuit"]
+    at = valve["throttle_area"] if throttle is None else throttle
+    params = np.concatenate(([rig["bulk_modulus"], rig["volume"], rig["supply_pressure"], at],
+                             valve_vector(valve)))
+    if inputs is None:
+        k1, k2, ts = rig["step_k1"], rig["step_k2"], rig["step_time"]
+        inputs = input_table([(0.0, [k1, 0.0]), (ts, [k1, 0.0]), (ts, [k1, k2]),
+                              (rig["step_duration"], [k1, k2])])
+    return Circuit("flow_control_valve_2way", rhs, project, params, inputs[0], inputs[1],
+                   np.array([0.0, valve["max_opening"]]), np.array([1e5, 1e-5]), STATES,
+                   OUTPUTS, {"p2": (0.0, np.inf), "x": (0.0, valve["max_opening"])})
+
+
+def step_response(realtime: bool = False) -> Result:
+    """p2, x and Q1 after the consumer k2 is switched on (Fig. 67), from rest."""
+    circuit = build().settled(0.2)
+    duration = load()["test_circuit"]["step_duration"]
+    return circuit.realtime(duration) if realtime else circuit.offline(duration, 1201)
+
+
+def nominal_flow(valve: dict[str, Any], throttle: float) -> float:
+    """Qn = Cd At sqrt(2 dp_set / rho) in m^3/s, the flow the compensator aims at."""
+    return (valve["discharge_coefficient"] * throttle
+            * math.sqrt(2.0 * valve["setting"] / valve["density"]))
+
+
+def sweep_inputs(values: dict[str, dict[str, Any]], throttle: float,
+                 points: int = 41) -> tuple[np.ndarray, np.ndarray]:
+    """The static sweep of Fig. 66; the second input (k2) stays zero.
+
+    k1 opens linearly from 0 (outlet blocked, p2 = ps) over the first fifth of ramp_time,
+    then follows k1 = Qn / sqrt(p2_target) with p2_target linear from sweep_p2_high to
+    sweep_p2_low, so that ps - p2 covers both the open compensator and its control range.
+    """
+    rig = values["test_circuit"]
+    qn = nominal_flow(values["valve"], throttle)
+    start, end, duration = rig["sweep_p2_high"], rig["sweep_p2_low"], rig["ramp_time"]
+    rows = [(0.0, [0.0, 0.0])]
+    t_open = 0.2 * duration
+    for t in np.linspace(t_open, duration, points):
+        target = start + (end - start) * (t - t_open) / (duration - t_open)
+        rows.append((t, [qn / math.sqrt(target), 0.0]))
+    return input_table(rows)
+
+
+def chart(areas: list[float] | None = None) -> list[tuple[float, Result]]:
+    """(At, result) of the slow k1 sweep for each throttle area (Fig. 66)."""
+    values = load()
+    rig = values["test_circuit"]
+    runs = []
+    for at in rig["throttle_areas"] if areas is None else areas:
+        circuit = build(values, sweep_inputs(values, at), throttle=at).settled(0.2)
+        runs.append((at, circuit.offline(rig["ramp_time"], 801, max_step=0.01)))
+    return runs

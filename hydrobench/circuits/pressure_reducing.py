@@ -1,0 +1,132 @@
+"""Test system of the single-stage pressure reducing valve (chapter Fig. 59, Eq. 2.75-2.87).
+
+Constant supply p1 (an input, stepped once), the valve (Eq. 2.81, 2.86), and the
+secondary volume with a fixed orifice k1 and a consumer k2 (Eq. 2.75-2.76)::
+
+    p2' = Be / V (Q1 - Qe1 - Qe2),   Qe1 = k1 sqrt(p2),   Qe2 = k2 sqrt(p2)     (2.75-2.76)
+
+States: p2 (gauge Pa), x (m). Inputs: p1 (Pa), k2 (m^3/(s Pa^0.5), the consumer switched
+by the directional valve, U1 = Qe2 of Fig. 62). Boundaries 0 <= x <= x_max, p2 >= 0.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from hydrobench.circuits.base import Circuit, Result, input_table
+from hydrobench.circuits.parameters import DAMPING_SPEC, Param, damping_args, load_component
+from hydrobench.model._jit import kernel
+from hydrobench.model.components import pressure_reducing as prv
+from hydrobench.model.orifice import turbulent_flow
+from hydrobench.model.volume import pressure_rate_bounded
+
+BE = 0
+VOLUME = 1
+K1 = 2
+OFFSET = 3
+
+STATES = ("p2", "x")
+OUTPUTS = ("q1", "qe1", "qe2", "p1", "k2")
+
+SPEC = {
+    "valve": {
+        "spool_diameter": Param("length", "mm", positive=True),
+        "discharge_coefficient": Param("number", positive=True),
+        "jet_angle": Param("angle", "deg"),
+        "spring_rate": Param("stiffness", "N/mm", positive=True),
+        "setting": Param("pressure", "bar", "secondary set pressure", positive=True),
+        "max_opening": Param("length", "mm", positive=True),
+        "density": Param("density", "kg/m^3", positive=True),
+        "smoothing": Param("pressure", "Pa", positive=True),
+        **DAMPING_SPEC,
+    },
+    "test_circuit": {
+        "bulk_modulus": Param("pressure", "GPa", positive=True),
+        "volume": Param("volume", "l", positive=True),
+        "supply_pressure": Param("pressure", "bar", positive=True),
+        "supply_step": Param("pressure", "bar", positive=True),
+        "load_k1": Param("orifice", "l/(min*bar^0.5)", min=0.0),
+        "consumer_k2": Param("orifice", "l/(min*bar^0.5)", min=0.0),
+        "k2_on": Param("time", "ms", min=0.0),
+        "k2_off": Param("time", "ms", min=0.0),
+        "supply_step_time": Param("time", "ms", min=0.0),
+        "duration": Param("time", "ms", positive=True),
+    },
+}
+
+
+def load() -> dict[str, dict[str, Any]]:
+    """The shipped parameter set, SI."""
+    return load_component("pressure_reducing_valve", SPEC)
+
+
+def valve_vector(valve: dict[str, Any]) -> np.ndarray:
+    """The component's parameter vector from the SI ``valve`` section."""
+    d, rho, cd, kj = (valve["spool_diameter"], valve["density"],
+                      valve["discharge_coefficient"], valve["spring_rate"])
+    damp = damping_args(valve, d, rho, cd)
+    return prv.pack(diameter=d, discharge_coefficient=cd, jet_angle=valve["jet_angle"],
+                    spring=kj, preload=prv.preload_from_setting(valve["setting"], d, kj),
+                    damping_kind=damp["damping_kind"], damping_k=damp["damping_k"],
+                    damping_c=damp["damping_c"], max_opening=valve["max_opening"],
+                    density=rho, dp0=valve["smoothing"],
+                    dp0_damping=valve["damping_smoothing"])
+
+
+@kernel
+def rhs(t, y, p, tt, uu, dy, out) -> None:
+    """dy/dt of the test system (Eq. 2.75-2.76 with Eq. 2.81, 2.86)."""
+    vp = p[OFFSET:]
+    p2 = max(y[0], 0.0)
+    x = min(max(y[1], 0.0), vp[prv.X_MAX])
+    p1 = np.interp(t, tt, uu[0])
+    k2 = np.interp(t, tt, uu[1])
+    q1 = prv.main_flow(x, p1, p2, vp)
+    qe1 = turbulent_flow(p[K1], p2, vp[prv.DP0])
+    qe2 = turbulent_flow(k2, p2, vp[prv.DP0])
+    dy[0] = pressure_rate_bounded(p[BE], p[VOLUME], q1 - qe1 - qe2, 0.0, y[0], 0.0)
+    dy[1] = prv.velocity(x, p1, p2, vp)
+    out[0] = q1
+    out[1] = qe1
+    out[2] = qe2
+    out[3] = p1
+    out[4] = k2
+
+
+@kernel
+def project(y, p) -> None:
+    """The boundaries p2 >= 0 and 0 <= x <= x_max after a step."""
+    y[0] = max(y[0], 0.0)
+    y[1] = min(max(y[1], 0.0), p[OFFSET + prv.X_MAX])
+
+
+def default_inputs(rig: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """Fig. 62's inputs: k2 switched on and off, then a step of the supply pressure."""
+    ps, ps2, k2 = rig["supply_pressure"], rig["supply_step"], rig["consumer_k2"]
+    return input_table([
+        (0.0, [ps, 0.0]), (rig["k2_on"], [ps, 0.0]), (rig["k2_on"], [ps, k2]),
+        (rig["k2_off"], [ps, k2]), (rig["k2_off"], [ps, 0.0]),
+        (rig["supply_step_time"], [ps, 0.0]), (rig["supply_step_time"], [ps2, 0.0]),
+        (rig["duration"], [ps2, 0.0])])
+
+
+def build(values: dict[str, dict[str, Any]] | None = None,
+          inputs: tuple[np.ndarray, np.ndarray] | None = None) -> Circuit:
+    """The test circuit, starting empty (p2 = 0) with the spring holding the valve open."""
+    values = load() if values is None else values
+    valve, rig = values["valve"], values["test_circuit"]
+    params = np.concatenate(([rig["bulk_modulus"], rig["volume"], rig["load_k1"]],
+                             valve_vector(valve)))
+    tt, uu = default_inputs(rig) if inputs is None else inputs
+    return Circuit("pressure_reducing_valve", rhs, project, params, tt, uu,
+                   np.array([0.0, valve["max_opening"]]), np.array([1e5, 1e-5]), STATES,
+                   OUTPUTS, {"p2": (0.0, np.inf), "x": (0.0, valve["max_opening"])})
+
+
+def response(realtime: bool = False) -> Result:
+    """The responses of p2, x and Q1 to Fig. 62's inputs, from rest."""
+    circuit = build().settled(0.2)
+    duration = load()["test_circuit"]["duration"]
+    return circuit.realtime(duration) if realtime else circuit.offline(duration, 2001)

@@ -1,0 +1,135 @@
+"""Valve subcommands: ``hydrobench identify-relief`` and ``hydrobench valve-params``.
+
+``identify-relief`` runs the chapter's static identification of the semi-empirical
+relief valve (section 2.16.5, Eq. 2.135): two (or more) points of a measured p1(Q1)
+characteristic at one setting pref give C1 and C2::
+
+    hydrobench identify-relief --point 90bar,10l/min --point 105bar,40l/min --pref 80bar
+
+``valve-params`` shows a shipped component parameter set (``config/components``) in its
+datasheet units and in SI. Every user error ends as one ``hydrobench: error:`` line
+(a HydrobenchError), never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+from hydrobench.config.units import format_quantity, to_si
+from hydrobench.errors import HydrobenchError
+
+
+class ValveCommandError(HydrobenchError):
+    """A valve subcommand was given unusable arguments; ``str()`` says which and why."""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the valve subcommands to the ``hydrobench`` parser."""
+    ident = sub.add_parser(
+        "identify-relief", help="C1, C2 of the semi-empirical relief valve from measured points",
+        description="Static identification of the semi-empirical pressure relief valve "
+        "(chapter Eq. 2.135): each --point is a pressure and a flow of the measured p1(Q1) "
+        "curve at the setting --pref; two points solve for C1 and C2, more are fitted.")
+    ident.add_argument("--point", action="append", required=True, metavar="P,Q",
+                       help="a measured point, e.g. 90bar,10l/min (repeat, at least twice)")
+    ident.add_argument("--pref", required=True, help="reference (setting) pressure, e.g. 80bar")
+    ident.add_argument("--json", action="store_true", help="print the result as JSON")
+    ident.set_defaults(func=cmd_identify_relief)
+
+    params = sub.add_parser(
+        "valve-params", help="a component parameter set in datasheet units and SI",
+        description="Show a config/components parameter set: every key in its datasheet "
+        "unit and in SI.")
+    params.add_argument("name", help="component file name, e.g. relief_valve_spool")
+    params.add_argument("--json", action="store_true", help="print the rows as JSON")
+    params.set_defaults(func=cmd_valve_params)
+
+
+def parse_point(text: str) -> tuple[float, float]:
+    """(p1 in Pa, Q1 in m^3/s) from 'PRESSURE,FLOW', e.g. '90bar,10l/min'."""
+    parts = text.split(",")
+    if len(parts) != 2 or not all(part.strip() for part in parts):
+        raise ValveCommandError(f"--point '{text}': expected PRESSURE,FLOW, e.g. 90bar,10l/min")
+    pressure = to_si(parts[0].strip(), "pressure", "bar")
+    flow = to_si(parts[1].strip(), "flow", "l/min")
+    return pressure, flow
+
+
+def cmd_identify_relief(args: argparse.Namespace) -> int:
+    """``hydrobench identify-relief``: print C1 and C2 (and a check of the fit)."""
+    from hydrobench.model.components import semi_empirical as se
+
+    points = [parse_point(text) for text in args.point]
+    pref = to_si(args.pref, "pressure", "bar")
+    c1, c2 = se.identify_static(points, pref)
+    limit = se.valid_pressure_limit(c1, c2)
+    fitted = [se.static_flow(p1, pref, c1, c2) for p1, _ in points]
+    if args.json:
+        print(json.dumps({
+            "c1": c1, "c2": c2, "pref_pa": pref,
+            "valid_below_pa": None if math.isinf(limit) else limit,
+            "points": [{"pressure_pa": p1, "flow_m3_per_s": q1, "fitted_m3_per_s": f}
+                       for (p1, q1), f in zip(points, fitted, strict=True)],
+            "units": {"c1": "Pa^1.5*s/m^3", "c2": "Pa^0.5*s/m^3"},
+        }))
+        return 0
+    print(f"C1 = {c1:.4g} Pa^1.5*s/m^3")
+    print(f"C2 = {c2:.4g} Pa^0.5*s/m^3")
+    print(f"pref = {format_quantity(pref, 'bar')}")
+    if not math.isinf(limit):
+        print(f"model valid below p1 = {format_quantity(limit, 'bar')} (C1 + C2 p1 > 0)")
+    for (p1, q1), f in zip(points, fitted, strict=True):
+        print(f"  {format_quantity(p1, 'bar')}: measured {format_quantity(q1, 'l/min')}, "
+              f"Eq. 2.135 {format_quantity(f, 'l/min')}")
+    return 0
+
+
+def _component_specs() -> dict[str, dict]:
+    """File name -> spec of every shipped component parameter set."""
+    from hydrobench.circuits import (
+        accumulator,
+        counterbalance,
+        directional_valve,
+        flow_control_2way,
+        flow_control_3way,
+        pressure_reducing,
+        relief_valve,
+        restriction,
+        semi_empirical_relief,
+    )
+
+    return {
+        "relief_valve_spool": relief_valve.SPECS[relief_valve.SPOOL],
+        "relief_valve_poppet": relief_valve.SPECS[relief_valve.POPPET],
+        "pressure_reducing_valve": pressure_reducing.SPEC,
+        "flow_control_valve_2way": flow_control_2way.SPEC,
+        "flow_control_valve_3way": flow_control_3way.SPEC,
+        "counterbalance_valve": counterbalance.SPEC,
+        "accumulator": accumulator.SPEC,
+        "proportional_valve": directional_valve.SPEC_SOLENOID,
+        "semi_empirical_directional": directional_valve.SPEC_CV,
+        "semi_empirical_relief": semi_empirical_relief.SPEC,
+        "restriction_table": restriction.SPEC,
+    }
+
+
+def cmd_valve_params(args: argparse.Namespace) -> int:
+    """``hydrobench valve-params NAME``: datasheet and SI values of a parameter set."""
+    from hydrobench.circuits.parameters import COMPONENTS_DIR, describe, load
+
+    specs = _component_specs()
+    name = Path(args.name).stem
+    if name not in specs:
+        raise ValveCommandError(f"unknown component '{args.name}' (known: {', '.join(specs)})")
+    path = Path(args.name) if Path(args.name).suffix else COMPONENTS_DIR / f"{name}.yaml"
+    rows = describe(load(path, specs[name]), specs[name])
+    if args.json:
+        print(json.dumps([{"key": k, "datasheet": d, "si": s} for k, d, s in rows]))
+        return 0
+    width = max(len(k) for k, _, _ in rows)
+    for key, datasheet, si in rows:
+        print(f"{key:<{width}}  {datasheet:<24}  {si}")
+    return 0

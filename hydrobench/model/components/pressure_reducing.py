@@ -1,0 +1,99 @@
+"""Single-stage pressure reducing valve (chapter section 2.8, Eq. 2.75-2.87).
+
+A spool of diameter D meters the flow from the supply p1 to the secondary side p2 with
+a sharp edge (opening x). The spring pushes it open; the secondary pressure, led to the
+spool end through a damping orifice (chamber pressure p3), pushes it closed. Pressures
+are relative to the tank, which drains the spring chamber.
+
+Forces, spool mass neglected (Eq. 2.77-2.80)::
+
+    Fj - Fr - Fpd = 0                                  (2.77)
+    Fj  = kj (x0 - x)          x0: spring compression at x = 0 (closed)   (2.78)
+    Fr  = 2 Cd pi D x cos(theta) (p1 - p2)             (2.79)  closing
+    Fpd = p3 pi D^2/4                                  (2.80)
+
+Flows (Eq. 2.81-2.82)::
+
+    Q1 = Cd pi D x step(p1 - p2) sqrt(2|p1 - p2|/rho)            (2.81)
+    Qd = Cd A_0 step(p3 - p2) sqrt(2|p3 - p2|/rho) = pi D^2/4 x'  (2.82)
+
+so (Eq. 2.83-2.86), opening the valve pushes the spool into the p3 chamber::
+
+    p3 = p2 + rho/2 (pi D^2 x' / (4 Cd A_0))^2 step(x')                     (2.83)
+    x' = step(f) sqrt(|f|),  f = 128 Cd^2 A_0^2 / (rho pi^3 D^6)
+         * (kj (x0 - x) - 2 Cd pi D x cos(theta) (p1 - p2) - p2 pi D^2/4)    (2.86)
+
+(Eq. 2.85 prints "64 Cd^2" where Eq. 2.86 has 128: 64 with the rho/2 factor written
+apart; both are the damping term of Eq. 2.46.) Eq. 2.86 is evaluated as the damping
+orifice of Eq. 2.82 driven by the net force (:func:`damping.orifice_velocity`).
+Boundaries 0 <= x <= x_max; the secondary volume of the test system (Eq. 2.75) keeps
+p2 >= 0.
+
+The set pressure (Eq. 2.84 at x = 0, x' = 0) is ``p2_set = kj x0 / (pi D^2/4)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hydrobench.model._jit import kernel
+from hydrobench.model.components import damping
+from hydrobench.model.orifice import DEFAULT_SMOOTHING_PA, turbulent_flow
+
+D = 0            # spool diameter, m
+CD = 1           # discharge coefficient, -
+THETA = 2        # jet angle, rad
+SPRING = 3       # kj, N/m
+PRELOAD = 4      # x0, spring compression at x = 0, m
+DAMPING = 5      # damping.ORIFICE or damping.PISTON
+K_DAMP = 6       # m^3/(s Pa^0.5)
+C_DAMP = 7       # N s/m
+X_MAX = 8        # m
+DENSITY = 9      # kg/m^3
+DP0 = 10         # Pa
+DP0_DAMP = 11    # Pa
+N_PARAMS = 12
+
+
+def preload_from_setting(setting: float, diameter: float, spring: float) -> float:
+    """x0 = p2_set pi D^2 / (4 kj) in m from the set pressure in Pa (Eq. 2.84)."""
+    return setting * math.pi * diameter * diameter / 4.0 / spring
+
+
+def pack(*, diameter: float, discharge_coefficient: float, jet_angle: float, spring: float,
+         preload: float, damping_kind: int, damping_k: float = 0.0, damping_c: float = 0.0,
+         max_opening: float, density: float, dp0: float = DEFAULT_SMOOTHING_PA,
+         dp0_damping: float = DEFAULT_SMOOTHING_PA) -> np.ndarray:
+    """Parameter vector of the valve from SI values (angle in rad)."""
+    p = np.zeros(N_PARAMS)
+    p[D], p[CD], p[THETA], p[SPRING], p[PRELOAD] = (diameter, discharge_coefficient,
+                                                    jet_angle, spring, preload)
+    p[DAMPING], p[K_DAMP], p[C_DAMP] = damping_kind, damping_k, damping_c
+    p[X_MAX], p[DENSITY], p[DP0], p[DP0_DAMP] = max_opening, density, dp0, dp0_damping
+    return p
+
+
+@kernel
+def main_flow(x: float, p1: float, p2: float, p) -> float:
+    """Q1 in m^3/s from supply p1 to secondary p2 (Pa) at opening ``x`` m (Eq. 2.81)."""
+    k = p[CD] * math.pi * p[D] * max(x, 0.0) * math.sqrt(2.0 / p[DENSITY])
+    return turbulent_flow(k, p1 - p2, p[DP0])
+
+
+@kernel
+def net_force(x: float, p1: float, p2: float, p) -> float:
+    """Opening force kj (x0 - x) - Fr - p2 pi D^2/4 in N (Eq. 2.84)."""
+    area = math.pi * p[D] * p[D] / 4.0
+    fr = 2.0 * p[CD] * math.pi * p[D] * max(x, 0.0) * math.cos(p[THETA]) * (p1 - p2)
+    return p[SPRING] * (p[PRELOAD] - x) - fr - p2 * area
+
+
+@kernel
+def velocity(x: float, p1: float, p2: float, p) -> float:
+    """Spool velocity x' in m/s (Eq. 2.86), held at the stops 0 and x_max."""
+    area = math.pi * p[D] * p[D] / 4.0
+    v = damping.spool_velocity(net_force(x, p1, p2, p), int(p[DAMPING]), area, p[K_DAMP],
+                               p[C_DAMP], p[DP0_DAMP])
+    return damping.bounded_velocity(v, x, p[X_MAX])
