@@ -1,0 +1,241 @@
+"""HIL test files: cases with setpoint profiles, bench variations, faults and criteria.
+
+Values are written in datasheet units (``"10 %"``, ``"0.5 s"``, ``"1 mm"``,
+``"120 bar"``) and converted to SI on load; every problem names the file, the key
+and what is wrong.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from hydrobench.config.bench import BENCH
+from hydrobench.config.errors import ConfigError, Issue
+from hydrobench.config.loader import load_yaml
+from hydrobench.config.scenario import CIRCUITS, load_scenario, parse_stimulus
+from hydrobench.config.schema import validate
+from hydrobench.config.units import UnitError, describe_value, to_si
+from hydrobench.faults import KINDS, SENSOR_SIGNALS, Fault, FaultError
+
+CRITERIA = {
+    # name: (unit kind, default unit, description)
+    "overshoot": ("ratio", "%", "largest overshoot of any setpoint step"),
+    "rise_time": ("time", "s", "longest 10-90 % rise time of any step"),
+    "settling_time": ("time", "s", "longest 2 % settling time of any step"),
+    "steady_state_error": ("", "", "largest |steady-state error| of any step"),
+    "tracking_rmse": ("", "", "RMS of setpoint - output over the case"),
+    "max_valve_command": ("voltage", "V", "largest |valve command|"),
+    "max_chamber_pressure": ("pressure", "bar", "largest chamber pressure, gauge"),
+    "no_end_stop_hit": ("bool", "", "the piston never touches an end stop"),
+    "no_command_timeout": ("bool", "", "the plant never ran without a fresh command"),
+}
+
+_SIGNAL_KIND = {"position": "length", "velocity": "velocity", "effort": "force",
+                "p_a": "pressure", "p_b": "pressure", "p_supply": "pressure",
+                "p_tank": "pressure", "spool": "voltage"}
+_SIGNAL_UNIT = {"length": "mm", "velocity": "mm/s", "force": "N", "pressure": "bar",
+                "voltage": "V"}
+
+
+@dataclass(frozen=True)
+class Case:
+    """One case: a scenario file made for it, its faults, criteria and time budget."""
+
+    name: str
+    scenario_file: Path
+    faults: list[Fault]
+    criteria: dict[str, float | bool]
+    budget: float
+    duration: float
+
+
+@dataclass(frozen=True)
+class TestFile:
+    """A loaded test file."""
+
+    file: str
+    description: str
+    mode: str
+    controller_command: str | None
+    ready_timeout: float
+    cases: list[Case] = field(default_factory=list)
+    actuator: str = "cylinder"
+    output_kind: str = "length"
+
+
+def _q(value: Any, kind: str, unit: str, key: str, file: str, issues: list[Issue]) -> float:
+    try:
+        return to_si(value, kind, unit)
+    except UnitError as exc:
+        issues.append(Issue(file, key, str(exc)))
+        return 0.0
+
+
+def _fault(raw: Any, key: str, file: str, issues: list[Issue]) -> Fault | None:
+    if not isinstance(raw, dict) or "kind" not in raw:
+        issues.append(Issue(file, key, f"must be a mapping with a 'kind' ({', '.join(KINDS)})"))
+        return None
+    signal = raw.get("signal", "position")
+    if signal not in SENSOR_SIGNALS:
+        issues.append(Issue(file, f"{key}.signal", f"unknown signal {signal!r} "
+                            f"(known: {', '.join(SENSOR_SIGNALS)})"))
+        return None
+    kind = _SIGNAL_KIND[signal]
+    unit = _SIGNAL_UNIT[kind]
+    values: dict[str, Any] = {"kind": raw["kind"], "signal": signal}
+    quantities = {"start": ("time", "s"), "stop": ("time", "s"), "delay": ("time", "ms"),
+                  "std": (kind, unit), "bias": (kind, unit), "low": (kind, unit),
+                  "high": (kind, unit), "probability": ("ratio", "1"),
+                  "pressure": ("pressure", "bar")}
+    for name, value in raw.items():
+        if name in ("kind", "signal"):
+            continue
+        if name == "bits":
+            if not isinstance(value, int) or isinstance(value, bool):
+                issues.append(Issue(file, f"{key}.bits", "must be a whole number"))
+            values["bits"] = value
+        elif name in quantities:
+            values[name] = _q(value, *quantities[name], f"{key}.{name}", file, issues)
+        else:
+            issues.append(Issue(file, f"{key}.{name}", "unknown key for a fault"))
+    if "pressure" in values:
+        values["pressure"] += 101325.0
+    try:
+        return Fault(**values)
+    except (FaultError, TypeError) as exc:
+        issues.append(Issue(file, key, str(exc)))
+        return None
+
+
+def _criteria(raw: Any, output_kind: str, key: str, file: str,
+              issues: list[Issue]) -> dict[str, float | bool]:
+    if not isinstance(raw, dict) or not raw:
+        issues.append(Issue(file, key, "must be a mapping of criteria "
+                            f"({', '.join(CRITERIA)})"))
+        return {}
+    out: dict[str, float | bool] = {}
+    for name, value in raw.items():
+        if name not in CRITERIA:
+            issues.append(Issue(file, f"{key}.{name}", "unknown criterion (known: "
+                                f"{', '.join(CRITERIA)})"))
+            continue
+        kind, unit, _ = CRITERIA[name]
+        if kind == "bool":
+            if not isinstance(value, bool):
+                issues.append(Issue(file, f"{key}.{name}", "must be true or false"))
+            out[name] = bool(value)
+            continue
+        if not kind:
+            kind, unit = output_kind, {"length": "mm", "angle": "rad",
+                                       "angular_velocity": "rpm"}[output_kind]
+        out[name] = _q(value, kind, unit, f"{key}.{name}", file, issues)
+    return out
+
+
+def load_test_file(path: str | os.PathLike[str], work_dir: str | os.PathLike[str]) -> TestFile:
+    """Load a HIL test file; each case's scenario is written into ``work_dir``."""
+    file = os.fspath(path)
+    raw = load_yaml(file)
+    issues: list[Issue] = []
+    known = {"description", "scenario", "mode", "controller", "cases"}
+    for name in raw:
+        if name not in known:
+            issues.append(Issue(file, name, f"unknown key (known: {', '.join(sorted(known))})"))
+    if "scenario" not in raw:
+        raise ConfigError(file, "scenario", "missing: the base scenario of the test")
+    base_path = (Path(file).parent / str(raw["scenario"])).resolve()
+    base = load_scenario(base_path)
+    if not base.closed_loop:
+        raise ConfigError(file, "scenario", f"{base_path} is an open-loop scenario; a "
+                                            "controller test needs a servo circuit")
+    base_raw = load_yaml(base_path)
+    mode = raw.get("mode", "lockstep")
+    if mode not in ("lockstep", "realtime"):
+        issues.append(Issue(file, "mode", f"must be lockstep or realtime, got {mode!r}"))
+    controller = raw.get("controller") or {}
+    if not isinstance(controller, dict):
+        issues.append(Issue(file, "controller", "must be a mapping (command, ready_timeout)"))
+        controller = {}
+    ready = _q(controller.get("ready_timeout", 30), "time", "s", "controller.ready_timeout",
+               file, issues)
+    cases_raw = raw.get("cases")
+    if not isinstance(cases_raw, list) or not cases_raw:
+        raise ConfigError.from_issues([*issues, Issue(file, "cases",
+                                                      "must be a non-empty list of cases")])
+    _, _, kind, unit = CIRCUITS[base.circuit]
+    work = Path(work_dir)
+    work.mkdir(parents=True, exist_ok=True)
+    cases: list[Case] = []
+    names: set[str] = set()
+    for i, case in enumerate(cases_raw):
+        key = f"cases[{i}]"
+        if not isinstance(case, dict):
+            issues.append(Issue(file, key, f"must be a mapping, got {describe_value(case)}"))
+            continue
+        name = str(case.get("name", f"case_{i + 1}"))
+        if name in names or not name.replace("_", "").replace("-", "").isalnum():
+            issues.append(Issue(file, f"{key}.name", f"{name!r} must be unique and use only "
+                                "letters, digits, - and _"))
+        names.add(name)
+        allowed = {"name", "duration", "budget", "setpoint", "bench", "faults", "criteria"}
+        for entry in case:
+            if entry not in allowed:
+                issues.append(Issue(file, f"{key}.{entry}", "unknown key for a case (known: "
+                                    f"{', '.join(sorted(allowed))})"))
+        duration = _q(case.get("duration", base.duration), "time", "s", f"{key}.duration",
+                      file, issues)
+        budget = _q(case.get("budget", 3 * duration + 60), "time", "s", f"{key}.budget", file,
+                    issues)
+        setpoint = case.get("setpoint", base_raw.get("stimulus"))
+        try:
+            parse_stimulus(setpoint, kind, unit, file)
+        except ConfigError as exc:
+            issues.extend(Issue(i_.file, f"{key}.setpoint" + i_.key.removeprefix("stimulus"),
+                                i_.problem) for i_ in exc.issues)
+        variation = case.get("bench") or {}
+        if variation:
+            try:
+                validate(variation, BENCH, file, partial=True)
+            except ConfigError as exc:
+                issues.extend(Issue(i_.file, f"{key}.bench.{i_.key}", i_.problem)
+                              for i_ in exc.issues)
+        faults = [f for j, item in enumerate(case.get("faults") or [])
+                  if (f := _fault(item, f"{key}.faults[{j}]", file, issues)) is not None]
+        criteria = _criteria(case.get("criteria"), kind, f"{key}.criteria", file, issues)
+        overrides = _merge(base_raw.get("bench_overrides") or {}, variation)
+        scenario_file = work / f"{name}.scenario.yaml"
+        _write_case_scenario(scenario_file, base, base_raw, base_path, overrides, setpoint,
+                             duration)
+        cases.append(Case(name, scenario_file, faults, criteria, budget, duration))
+    if issues:
+        raise ConfigError.from_issues(issues)
+    return TestFile(file=file, description=str(raw.get("description", "")), mode=mode,
+                    controller_command=controller.get("command"), ready_timeout=ready,
+                    cases=cases, actuator=base.actuator, output_kind=kind)
+
+
+def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in over.items():
+        out[key] = _merge(out[key], value) if isinstance(value, dict) and isinstance(
+            out.get(key), dict) else value
+    return out
+
+
+def _write_case_scenario(path: Path, base: Any, base_raw: dict[str, Any], base_path: Path,
+                         overrides: dict[str, Any], setpoint: Any, duration: float) -> None:
+    import yaml
+
+    data = {k: v for k, v in base_raw.items() if k not in ("bench_overrides", "stimulus",
+                                                            "bench", "duration")}
+    data["bench"] = str((base_path.parent / base_raw.get("bench", "../bench.yaml")).resolve())
+    data["duration"] = f"{duration} s"
+    data["stimulus"] = setpoint
+    if overrides:
+        data["bench_overrides"] = overrides
+    data["description"] = f"HIL case of {base.name}"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    load_scenario(path)
