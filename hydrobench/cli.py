@@ -17,7 +17,7 @@ from pathlib import Path
 from hydrobench.errors import HydrobenchError
 
 
-def _prepare_output(path: Path, overwrite: bool) -> None:
+def prepare_output(path: Path, overwrite: bool) -> None:
     """Make room for a bag directory at ``path``."""
     if path.exists():
         if not overwrite:
@@ -36,8 +36,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from hydrobench.simulation import run
 
     scenario = load_scenario(args.scenario)
+    if args.input:
+        from hydrobench.measured import prepare_input
+
+        scenario, run = prepare_input(scenario, args.input, args.map, supply=args.input_supply)
     out = Path(args.output)
-    _prepare_output(out, args.overwrite)
+    prepare_output(out, args.overwrite)
     actuator = scenario.actuator
     with BagWriter(out, custom_data={"hydrobench.scenario": scenario.name}) as writer:
         def sink(t_ns: int, sample, setpoint) -> None:  # noqa: ANN001
@@ -76,6 +80,10 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--overwrite", action="store_true", help="replace an existing bag")
     sim.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     sim.add_argument("--json", action="store_true", help="print a JSON summary")
+    sim.add_argument("--input", help="drive the valve command from a measurement (bag/CSV/.mat)")
+    sim.add_argument("--map", help="mapping of --input (a CSV/.mat file, or other topics)")
+    sim.add_argument("--input-supply", action="store_true",
+                     help="also impose the measurement's supply pressure")
     sim.set_defaults(func=cmd_simulate)
     for register in _extensions():
         register(sub)
@@ -84,9 +92,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _extensions():  # noqa: ANN202
     """``register(subparsers)`` functions of the command groups kept in their own modules."""
-    from hydrobench import cli_control, cli_graph, cli_valves
+    from hydrobench import cli_control, cli_data, cli_graph, cli_valves
 
-    return [cli_graph.register, cli_control.register, cli_valves.register]
+    return [cli_graph.register, cli_data.register, cli_control.register, cli_valves.register]
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,0 +1,341 @@
+"""Compare a candidate run with a reference: time alignment, common grid, error metrics.
+
+Pure numpy/scipy on ``{name: (times s, values SI)}`` dictionaries, so it serves bags,
+imported measurements and simulations alike. The candidate is shifted by one offset
+(found from the first command step, by cross-correlation of a chosen signal, or none), both
+sides are resampled linearly on one uniform grid over their overlap, and per signal::
+
+    RMSE   = sqrt(mean(e^2))                 e = candidate - reference
+    NRMSE  = RMSE / (max(y) - min(y))        y = reference
+    fit %  = 100 (1 - |e| / |y - mean(y)|)    (|.| the Euclidean norm)
+    mean offset          = mean(e)
+    steady-state offset  = mean(e) over the last ``steady_fraction`` of the overlap
+    delay  = lag of the candidate behind the reference at the cross-correlation peak
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from scipy import signal as sps
+from scipy.optimize import minimize_scalar
+
+from hydrobench.errors import HydrobenchError
+
+__all__ = [
+    'ALIGN_METHODS',
+    'Alignment',
+    'CompareError',
+    'Comparison',
+    'Metrics',
+    'align',
+    'common_grid',
+    'compare',
+    'delay',
+    'median_step',
+    'metrics',
+    'step_time',
+    'xcorr_offset',
+]
+
+ALIGN_METHODS = ('auto', 'event', 'xcorr', 'none')
+
+SeriesMap = Mapping[str, tuple[np.ndarray, np.ndarray]]
+
+
+class CompareError(HydrobenchError):
+    """Two runs cannot be compared as asked (no common signal, no overlap, no step...)."""
+
+
+@dataclass(frozen=True)
+class Alignment:
+    """How the candidate was shifted: ``offset`` (s) is added to its times."""
+
+    method: str
+    offset: float
+    signal: str | None = None
+    reference_event: float | None = None
+    candidate_event: float | None = None
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Errors of one signal on the common grid (SI units of the signal; times in s)."""
+
+    samples: int
+    rmse: float
+    nrmse: float
+    max_error: float
+    max_error_time: float
+    fit_percent: float
+    mean_offset: float
+    steady_state_offset: float
+    delay: float
+
+    def as_dict(self) -> dict[str, float | int | None]:
+        """JSON-ready values (NaN as None)."""
+        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                for k, v in asdict(self).items()}
+
+
+@dataclass
+class Comparison:
+    """Result of ``compare``: the alignment, the grid, each signal on it and its metrics."""
+
+    alignment: Alignment
+    time: np.ndarray
+    reference: dict[str, np.ndarray]
+    candidate: dict[str, np.ndarray]
+    metrics: dict[str, Metrics]
+    dt: float
+    notes: list[str] = field(default_factory=list)
+
+    def failures(self, max_nrmse: float | None) -> list[str]:
+        """Signals whose NRMSE is above ``max_nrmse`` (an undefined NRMSE never fails)."""
+        if max_nrmse is None:
+            return []
+        return [n for n, m in self.metrics.items() if math.isfinite(m.nrmse)
+                and m.nrmse > max_nrmse]
+
+    def as_dict(self) -> dict[str, object]:
+        """JSON-ready summary: alignment, grid and metrics per signal."""
+        return {
+            'alignment': asdict(self.alignment),
+            'grid': {'dt_s': self.dt, 'start_s': float(self.time[0]),
+                     'end_s': float(self.time[-1]), 'samples': len(self.time)},
+            'signals': {n: m.as_dict() for n, m in self.metrics.items()},
+            'notes': self.notes,
+        }
+
+
+def median_step(times: np.ndarray) -> float:
+    """Median sample interval of ``times`` (s); NaN for fewer than two samples."""
+    if len(times) < 2:
+        return math.nan
+    return float(np.median(np.diff(times)))
+
+
+def step_time(times: np.ndarray, values: np.ndarray, fraction: float = 0.1) -> float:
+    """Time (s) of the first step: where |v - v[0]| first reaches ``fraction`` of its maximum.
+
+    Linearly interpolated between the two samples around the crossing, so two records of
+    the same step, sampled alike, give the same instant to well within a sample.
+    """
+    if len(values) < 2:
+        raise CompareError('a step needs at least two samples')
+    dev = np.abs(values - values[0])
+    peak = float(dev.max())
+    if not math.isfinite(peak) or peak <= 1e-12 * max(1.0, abs(float(values[0]))):
+        raise CompareError('the signal never leaves its initial value: no step to align on')
+    level = fraction * peak
+    i = int(np.argmax(dev >= level))
+    if i == 0:
+        return float(times[0])
+    d0, d1 = dev[i - 1], dev[i]
+    share = (level - d0) / (d1 - d0) if d1 != d0 else 1.0
+    return float(times[i - 1] + share * (times[i] - times[i - 1]))
+
+
+def _uniform(times: np.ndarray, values: np.ndarray, dt: float) -> tuple[float, np.ndarray]:
+    """(start, values) of a record resampled on its own uniform grid of step ``dt``."""
+    n = int(math.floor((times[-1] - times[0]) / dt + 1e-9)) + 1
+    grid = times[0] + dt * np.arange(n)
+    return float(times[0]), np.interp(grid, times, values)
+
+
+def _peak_lag(a: np.ndarray, b: np.ndarray, max_lag: int | None) -> float:
+    """Lag L (samples, sub-sample refined) maximising mean a[n + L] b[n] over the overlap.
+
+    Dividing by the overlap length removes the bias of the plain sum towards lag 0.
+    """
+    a = a - a.mean()
+    b = b - b.mean()
+    if not a.any() or not b.any():
+        raise CompareError('a constant signal cannot be cross-correlated')
+    corr = sps.correlate(a, b, mode='full', method='fft')
+    lags = sps.correlation_lags(len(a), len(b), mode='full')
+    allowed = np.ones(len(lags), dtype=bool)
+    if max_lag is not None:
+        allowed &= np.abs(lags) <= max_lag
+    overlap = np.minimum(len(a), len(b) + lags) - np.maximum(0, lags)
+    allowed &= overlap >= max(2, min(len(a), len(b)) // 2)
+    if not allowed.any():
+        raise CompareError('the records overlap too little to cross-correlate')
+    corr = np.where(allowed, corr / np.maximum(overlap, 1), -np.inf)
+    lag = int(lags[int(np.argmax(corr))])
+    best = minimize_scalar(lambda x: _mismatch(a, b, x), bounds=(lag - 1.0, lag + 1.0),
+                           method='bounded', options={'xatol': 1e-3})
+    if best.success and math.isfinite(best.fun) and best.fun < _mismatch(a, b, lag):
+        return float(best.x)
+    return float(lag)
+
+
+def _mismatch(a: np.ndarray, b: np.ndarray, lag: float) -> float:
+    """Mean squared difference of a(n + lag) and b[n] over their overlap, means removed.
+
+    ``a`` is interpolated linearly at fractional lags.
+    """
+    n = np.arange(len(b), dtype=np.float64)
+    pos = n + lag
+    inside = (pos >= 0) & (pos <= len(a) - 1)
+    if inside.sum() < 2:
+        return math.inf
+    x = np.interp(pos[inside], np.arange(len(a), dtype=np.float64), a)
+    y = b[inside]
+    d = (x - x.mean()) - (y - y.mean())
+    return float(np.mean(d * d))
+
+
+def xcorr_offset(ref: tuple[np.ndarray, np.ndarray], cand: tuple[np.ndarray, np.ndarray],
+                 dt: float, max_lag: float | None = None) -> float:
+    """Offset (s) to add to the candidate's times so it best matches the reference."""
+    r0, r = _uniform(*ref, dt)
+    c0, c = _uniform(*cand, dt)
+    limit = None if max_lag is None else int(math.ceil(max_lag / dt))
+    return r0 - c0 + _peak_lag(r, c, limit) * dt
+
+
+def delay(reference: np.ndarray, candidate: np.ndarray, dt: float, max_lag: float) -> float:
+    """How much later (s) the candidate shows the reference's features (cross-correlation)."""
+    try:
+        return -_peak_lag(reference, candidate, max(1, int(round(max_lag / dt)))) * dt
+    except CompareError:
+        return math.nan
+
+
+def metrics(times: np.ndarray, reference: np.ndarray, candidate: np.ndarray, *,
+            steady_fraction: float = 0.1, max_lag: float | None = None) -> Metrics:
+    """Error metrics of ``candidate`` against ``reference`` sampled at ``times`` (uniform)."""
+    n = len(times)
+    if n == 0:
+        raise CompareError('no samples to compare')
+    err = candidate - reference
+    rmse = float(np.sqrt(np.mean(err * err)))
+    span = float(np.max(reference) - np.min(reference))
+    nrmse = rmse / span if span > 0 else math.nan
+    k = int(np.argmax(np.abs(err)))
+    spread = float(np.linalg.norm(reference - reference.mean()))
+    fit = 100.0 * (1.0 - float(np.linalg.norm(err)) / spread) if spread > 0 else math.nan
+    tail = max(1, int(math.ceil(steady_fraction * n)))
+    dt = float(times[1] - times[0]) if n > 1 else math.nan
+    if max_lag is None:
+        max_lag = 0.1 * (float(times[-1] - times[0]))
+    lag = delay(reference, candidate, dt, max_lag) if n > 2 and max_lag > 0 else math.nan
+    return Metrics(samples=n, rmse=rmse, nrmse=nrmse, max_error=float(abs(err[k])),
+                   max_error_time=float(times[k]), fit_percent=fit,
+                   mean_offset=float(np.mean(err)),
+                   steady_state_offset=float(np.mean(err[-tail:])), delay=lag)
+
+
+def align(ref: SeriesMap, cand: SeriesMap, method: str = 'auto', *, signal: str | None = None,
+          dt: float | None = None, max_lag: float | None = None, base_offset: float = 0.0,
+          event_signal: str = 'command') -> Alignment:
+    """Find the offset to add to the candidate's times ('auto', 'event', 'xcorr' or 'none').
+
+    'event' aligns the first step of ``event_signal`` (the valve command); 'auto' does so
+    when both runs have a command with a step, else applies ``base_offset`` only (which is
+    also what 'none' does: the difference of the two runs' clocks, 0 for files).
+    """
+    if method not in ALIGN_METHODS:
+        raise CompareError(f'unknown alignment {method!r} (choose {", ".join(ALIGN_METHODS)})')
+    if method == 'none':
+        return Alignment('none', base_offset)
+    if method in ('auto', 'event'):
+        name = signal or event_signal
+        missing = [side for side, runs in (('reference', ref), ('candidate', cand))
+                   if name not in runs]
+        if missing:
+            if method == 'auto':
+                return Alignment('none', base_offset)
+            raise CompareError(f'--align event needs {name} in both runs; the '
+                               f'{" and ".join(missing)} has none (try --align xcorr)')
+        try:
+            te_ref = step_time(*ref[name])
+            te_cand = step_time(*cand[name])
+        except CompareError as err:
+            if method == 'auto':
+                return Alignment('none', base_offset)
+            raise CompareError(f'--align event on {name}: {err} (try --align xcorr)') from err
+        return Alignment('event', te_ref - te_cand, name, te_ref, te_cand)
+    common = [n for n in ref if n in cand]
+    name = signal or ('command' if 'command' in common else (common[0] if common else None))
+    if name is None or name not in ref or name not in cand:
+        raise CompareError(f'--align xcorr needs a signal present in both runs, got {name!r}')
+    step = dt or max(median_step(ref[name][0]), median_step(cand[name][0]))
+    if not math.isfinite(step) or step <= 0:
+        raise CompareError(f'{name}: too few samples to cross-correlate')
+    return Alignment('xcorr', xcorr_offset(ref[name], cand[name], step, max_lag), name)
+
+
+def common_grid(ref: SeriesMap, cand: SeriesMap, names: Sequence[str], offset: float,
+                dt: float | None = None) -> np.ndarray:
+    """Uniform times (reference clock) over the overlap of every named signal of both runs."""
+    spans = []
+    for name in names:
+        tr, tc = ref[name][0], cand[name][0]
+        spans.append((float(tr[0]), float(tr[-1]), float(tc[0]) + offset,
+                      float(tc[-1]) + offset))
+    start = max(max(s[0], s[2]) for s in spans)
+    end = min(min(s[1], s[3]) for s in spans)
+    if dt is None:
+        steps = [median_step(ref[n][0]) for n in names] + [median_step(cand[n][0])
+                                                          for n in names]
+        steps = [s for s in steps if math.isfinite(s) and s > 0]
+        if not steps:
+            raise CompareError('the signals have too few samples to compare')
+        dt = max(steps)
+    if not end > start:
+        r = (min(s[0] for s in spans), max(s[1] for s in spans))
+        c = (min(s[2] for s in spans), max(s[3] for s in spans))
+        raise CompareError(
+            f'no time overlap: the reference covers {r[0]:.6g}..{r[1]:.6g} s, the candidate '
+            f'(offset {offset:.6g} s applied) {c[0]:.6g}..{c[1]:.6g} s; try --align event or '
+            '--align xcorr')
+    n = int(math.floor((end - start) / dt + 1e-9)) + 1
+    if n < 2:
+        raise CompareError(f'the overlap ({end - start:.6g} s) is shorter than one sample '
+                           f'({dt:.6g} s)')
+    return start + dt * np.arange(n)
+
+
+def compare(ref: SeriesMap, cand: SeriesMap, signals: Sequence[str] | None = None, *,
+            align_method: str = 'auto', align_signal: str | None = None,
+            dt: float | None = None, max_lag: float | None = None, base_offset: float = 0.0,
+            steady_fraction: float = 0.1, delay_max_lag: float | None = None) -> Comparison:
+    """Align ``cand`` to ``ref``, resample both on a common grid, compute the metrics."""
+    if signals is None:
+        names = [n for n in ref if n in cand]
+        if not names:
+            raise CompareError(f'the runs share no signal (reference: {", ".join(ref) or "none"};'
+                               f' candidate: {", ".join(cand) or "none"})')
+    else:
+        names = list(dict.fromkeys(signals))
+        for side, runs in (('reference', ref), ('candidate', cand)):
+            missing = [n for n in names if n not in runs]
+            if missing:
+                raise CompareError(f'the {side} has no {", ".join(missing)} (it has: '
+                                   f'{", ".join(runs) or "nothing"})')
+    for side, runs in (('reference', ref), ('candidate', cand)):
+        for n in names:
+            if len(runs[n][0]) < 2:
+                raise CompareError(f'{n} of the {side} has fewer than two samples')
+    alignment = align(ref, cand, align_method, signal=align_signal, dt=dt, max_lag=max_lag,
+                      base_offset=base_offset)
+    grid = common_grid(ref, cand, names, alignment.offset, dt)
+    step = float(grid[1] - grid[0])
+    notes = []
+    if align_method == 'auto' and alignment.method == 'none':
+        notes.append('no command step in both runs: not aligned (use --align xcorr to search)')
+    out_ref: dict[str, np.ndarray] = {}
+    out_cand: dict[str, np.ndarray] = {}
+    result: dict[str, Metrics] = {}
+    for n in names:
+        y = np.interp(grid, *ref[n])
+        yhat = np.interp(grid - alignment.offset, *cand[n])
+        out_ref[n], out_cand[n] = y, yhat
+        result[n] = metrics(grid, y, yhat, steady_fraction=steady_fraction,
+                            max_lag=delay_max_lag)
+    return Comparison(alignment, grid, out_ref, out_cand, result, step, notes)
