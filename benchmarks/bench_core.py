@@ -84,6 +84,7 @@ def main() -> int:
     from hydrobench.model import layout as L
     from hydrobench.model.bench import bench_rhs
     from hydrobench.simulation import make_plant, run
+    from hydrobench.solver.rosenbrock import reference_atol
 
     scenario = load_scenario(SCENARIO)
     sim_seconds = scenario.duration
@@ -109,7 +110,7 @@ def main() -> int:
         bench_rhs(y, u, params, edges, dy, out)
         return dy
 
-    atol_ref = np.r_[1e-8, 1e-8, 1e-3, 1e-3, 1e-7, 1e-5, 1e-12, 1e-3, 1e-11, np.full(9, 1e-12)]
+    atol_ref = reference_atol()
     reference = integrate_piecewise(compiled, y0, "Radau", 1e-9, atol_ref)
 
     pure_rhs = pure_python_rhs()

@@ -18,7 +18,7 @@ from hydrobench.model.bench import bench_rhs
 from hydrobench.model.params import pack
 from hydrobench.model.valve import SPOOL_LIMIT_V
 from hydrobench.solver import Integrator
-from hydrobench.solver.rosenbrock import _is_active
+from hydrobench.solver.rosenbrock import OK, _is_active, advance_fixed
 
 
 @dataclass(frozen=True)
@@ -94,6 +94,10 @@ class Plant:
     def settle(self, command: float) -> None:
         """Start at rest under ``command``: the dynamic states (all but the position)
         solved for zero rate with a root finder; a leaking valve may leave a creep speed.
+
+        With placed components (states from X_PRV on) the root finder starts from a
+        march to rest (:meth:`_march_to_rest`); where a valve rests on its stop and the
+        root finder cannot converge, the marched state is kept.
         """
         p = self.params
         free = [j for j in range(L.N_DYN) if j != L.X and _is_active(j, p)]
@@ -101,7 +105,8 @@ class Plant:
         y[L.U] = self._spool_input(command)
         dy = np.empty(L.N_STATE)
         out = np.empty(L.N_OUT)
-        scale = np.array([1e-2, 1e-2, 1e6, 1e6, 1.0, 1.0, 1e-5, 1e6, 1e-4])[free]
+        scale = np.array([1e-2, 1e-2, 1e6, 1e6, 1.0, 1.0, 1e-5, 1e6, 1e-4, 1e-4, 1e-4, 1e6,
+                          1e-4, 1e6, 1e-4])[free]
 
         def residual(z: np.ndarray) -> np.ndarray:
             y[free] = z * scale
@@ -112,12 +117,35 @@ class Plant:
             return rate / scale
 
         start = y[free] / scale
+        placed = bool(free) and free[-1] >= L.X_PRV
+        if placed:
+            start = self._march_to_rest(y, free, scale)
         sol = root(residual, start, method="hybr")
-        if not sol.success:
+        if sol.success:
+            y[free] = sol.x * scale
+        elif placed:
+            y[free] = start * scale
+        else:
             raise HydrobenchError(f"could not find the bench's rest state: {sol.message}")
-        y[free] = sol.x * scale
         self.integrator.state[:] = y
         self.command = float(command)
+
+    def _march_to_rest(self, y: np.ndarray, free: list[int], scale: np.ndarray) -> np.ndarray:
+        """A start for the root finder with placed components: 2 s of the bench's own
+        fixed-step integrator with the piston held (its mass made huge, v = 0). The
+        valves' openings rest on stops where the rate is not smooth, which a Newton start
+        far away does not cross; the root finder then polishes the marched state.
+        """
+        held = self.params.copy()
+        held[L.MASS if held[L.ACTUATOR] == 0.0 else L.INERTIA] = 1e12
+        z = y.copy()
+        z[L.V] = 0.0
+        out = np.empty(L.N_OUT)
+        status, _, _ = advance_fixed(z, 0.0, 2.0, 2e-4, z[L.U], held, self.integrator.edges,
+                                     out)
+        if status != OK:
+            return y[free] / scale
+        return z[free] / scale
 
     def advance(self, t_end: float, command: float) -> None:
         """Integrate to ``t_end`` s holding ``command`` (V; m/s in the friction test)."""

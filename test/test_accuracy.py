@@ -16,6 +16,7 @@ from hydrobench.config.scenario import load_scenario
 from hydrobench.model import layout as L
 from hydrobench.model.bench import bench_rhs
 from hydrobench.simulation import make_plant, run
+from hydrobench.solver.rosenbrock import reference_atol
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "config" / "scenarios"
 
@@ -36,7 +37,7 @@ def reference() -> tuple[np.ndarray, np.ndarray]:
     grid = np.round(np.arange(0, 6001) * 1e-3, 9)
     pieces = [(0.0, 2.923, 0.0), (2.923, 4.117, -2.0), (4.117, 6.0, 0.0)]
     y = plant.state.copy()
-    atol = np.r_[1e-8, 1e-8, 1e-3, 1e-3, 1e-7, 1e-5, 1e-12, 1e-3, 1e-11, np.full(9, 1e-12)]
+    atol = reference_atol()
     rows = []
     for start, end, u in pieces:
         inside = grid[(grid >= start) & (grid <= end)]

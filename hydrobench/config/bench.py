@@ -7,7 +7,139 @@ and gauges read them) except ``fluid.min_pressure`` and
 
 from __future__ import annotations
 
-from hydrobench.config.schema import Check, Field, Section, greater_than, less_than
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from hydrobench.config.errors import ConfigError
+from hydrobench.config.loader import load_yaml
+from hydrobench.config.schema import (
+    MISSING,
+    Check,
+    Field,
+    Section,
+    _BadValueError,
+    greater_than,
+    less_than,
+)
+from hydrobench.config.units import UnitError, describe_value
+
+COMPONENT_KINDS = ("relief_spool", "relief_poppet", "accumulator", "counterbalance",
+                   "flow_control")
+"""The chapter-2 components a bench file can place (see :func:`component_values`)."""
+
+
+def _component_spec(kind: str) -> tuple[str, str, Mapping[str, Any]]:
+    """(shipped file name, section, {key: Param}) of a placeable component."""
+    from hydrobench.circuits import accumulator, counterbalance, flow_control_2way, relief_valve
+
+    if kind == "relief_spool":
+        return "relief_valve_spool", "valve", relief_valve.SPECS[relief_valve.SPOOL]["valve"]
+    if kind == "relief_poppet":
+        return "relief_valve_poppet", "valve", relief_valve.SPECS[relief_valve.POPPET]["valve"]
+    if kind == "accumulator":
+        return "accumulator", "accumulator", accumulator.SPEC["accumulator"]
+    if kind == "counterbalance":
+        return "counterbalance_valve", "valve", counterbalance.SPEC["valve"]
+    if kind == "flow_control":
+        return "flow_control_valve_2way", "valve", flow_control_2way.SPEC["valve"]
+    raise ValueError(f"unknown component kind {kind!r}")
+
+
+def component_values(kind: str, given: str | Mapping[str, Any] | None) -> dict[str, Any]:
+    """SI values of a placed component's section (``kind`` of COMPONENT_KINDS).
+
+    ``given`` is a component file name (``config/components/<name>.yaml``), a path to a
+    component file, an inline mapping of the section's keys, or None for the shipped
+    file. Raises ValueError with the file, the key and the problem.
+    """
+    from hydrobench.circuits.parameters import _convert
+
+    name, section, params = _component_spec(kind)
+    raw, where = _raw_section(name if given is None else given, section)
+    problems = [f"{where}{key}: unknown parameter" for key in raw if key not in params]
+    values: dict[str, Any] = {}
+    for key, param in params.items():
+        if raw.get(key) is None:
+            if param.optional:
+                values[key] = None
+            else:
+                problems.append(f"{where}{key}: missing")
+            continue
+        try:
+            values[key] = _convert(raw[key], param)
+        except UnitError as exc:
+            problems.append(f"{where}{key}: {exc}")
+    if problems:
+        raise ValueError("; ".join(problems))
+    return values
+
+
+def relief_kind(given: str | Mapping[str, Any]) -> str:
+    """'relief_poppet' for parameters with a seat_diameter, else 'relief_spool'."""
+    raw, _ = _raw_section(given, "valve")
+    return "relief_poppet" if "seat_diameter" in raw else "relief_spool"
+
+
+def _raw_section(given: str | Mapping[str, Any], section: str) -> tuple[Mapping[str, Any], str]:
+    """(raw mapping, message prefix) of a component file's ``section`` or an inline mapping."""
+    from hydrobench.circuits.parameters import COMPONENTS_DIR
+
+    if isinstance(given, str):
+        path = Path(given)
+        if path.suffix not in (".yaml", ".yml"):
+            path = COMPONENTS_DIR / f"{given}.yaml"
+        if not path.is_file():
+            raise ValueError(f"no component file {path}")
+        try:
+            data = load_yaml(str(path))
+        except ConfigError as exc:
+            raise ValueError(str(exc)) from None
+        raw = data.get(section) if isinstance(data, Mapping) else None
+        where = f"{path}: {section}."
+        if not isinstance(raw, Mapping):
+            raise ValueError(f"{path} has no '{section}' section")
+        return raw, where
+    return given, ""
+
+
+class ComponentField(Field):
+    """A placed component's parameters: a component file name, a path or an inline mapping.
+
+    Validated against the component's parameter spec (``component``, a COMPONENT_KINDS
+    entry) when the bench file is read; the field's value is the raw text or mapping,
+    which :func:`component_values` turns into SI values.
+    """
+
+    def __init__(self, component: str, default: Any = MISSING, **kwargs: Any) -> None:
+        object.__setattr__(self, "component", "")
+        super().__init__("string", default, **kwargs)
+        object.__setattr__(self, "component", component)
+
+    def expects(self) -> str:
+        """What a valid value looks like."""
+        return "a component file name (config/components) or a mapping of its values"
+
+    def _convert(self, value: Any) -> Any:
+        if isinstance(value, Mapping):
+            value = dict(value)
+        elif not isinstance(value, str) or not value:
+            raise _BadValueError(f"expected {self.expects()}, got {describe_value(value)}")
+        if self.component:
+            try:
+                kind = relief_kind(value) if self.component == "relief" else self.component
+                component_values(kind, value)
+            except ValueError as exc:
+                raise _BadValueError(str(exc)) from None
+        return value
+
+
+def _relief_matches(section: dict[str, Any]) -> bool:
+    """A relief valve's parameters fit its model (spool or poppet)."""
+    if section["model"] == "static" or section["parameters"] is None:
+        return True
+    return relief_kind(section["parameters"]) == f"relief_{section['model']}"
+
 
 FLUID = Section({
     "bulk_modulus": Field("pressure", "1.0 GPa", unit="bar", min=0, min_exclusive=True,
@@ -162,6 +294,28 @@ SUPPLY = Section({
         "full_flow": Field("flow", unit="l/min", min=0, min_exclusive=True,
                            doc="default: the pump's delivery"),
     }, checks=(greater_than("full_flow_pressure", "cracking_pressure"),)),
+    "relief_valve": Section({
+        "model": Field("choice", "static", choices=("static", "spool", "poppet"),
+                       doc="static: the linear relief curve of supply.relief; spool or "
+                           "poppet: the dynamic chapter models with their opening as a state",
+                       source="the slides' static curve; chapter Eq. 2.61-2.74 (spool), "
+                              "Eq. 2.31, 2.37-2.60 (poppet)"),
+        "parameters": ComponentField(
+            "relief", doc="component file name (config/components) or inline values of its "
+                    "'valve' section; default relief_valve_spool / relief_valve_poppet"),
+    }, checks=(Check(_relief_matches, "parameters",
+                     "are a spool valve's (spool_diameter ...) or a poppet valve's "
+                     "(seat_diameter ...) that does not fit the chosen model",
+                     ("model",)),)),
+    "accumulator": Section({
+        "parameters": ComponentField(
+            "accumulator", "accumulator",
+            doc="component file name or inline values of its 'accumulator' section",
+            source="config/components/accumulator.yaml (chapter Eq. 2.120-2.124)"),
+        "initial_oil_volume": Field("volume", unit="l", min=0,
+                                    doc="oil in the accumulator at t = 0; default: "
+                                        "charged to the initial supply pressure"),
+    }, optional=True, doc="bladder accumulator on the pump line (Eq. 2.120-2.124)"),
     "pressure_control": Section({
         "set_pressure": Field("pressure", 100, unit="bar", min=0, min_exclusive=True),
         "gain": Field("number", 4.0e-10, min=0, min_exclusive=True,
@@ -173,6 +327,38 @@ SUPPLY = Section({
         "dynamics": Field("choice", "first_order", choices=("first_order", "integrator")),
     }),
 })
+
+_COUNTERBALANCE = Section({
+    "parameters": ComponentField(
+        "counterbalance", "counterbalance_valve",
+        doc="component file name or inline values of its 'valve' section",
+        source="config/components/counterbalance_valve.yaml (chapter Eq. 2.105-2.109)"),
+}, optional=True, doc="counterbalance valve; its pilot is the opposite line's pressure")
+
+_FLOW_CONTROL = Section({
+    "parameters": ComponentField(
+        "flow_control", "flow_control_valve_2way",
+        doc="component file name or inline values of its 'valve' section (throttle_area "
+            "sets the flow)",
+        source="config/components/flow_control_valve_2way.yaml (chapter Eq. 2.88-2.100)"),
+    "orientation": Field("choice", "meter_in", choices=("meter_in", "meter_out"),
+                         doc="meter_in: inlet at the directional valve; meter_out: inlet at "
+                             "the cylinder", source="meter-in, as the chapter's Fig. 63"),
+}, optional=True, doc="2-way flow control valve with pressure compensator")
+
+_LINE = Section({
+    "counterbalance": _COUNTERBALANCE,
+    "flow_control": _FLOW_CONTROL,
+    "line_volume": Field("volume", 0.05, unit="l", min=0, min_exclusive=True,
+                         doc="hose between the directional valve's port and the component "
+                             "(its own pressure node, Eq. 2.23)",
+                         source="1 m of 8 mm bore hose, typical"),
+}, checks=(Check(lambda c: c["counterbalance"] is None or c["flow_control"] is None,
+                 "flow_control", "only one component per line (counterbalance or "
+                                 "flow_control)", ("counterbalance",)),))
+
+LINES = Section({"a": _LINE, "b": _LINE},
+                doc="components between the directional valve's ports and the cylinder")
 
 SOLVER = Section({
     "method": Field("choice", "fixed", choices=("fixed", "adaptive"),
@@ -194,7 +380,16 @@ BENCH = Section({
     "friction": FRICTION,
     "motor": MOTOR,
     "supply": SUPPLY,
+    "lines": LINES,
     "solver": SOLVER,
 }, checks=(Check(lambda c: c["supply"]["type"] != "pump"
                  or c["supply"]["relief"]["cracking_pressure"] > 0.0,
-                 "supply.relief.cracking_pressure", "must be above 0 bar with a pump"),))
+                 "supply.relief.cracking_pressure", "must be above 0 bar with a pump"),
+           Check(lambda c: c["supply"]["type"] != "ideal"
+                 or c["supply"]["relief_valve"]["model"] == "static",
+                 "supply.relief_valve.model", "needs supply.type pump or "
+                                              "pressure_controlled (an ideal source has no "
+                                              "relief valve)"),
+           Check(lambda c: c["supply"]["type"] != "ideal" or c["supply"]["accumulator"] is None,
+                 "supply.accumulator", "needs supply.type pump or pressure_controlled (an "
+                                       "ideal source holds its pressure)")))

@@ -5,12 +5,18 @@ circuit, composed of the component kernels; :func:`project` applies the hard
 boundaries (end stops, spool limit, p >= p_min, pump delivery limits) after an
 integrator step. Both are compiled; parameters come packed by
 :mod:`hydrobench.model.params`.
+
+Placed chapter-2 components (off by default, see :mod:`hydrobench.model.placed`): a
+dynamic relief valve on the supply, a bladder accumulator on the pump line
+(Eq. 2.120-2.124, its flow leaves the supply line's Eq. 2.23), and per cylinder line a
+counterbalance or 2-way flow control valve behind a line node of its own (Eq. 2.23).
 """
 
 from __future__ import annotations
 
 from hydrobench.model import layout as L
 from hydrobench.model._jit import kernel
+from hydrobench.model.components import accumulator as acc
 from hydrobench.model.cylinder import (
     acceleration,
     chamber_volumes,
@@ -19,6 +25,7 @@ from hydrobench.model.cylinder import (
 )
 from hydrobench.model.friction import LUGRE, lugre, stribeck_force
 from hydrobench.model.motor import motor_flow, motor_torque
+from hydrobench.model.placed import line_component, line_max_opening, relief, relief_max_opening
 from hydrobench.model.supply import (
     IDEAL,
     PRESSURE_CONTROLLED,
@@ -65,7 +72,19 @@ def bench_rhs(y, u_in: float, p, edges, dy, out) -> None:
     dy[L.U] = du
     dy[L.DU] = ddu
 
-    q_a, q_b, q_p, q_t = valve_flows(spool, p_s, p_a, p_b, p_tank, edges, p[L.DP0])
+    kind_a = int(p[L.LINE_A + L.LINE_KIND]) if drive == L.DRIVE_VALVE else L.LINE_NONE
+    kind_b = int(p[L.LINE_B + L.LINE_KIND]) if drive == L.DRIVE_VALVE else L.LINE_NONE
+    port_a = y[L.PNA] if kind_a != L.LINE_NONE else p_a
+    port_b = y[L.PNB] if kind_b != L.LINE_NONE else p_b
+    q_a, q_b, q_p, q_t = valve_flows(spool, p_s, port_a, port_b, p_tank, edges, p[L.DP0])
+    line_a = q_a
+    line_b = q_b
+    dxa = 0.0
+    dxb = 0.0
+    if kind_a != L.LINE_NONE:
+        line_a, dxa = line_component(L.LINE_A, y[L.XCA], port_a, p_a, port_b, p_tank, p)
+    if kind_b != L.LINE_NONE:
+        line_b, dxb = line_component(L.LINE_B, y[L.XCB], port_b, p_b, port_a, p_tank, p)
 
     dz = 0.0
     if p[L.ACTUATOR] == 0.0:
@@ -74,8 +93,8 @@ def bench_rhs(y, u_in: float, p, edges, dy, out) -> None:
         leak = p[L.CYL_LEAK] * (p_a - p_b)
         rate_va = p[L.AREA_A] * v
         rate_vb = -p[L.AREA_B] * v
-        into_a = q_a - leak
-        into_b = q_b + leak
+        into_a = line_a - leak
+        into_b = line_b + leak
         effort = hydraulic_force(p_a, p_b, p[L.P_ATM], p[L.AREA_A], p[L.AREA_B])
         fc = p[L.FC] + p[L.FC_PRESSURE] * (p_a + p_b - 2.0 * p[L.P_ATM])
         if p[L.FRICTION_MODEL] == LUGRE:
@@ -91,8 +110,8 @@ def bench_rhs(y, u_in: float, p, edges, dy, out) -> None:
         leak = p[L.MOTOR_LEAK] * (p_a - p_b)
         rate_va = 0.0
         rate_vb = 0.0
-        into_a = q_a - q_m - leak
-        into_b = q_b + q_m + leak
+        into_a = line_a - q_m - leak
+        into_b = line_b + q_m + leak
         effort = motor_torque(p_a, p_b, p[L.DISPLACEMENT], p[L.ETA_HM])
         friction = p[L.ROT_VISCOUS] * v
         accel = (effort - friction - p[L.LOAD_TORQUE]) / p[L.INERTIA]
@@ -107,10 +126,23 @@ def bench_rhs(y, u_in: float, p, edges, dy, out) -> None:
         dy[L.V] = 0.0
         dy[L.PA] = 0.0
         dy[L.PB] = 0.0
+    dy[L.PNA] = 0.0
+    dy[L.PNB] = 0.0
+    dy[L.XCA] = dxa
+    dy[L.XCB] = dxb
+    if kind_a != L.LINE_NONE:
+        dy[L.PNA] = pressure_rate_bounded(beta, p[L.LINE_A + L.LINE_VOLUME], q_a - line_a, 0.0,
+                                          port_a, p_min)
+    if kind_b != L.LINE_NONE:
+        dy[L.PNB] = pressure_rate_bounded(beta, p[L.LINE_B + L.LINE_VOLUME], q_b - line_b, 0.0,
+                                          port_b, p_min)
 
     mode = int(p[L.SUPPLY_MODE])
     q_pump = 0.0
     q_prv = 0.0
+    q_acc = 0.0
+    dy[L.X_PRV] = 0.0
+    dy[L.V_ACC] = 0.0
     if mode == IDEAL:
         dy[L.PS] = 0.0
         dy[L.QPC] = 0.0
@@ -123,9 +155,18 @@ def bench_rhs(y, u_in: float, p, edges, dy, out) -> None:
         else:
             q_pump = p[L.PUMP_FLOW]
             dy[L.QPC] = 0.0
-        q_prv = relief_flow(p_s, p[L.PRV_CRACK], p[L.PRV_GAIN])
-        dy[L.PS] = pressure_rate_bounded(beta, p[L.LINE_V_S], q_pump - q_p - q_prv, 0.0, p_s,
-                                         p_min)
+        prv_model = int(p[L.PRV_MODEL])
+        if prv_model == L.PRV_STATIC:
+            q_prv = relief_flow(p_s, p[L.PRV_CRACK], p[L.PRV_GAIN])
+        else:
+            q_prv, dy[L.X_PRV] = relief(prv_model, y[L.X_PRV], p_s - p_tank, p)
+        net = q_pump - q_p - q_prv
+        if p[L.ACC_ON] != 0.0:
+            q_acc = acc.flow(p_s - p[L.P_ATM], y[L.V_ACC],
+                             p[L.ACC_BLOCK:L.ACC_BLOCK + L.ACC_SIZE])
+            dy[L.V_ACC] = q_acc
+            net -= q_acc
+        dy[L.PS] = pressure_rate_bounded(beta, p[L.LINE_V_S], net, 0.0, p_s, p_min)
 
     power = effort * v
     dy[L.INT_QP] = q_p
@@ -133,6 +174,10 @@ def bench_rhs(y, u_in: float, p, edges, dy, out) -> None:
     dy[L.INT_LEAK] = leak
     dy[L.INT_COMP_A] = v_a / beta * dy[L.PA]
     dy[L.INT_COMP_B] = v_b / beta * dy[L.PB]
+    if kind_a != L.LINE_NONE:
+        dy[L.INT_COMP_A] += p[L.LINE_A + L.LINE_VOLUME] / beta * dy[L.PNA]
+    if kind_b != L.LINE_NONE:
+        dy[L.INT_COMP_B] += p[L.LINE_B + L.LINE_VOLUME] / beta * dy[L.PNB]
     dy[L.INT_COMP_S] = p[L.LINE_V_S] / beta * dy[L.PS] if mode != IDEAL else 0.0
     dy[L.INT_PUMP] = q_pump
     dy[L.INT_PRV] = q_prv
@@ -148,6 +193,9 @@ def bench_rhs(y, u_in: float, p, edges, dy, out) -> None:
     out[L.OUT_PUMP] = q_pump
     out[L.OUT_PRV] = q_prv
     out[L.OUT_LEAK] = leak
+    out[L.OUT_ACC] = q_acc
+    out[L.OUT_LINE_A] = line_a
+    out[L.OUT_LINE_B] = line_b
 
 
 @kernel
@@ -175,6 +223,18 @@ def project(y, p) -> None:
     _floor_pressure(y, L.PB, L.INT_COMP_B, v_b, beta, p[L.P_MIN])
     if p[L.SUPPLY_MODE] != IDEAL:
         _floor_pressure(y, L.PS, L.INT_COMP_S, p[L.LINE_V_S], beta, p[L.P_MIN])
+        model = int(p[L.PRV_MODEL])
+        if model != L.PRV_STATIC:
+            y[L.X_PRV] = min(max(y[L.X_PRV], 0.0), relief_max_opening(model, p))
+        if p[L.ACC_ON] != 0.0 and y[L.V_ACC] < 0.0:
+            y[L.INT_COMP_S] += y[L.V_ACC]
+            y[L.V_ACC] = 0.0
+    if p[L.DRIVE] == L.DRIVE_VALVE:
+        for base, node, opening, comp in ((L.LINE_A, L.PNA, L.XCA, L.INT_COMP_A),
+                                          (L.LINE_B, L.PNB, L.XCB, L.INT_COMP_B)):
+            if p[base + L.LINE_KIND] != L.LINE_NONE:
+                _floor_pressure(y, node, comp, p[base + L.LINE_VOLUME], beta, p[L.P_MIN])
+                y[opening] = min(max(y[opening], 0.0), line_max_opening(base, p))
     if p[L.SUPPLY_MODE] == PRESSURE_CONTROLLED:
         y[L.QPC] = min(max(y[L.QPC], 0.0), p[L.PC_QMAX])
     if y[L.U] > SPOOL_LIMIT_V:

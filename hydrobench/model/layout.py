@@ -58,7 +58,31 @@ DRIVE = 46        # 0 actuator driven by the valve, 1 ports held (valve test),
 P_A_FIXED = 47    # Pa abs, port A pressure of the valve test
 P_B_FIXED = 48    # Pa abs
 SPOOL_STUCK = 49  # 1: the spool stays where it is (fault injection)
-N_PARAMS = 50
+PRV_MODEL = 50    # relief valve: PRV_STATIC, PRV_SPOOL or PRV_POPPET
+PRV_BLOCK = 51    # the dynamic relief valve's own vector (relief_spool / relief_poppet)
+PRV_SIZE = 14     # room for the larger of the two vectors
+ACC_ON = 65       # 1: bladder accumulator on the pump line
+ACC_BLOCK = 66    # the accumulator's own vector (components.accumulator)
+ACC_SIZE = 6
+LINE_A = 72       # first parameter of line A's component (see LINE_* offsets)
+LINE_B = 91       # first parameter of line B's component
+N_PARAMS = 110
+
+# offsets inside a line block (LINE_A + ..., LINE_B + ...)
+LINE_KIND = 0       # LINE_NONE, LINE_COUNTERBALANCE or LINE_FLOW_CONTROL
+LINE_VOLUME = 1     # m^3, hose between the directional valve and the component
+LINE_THROTTLE = 2   # m^2, throttle area At of the flow control valve
+LINE_METER_OUT = 3  # 1: flow control inlet at the cylinder (meter-out), 0: at the valve
+LINE_COMP = 4       # the component's own vector (counterbalance / flow_control_2way)
+LINE_COMP_SIZE = 15
+LINE_SIZE = 19
+
+PRV_STATIC = 0
+PRV_SPOOL = 1
+PRV_POPPET = 2
+LINE_NONE = 0
+LINE_COUNTERBALANCE = 1
+LINE_FLOW_CONTROL = 2
 
 DRIVE_VALVE = 0
 DRIVE_PORTS_HELD = 1
@@ -74,17 +98,28 @@ DU = 5       # spool velocity, V/s (second-order spool only)
 Z = 6        # LuGre bristle deflection, m
 PS = 7       # supply pressure, Pa abs
 QPC = 8      # pressure-controlled pump delivery, m^3/s
-N_DYN = 9    # states that feed back; the rest are running integrals
-INT_QP = 9       # integral of the valve's P-port flow, m^3
-INT_QT = 10      # integral of the valve's T-port flow, m^3
-INT_LEAK = 11    # integral of the actuator's internal leakage A -> B, m^3
-INT_COMP_A = 12  # integral of V_A/Be dpA (oil stored by compression), m^3
-INT_COMP_B = 13  # integral of V_B/Be dpB, m^3
-INT_COMP_S = 14  # integral of V_S/Be dpS, m^3
-INT_PUMP = 15    # integral of the pump delivery, m^3
-INT_PRV = 16     # integral of the relief-valve flow, m^3
-INT_WORK = 17    # integral of the actuator's mechanical power, J
-N_STATE = 18
+X_PRV = 9    # opening of the dynamic relief valve's spool or poppet, m
+V_ACC = 10   # oil volume in the accumulator, m^3
+PNA = 11     # line node A pressure (valve port A, upstream of line A's component), Pa abs
+XCA = 12     # opening of line A's component, m
+PNB = 13     # line node B pressure, Pa abs
+XCB = 14     # opening of line B's component, m
+N_DYN = 15   # states that feed back; the rest are running integrals
+N_ERR_NORM = 9  # divisor of the adaptive RMS error norm: the bench's own dynamic
+                # states (placed components' states add to the sum, not the count)
+INT_QP = 15      # integral of the valve's P-port flow, m^3
+INT_QT = 16      # integral of the valve's T-port flow, m^3
+INT_LEAK = 17    # integral of the actuator's internal leakage A -> B, m^3
+INT_COMP_A = 18  # integral of V_A/Be dpA (+ V_lineA/Be dpNA), oil stored by compression, m^3
+INT_COMP_B = 19  # integral of V_B/Be dpB (+ V_lineB/Be dpNB), m^3
+INT_COMP_S = 20  # integral of V_S/Be dpS, m^3
+INT_PUMP = 21    # integral of the pump delivery, m^3
+INT_PRV = 22     # integral of the relief-valve flow, m^3
+INT_WORK = 23    # integral of the actuator's mechanical power, J
+N_STATE = 24
+
+LINE_NODE = (PNA, PNB)
+LINE_OPENING = (XCA, XCB)
 
 # --- algebraic outputs of the last right-hand-side evaluation ----------------
 OUT_QA = 0          # valve flow into line A, m^3/s
@@ -97,10 +132,14 @@ OUT_POWER = 6       # mechanical power W
 OUT_PUMP = 7        # pump delivery m^3/s
 OUT_PRV = 8         # relief-valve flow m^3/s
 OUT_LEAK = 9        # internal leakage m^3/s
-N_OUT = 10
+OUT_ACC = 10        # flow into the accumulator m^3/s
+OUT_LINE_A = 11     # flow through line A's component into chamber A, m^3/s
+OUT_LINE_B = 12     # flow through line B's component into chamber B, m^3/s
+N_OUT = 13
 
 STATE_NAMES = (
     "x", "v", "p_a", "p_b", "spool", "spool_rate", "bristle", "p_supply", "pump_flow",
-    "int_qp", "int_qt", "int_leak", "int_comp_a", "int_comp_b", "int_comp_s", "int_pump",
-    "int_prv", "work",
+    "relief_opening", "acc_oil_volume", "p_line_a", "line_a_opening", "p_line_b",
+    "line_b_opening", "int_qp", "int_qt", "int_leak", "int_comp_a", "int_comp_b",
+    "int_comp_s", "int_pump", "int_prv", "work",
 )

@@ -56,6 +56,12 @@ def difference_scales():
     s[L.Z] = 1e-6
     s[L.PS] = 1e5
     s[L.QPC] = 1e-5
+    s[L.X_PRV] = 1e-4
+    s[L.V_ACC] = 1e-4
+    s[L.PNA] = 1e5
+    s[L.XCA] = 1e-4
+    s[L.PNB] = 1e5
+    s[L.XCB] = 1e-4
     return s
 
 
@@ -72,20 +78,38 @@ def _is_active(j: int, p) -> bool:
         return p[L.SUPPLY_MODE] == 2.0
     if j in (L.V, L.PA, L.PB):
         return p[L.DRIVE] == 0.0
+    if j == L.X_PRV:
+        return p[L.SUPPLY_MODE] != 0.0 and p[L.PRV_MODEL] != 0.0
+    if j == L.V_ACC:
+        return p[L.SUPPLY_MODE] != 0.0 and p[L.ACC_ON] != 0.0
+    if j in (L.PNA, L.XCA):
+        return p[L.DRIVE] == 0.0 and p[L.LINE_A + L.LINE_KIND] != 0.0
+    if j in (L.PNB, L.XCB):
+        return p[L.DRIVE] == 0.0 and p[L.LINE_B + L.LINE_KIND] != 0.0
     return True
 
 
 @kernel
-def jacobian(y, u_in: float, p, edges, f0, jac, scales) -> None:
-    """Forward-difference Jacobian df/dy over the dynamic columns; f0 = f(y) on return."""
+def active_states(p):
+    """Indices of the dynamic states the configured bench changes (``_is_active``)."""
+    idx = np.empty(L.N_DYN, dtype=np.int64)
+    m = 0
+    for j in range(L.N_DYN):
+        if _is_active(j, p):
+            idx[m] = j
+            m += 1
+    return idx[:m]
+
+
+@kernel
+def jacobian(y, u_in: float, p, edges, f0, jac, scales, active) -> None:
+    """Forward-difference Jacobian df/dy over the active dynamic columns (``active``, of
+    :func:`active_states`); f0 = f(y) on return. Inactive columns are not touched: they
+    are zero and no stage reads them."""
     out = np.empty(L.N_OUT)
     f1 = np.empty(L.N_STATE)
     bench_rhs(y, u_in, p, edges, f0, out)
-    for j in range(L.N_DYN):
-        if not _is_active(j, p):
-            for i in range(L.N_STATE):
-                jac[i, j] = 0.0
-            continue
+    for j in active:
         keep = y[j]
         delta = 1e-7 * max(abs(keep), scales[j])
         y[j] = keep + delta
@@ -148,25 +172,40 @@ def lu_solve(a, piv, b) -> None:
 
 
 @kernel
-def _factor_w(jac, gh: float, w, piv) -> bool:
-    """Factorise M = I - g h J over the dynamic block (W = M / (g h))."""
-    for i in range(L.N_DYN):
-        for j in range(L.N_DYN):
-            w[i, j] = -gh * jac[i, j]
-        w[i, i] += 1.0
-    return lu_factor(w, piv)
+def _factor_w(jac, gh: float, w, piv, active) -> bool:
+    """Factorise M = I - g h J over the active dynamic states (W = M / (g h)).
+
+    An inactive state's row and column of M are those of the identity (its rate and
+    its Jacobian column are zero), so leaving them out changes no other entry of the
+    factors; it only saves the work of a larger matrix.
+    """
+    m = active.size
+    for a in range(m):
+        for b in range(m):
+            w[a, b] = -gh * jac[active[a], active[b]]
+        w[a, a] += 1.0
+    return lu_factor(w[:m, :m], piv[:m])
 
 
 @kernel
-def _stage(w, piv, jac, gh: float, rhs, u) -> None:
-    """u = W^-1 rhs = g h M^-1 rhs; the integrals' rows by their Jacobian rows."""
+def _stage(w, piv, jac, gh: float, rhs, u, active, z) -> None:
+    """u = W^-1 rhs = g h M^-1 rhs; the integrals' rows by their Jacobian rows.
+
+    ``z`` (N_DYN) is scratch for the active states' block; an inactive state's row of
+    M is the identity row, so its u is g h rhs.
+    """
+    m = active.size
     for i in range(L.N_DYN):
         u[i] = gh * rhs[i]
-    lu_solve(w, piv, u[: L.N_DYN])
+    for a in range(m):
+        z[a] = u[active[a]]
+    lu_solve(w[:m, :m], piv[:m], z[:m])
+    for a in range(m):
+        u[active[a]] = z[a]
     for i in range(L.N_DYN, L.N_STATE):
         s = rhs[i]
-        for j in range(L.N_DYN):
-            s += jac[i, j] * u[j]
+        for a in range(m):
+            s += jac[i, active[a]] * u[active[a]]
         u[i] = gh * s
 
 
@@ -177,19 +216,20 @@ def _health(y) -> int:
         if not math.isfinite(y[i]):
             return NOT_FINITE
     if (abs(y[L.PA]) > PRESSURE_RUNAWAY_PA or abs(y[L.PB]) > PRESSURE_RUNAWAY_PA
-            or abs(y[L.PS]) > PRESSURE_RUNAWAY_PA or abs(y[L.V]) > VELOCITY_RUNAWAY):
+            or abs(y[L.PS]) > PRESSURE_RUNAWAY_PA or abs(y[L.V]) > VELOCITY_RUNAWAY
+            or abs(y[L.PNA]) > PRESSURE_RUNAWAY_PA or abs(y[L.PNB]) > PRESSURE_RUNAWAY_PA):
         return RUNAWAY
     return OK
 
 
 @kernel
 def rodas3_step(y, h: float, u_in: float, p, edges, scales, work, jac, w, piv, out,
-                y_new) -> bool:
+                y_new, active) -> bool:
     """One RODAS3 step of length h from y into y_new; work[3] = error estimate u4.
 
-    ``work`` (7, N_STATE), ``jac`` (N_STATE, N_DYN), ``w`` (N_DYN, N_DYN), ``piv``
-    and ``out`` are scratch arrays. Returns False when the iteration matrix is
-    singular.
+    ``work`` (8, N_STATE), ``jac`` (N_STATE, N_DYN), ``w`` (N_DYN, N_DYN), ``piv``
+    and ``out`` are scratch arrays; ``active`` the indices of :func:`active_states`.
+    Returns False when the iteration matrix is singular.
     """
     u1 = work[0]
     u2 = work[1]
@@ -198,27 +238,28 @@ def rodas3_step(y, h: float, u_in: float, p, edges, scales, work, jac, w, piv, o
     f0 = work[4]
     f = work[5]
     ys = work[6]
-    jacobian(y, u_in, p, edges, f0, jac, scales)
+    z = work[7]
+    jacobian(y, u_in, p, edges, f0, jac, scales, active)
     gh = GAMMA * h
-    if not _factor_w(jac, gh, w, piv):
+    if not _factor_w(jac, gh, w, piv, active):
         return False
     inv_h = 1.0 / h
-    _stage(w, piv, jac, gh, f0, u1)
+    _stage(w, piv, jac, gh, f0, u1, active, z)
     for i in range(L.N_STATE):
         f[i] = f0[i] + 4.0 * inv_h * u1[i]
-    _stage(w, piv, jac, gh, f, u2)
+    _stage(w, piv, jac, gh, f, u2, active, z)
     for i in range(L.N_STATE):
         ys[i] = y[i] + 2.0 * u1[i]
     bench_rhs(ys, u_in, p, edges, f, out)
     for i in range(L.N_STATE):
         f[i] += inv_h * (u1[i] - u2[i])
-    _stage(w, piv, jac, gh, f, u3)
+    _stage(w, piv, jac, gh, f, u3, active, z)
     for i in range(L.N_STATE):
         ys[i] = y[i] + 2.0 * u1[i] + u3[i]
     bench_rhs(ys, u_in, p, edges, f, out)
     for i in range(L.N_STATE):
         f[i] += inv_h * (u1[i] - u2[i] - 8.0 / 3.0 * u3[i])
-    _stage(w, piv, jac, gh, f, u4)
+    _stage(w, piv, jac, gh, f, u4, active, z)
     for i in range(L.N_STATE):
         y_new[i] = ys[i] + u4[i]
     return True
@@ -239,13 +280,15 @@ def advance_fixed(y, t: float, t_end: float, h_max: float, u_in: float, p, edges
     n = max(1, int(math.ceil(span / h_max - 1e-9)))
     h = span / n
     scales = difference_scales()
-    work = np.empty((7, L.N_STATE))
+    work = np.empty((8, L.N_STATE))
+    active = active_states(p)
     jac = np.empty((L.N_STATE, L.N_DYN))
     w = np.empty((L.N_DYN, L.N_DYN))
     piv = np.empty(L.N_DYN, dtype=np.int64)
     y_new = np.empty(L.N_STATE)
     for step in range(n):
-        if not rodas3_step(y, h, u_in, p, edges, scales, work, jac, w, piv, out, y_new):
+        if not rodas3_step(y, h, u_in, p, edges, scales, work, jac, w, piv, out, y_new,
+                           active):
             return NOT_FINITE, t + step * h, step
         for i in range(L.N_STATE):
             y[i] = y_new[i]
@@ -278,7 +321,8 @@ def _dense_segment(y, t: float, t_end: float, u_in: float, h_try: float, h_max: 
     and outputs at ``out_times[first:last]`` (all inside (t, t_end]) from ``row`` on.
     Returns (status, time reached, next step, accepted, rejected, next row)."""
     scales = difference_scales()
-    work = np.empty((7, L.N_STATE))
+    work = np.empty((8, L.N_STATE))
+    active = active_states(p)
     jac = np.empty((L.N_STATE, L.N_DYN))
     w = np.empty((L.N_DYN, L.N_DYN))
     piv = np.empty(L.N_DYN, dtype=np.int64)
@@ -299,14 +343,15 @@ def _dense_segment(y, t: float, t_end: float, u_in: float, h_try: float, h_max: 
         if t + h >= t_end - 1e-15 * max(1.0, abs(t_end)):
             h = t_end - t
             last_step = True
-        ok = rodas3_step(y, h, u_in, p, edges, scales, work, jac, w, piv, out, y_new)
+        ok = rodas3_step(y, h, u_in, p, edges, scales, work, jac, w, piv, out, y_new,
+                         active)
         err = 0.0
         if ok:
             for i in range(L.N_DYN):
                 sc = rtol * (max(abs(y[i]), abs(y_new[i])) + scales[i])
                 e = work[3, i] / sc
                 err += e * e
-            err = math.sqrt(err / L.N_DYN)
+            err = math.sqrt(err / L.N_ERR_NORM)
         if ok and err <= 1.0 and math.isfinite(err):
             for i in range(L.N_STATE):
                 y_old[i] = y[i]
@@ -432,3 +477,14 @@ def integrate_schedule(y, times, commands, record, h_max: float, adaptive: bool,
                 bench_rhs(y, commands[i + 1], p, edges, f, out)
             row = _record(y, out, states_out, outputs_out, row)
     return OK, -1, steps, rejected, row
+
+
+def reference_atol(rtol: float = 1e-9) -> np.ndarray:
+    """Absolute tolerances of every state for a tight reference integration (scipy).
+
+    The dynamic states get ``rtol`` times their typical magnitude, the running
+    integrals 1e-12 (m^3, J).
+    """
+    atol = np.full(L.N_STATE, 1e-12)
+    atol[: L.N_DYN] = 100.0 * rtol * np.asarray(difference_scales())
+    return atol
