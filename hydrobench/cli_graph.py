@@ -3,8 +3,71 @@
 from __future__ import annotations
 
 import argparse
+import importlib
+import json
+import os
+import sys
+from pathlib import Path
+
+from hydrobench.nodes import NODES
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the graph subcommands to the ``hydrobench`` parser."""
-    del sub
+    run = sub.add_parser(
+        'run', help='run a scenario through the ROS 2 node graph into an MCAP bag',
+        description='Start plant, signal, controller (closed loop) and recorder as separate '
+        'processes, run the scenario and leave the bag. DDS stays on this machine unless '
+        'ROS_AUTOMATIC_DISCOVERY_RANGE is set.')
+    run.add_argument('scenario', help='scenario YAML file')
+    run.add_argument('-o', '--output', required=True, help='bag directory to write')
+    mode = run.add_mutually_exclusive_group()
+    mode.add_argument('--lockstep', dest='mode', action='store_const', const='lockstep',
+                      help='plant owns /clock, every node on sim time; deterministic (default)')
+    mode.add_argument('--realtime', dest='mode', action='store_const', const='realtime',
+                      help='plant ticks on the wall clock')
+    run.set_defaults(mode='lockstep')
+    run.add_argument('--overwrite', action='store_true', help='replace an existing bag')
+    run.add_argument('--external-controller', action='store_true',
+                     help='start no controller: one of your own closes the loop')
+    run.add_argument('--log-dir', help='write each node\'s output to DIR/<node>.log')
+    run.add_argument('--timeout', type=float, help='give up after this many seconds')
+    run.add_argument('--json', action='store_true', help='print a JSON summary')
+    run.set_defaults(func=cmd_run)
+
+    node = sub.add_parser(
+        'node', help='run one node in the foreground (like `ros2 run hydrobench <node>`)',
+        description='Run one node; arguments after the name go to it, ROS arguments after '
+        '--ros-args (e.g. -p clock_mode:=lockstep, --params-file FILE).')
+    node.add_argument('name', choices=NODES, help='which node')
+    node.add_argument('args', nargs=argparse.REMAINDER, help='node arguments and --ros-args')
+    node.set_defaults(func=cmd_node)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """``hydrobench run``: the scenario through the node graph; Ctrl-C stops it cleanly."""
+    from hydrobench.config.scenario import load_scenario
+    from hydrobench.graph import run_graph
+
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    scenario = load_scenario(args.scenario)
+    result = run_graph(scenario, Path(args.output), args.mode, overwrite=args.overwrite,
+                       external_controller=args.external_controller, log_dir=args.log_dir,
+                       timeout=args.timeout)
+    summary = {'scenario': scenario.file, 'bag': args.output, 'mode': args.mode,
+               'wall_time_s': round(result.wall_time, 3), 'exit': result.returncodes,
+               'interrupted': result.interrupted}
+    if args.json:
+        print(json.dumps(summary))
+    elif result.interrupted:
+        print(f'interrupted; the bag {args.output} holds what was recorded', file=sys.stderr)
+    else:
+        print(f'wrote {args.output} ({scenario.duration:g} s of {scenario.name} in '
+              f'{result.wall_time:.1f} s, {args.mode})')
+    return 130 if result.interrupted else 0
+
+
+def cmd_node(args: argparse.Namespace) -> int:
+    """``hydrobench node NAME``: one node in the foreground."""
+    module = importlib.import_module(f'hydrobench.nodes.{args.name}')
+    return int(module.main(args.args))

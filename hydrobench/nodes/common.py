@@ -27,7 +27,6 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
-from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import Float64
 
@@ -43,11 +42,18 @@ CLOCK_MODES = (REALTIME, LOCKSTEP)
 LOCKSTEP_DEPTH = 10_000
 """Queue depth of lockstep subscriptions: a reader may fall this many ticks behind."""
 
+RECORDER_PROGRESS = '/bench/recorder/progress'
+"""std_msgs/UInt64: ticks (joint states) the recorder has taken; lockstep flow control."""
+PROGRESS_EVERY = 50
+"""The recorder reports its progress every this many ticks."""
+
 EXIT_CONFIG = 2
 EXIT_SOLVER = 3
 
 _STAMP = struct.Struct('<iI')
 _STAMP_BE = struct.Struct('>iI')
+_F64 = struct.Struct('<d')
+_F64_BE = struct.Struct('>d')
 
 
 class NodeConfigError(HydrobenchError):
@@ -76,6 +82,13 @@ def cdr_stamp_ns(raw: bytes) -> int:
     return sec * NS + nsec
 
 
+def cdr_float64(raw: bytes) -> float:
+    """The value of a serialised std_msgs/Float64 (NaN if the bytes are not one)."""
+    if len(raw) < 12:
+        return float('nan')
+    return (_F64 if raw[1] == 1 else _F64_BE).unpack_from(raw, 4)[0]
+
+
 def stamp_to_ns(stamp: Any) -> int:
     """builtin_interfaces/Time as integer ns."""
     return stamp.sec * NS + stamp.nanosec
@@ -86,61 +99,120 @@ def set_stamp(stamp: Any, t_ns: int) -> None:
     stamp.sec, stamp.nanosec = divmod(t_ns, NS)
 
 
-class SampleMessages:
-    """The plant's sensor publishers with one preallocated message each.
+CDR_LE = b'\x00\x01\x00\x00'
+"""CDR encapsulation header, little endian."""
+FLOAT64_CDR = struct.Struct('<4sd')
+FLUID_PRESSURE_CDR = struct.Struct('<4siII1s3xdd')
+"""stamp, frame_id '' (length 1, NUL), pad to 8, fluid_pressure, variance."""
+CLOCK_CDR = struct.Struct('<4siI')
+REFRESH_EVERY = 100
+"""Ticks between two counts of a sensor topic's subscribers."""
 
-    ``publish(sample, t_ns)`` fills and sends every measurement of a Sample on the topics of
-    io.samples (Float64: spool, flows; FluidPressure: pressures; JointState), stamped ``t_ns``.
+
+def joint_state_cdr(name: str) -> struct.Struct:
+    """CDR layout of a one-joint JointState with empty frame_id: stamp and three doubles.
+
+    Alignment counts from the end of the encapsulation header; padding bytes are zero.
+    """
+    fmt, pos = ['<4s', 'iI', 'I1s'], 13  # stamp, frame_id ''
+    raw = len(name.encode()) + 1
+
+    def align(size: int) -> None:
+        nonlocal pos
+        if pad := -pos % size:
+            fmt.append(f'{pad}x')
+            pos += pad
+
+    align(4)
+    fmt.append(f'II{raw}s')  # one name
+    pos += 8 + raw
+    for _ in range(3):  # position, velocity, effort: count 1 and a double
+        align(4)
+        fmt.append('I')
+        pos += 4
+        align(8)
+        fmt.append('d')
+        pos += 8
+    return struct.Struct(''.join(fmt))
+
+
+class SampleMessages:
+    """The plant's sensor publishers, publishing CDR packed here (3-4x cheaper than messages).
+
+    ``publish(sample, t_ns)`` sends every measurement of a Sample on the topics of io.samples
+    (Float64: spool, flows; FluidPressure: pressures; JointState), stamped ``t_ns``; the
+    bytes equal rclpy's serialisation except that padding is zero.
     """
 
     def __init__(self, node: Node, actuator: str, qos: QoSProfile) -> None:
-        self.floats = [
-            (node.create_publisher(Float64, topic, qos), Float64(), field)
-            for topic, field in S.FLOAT_FIELDS
-        ]
-        self.pressures = [
-            (node.create_publisher(FluidPressure, topic, qos), FluidPressure(), field)
-            for topic, field in S.PRESSURE_FIELDS
-        ]
-        name = S.JOINT_NAMES[actuator]
-        self.joint_msg = JointState(name=[name], position=[0.0], velocity=[0.0], effort=[0.0])
+        self.floats = [(node.create_publisher(Float64, topic, qos), field)
+                       for topic, field in S.FLOAT_FIELDS]
+        self.pressures = [(node.create_publisher(FluidPressure, topic, qos), field)
+                          for topic, field in S.PRESSURE_FIELDS]
+        self.joint_name = S.JOINT_NAMES[actuator].encode() + b'\x00'
+        self.joint_struct = joint_state_cdr(S.JOINT_NAMES[actuator])
         self.joint = node.create_publisher(JointState, S.joint_topic(actuator), qos)
+        self.refresh()
 
     @property
     def sensor_publishers(self) -> list[Publisher]:
         """Every publisher except the joint state's."""
-        return [p for p, _, _ in self.floats] + [p for p, _, _ in self.pressures]
+        return [p for p, _ in self.floats] + [p for p, _ in self.pressures]
 
     @property
     def publishers(self) -> list[Publisher]:
         """Every publisher, the joint state's last."""
         return [*self.sensor_publishers, self.joint]
 
+    def refresh(self) -> None:
+        """Re-read which sensor topics have subscribers (the others are not published)."""
+        self.active_floats = [(p, f) for p, f in self.floats if p.get_subscription_count()]
+        self.active_pressures = [(p, f) for p, f in self.pressures
+                                 if p.get_subscription_count()]
+        self._until_refresh = REFRESH_EVERY
+
     def publish(self, sample: Any, t_ns: int) -> None:
-        """Publish ``sample`` stamped ``t_ns``; the joint state goes last (it is the trigger)."""
+        """Publish ``sample`` stamped ``t_ns``; the joint state goes last (it is the trigger).
+
+        A sensor topic nobody subscribes is skipped: with volatile durability its message
+        would be dropped anyway. Subscribers are re-counted every REFRESH_EVERY ticks.
+        """
+        self._until_refresh -= 1
+        if self._until_refresh <= 0:
+            self.refresh()
         sec, nsec = divmod(t_ns, NS)
-        for pub, msg, field in self.floats:
-            msg.data = getattr(sample, field)
-            pub.publish(msg)
-        for pub, msg, field in self.pressures:
-            msg.header.stamp.sec = sec
-            msg.header.stamp.nanosec = nsec
-            msg.fluid_pressure = getattr(sample, field)
-            pub.publish(msg)
-        js = self.joint_msg
-        js.header.stamp.sec = sec
-        js.header.stamp.nanosec = nsec
-        js.position[0] = sample.position
-        js.velocity[0] = sample.velocity
-        js.effort[0] = sample.effort
-        self.joint.publish(js)
+        pack = FLOAT64_CDR.pack
+        for pub, field in self.active_floats:
+            pub.publish(pack(CDR_LE, getattr(sample, field)))
+        pack = FLUID_PRESSURE_CDR.pack
+        for pub, field in self.active_pressures:
+            pub.publish(pack(CDR_LE, sec, nsec, 1, b'', getattr(sample, field), 0.0))
+        self.joint.publish(self.joint_struct.pack(
+            CDR_LE, sec, nsec, 1, b'', 1, len(self.joint_name), self.joint_name,
+            1, sample.position, 1, sample.velocity, 1, sample.effort))
 
 
-def clock_message(t_ns: int, msg: ClockMsg | None = None) -> ClockMsg:
-    """A rosgraph_msgs/Clock holding ``t_ns`` (``msg`` reused when given)."""
-    msg = msg or ClockMsg()
-    set_stamp(msg.clock, t_ns)
-    return msg
+def clock_cdr(t_ns: int) -> bytes:
+    """A rosgraph_msgs/Clock holding ``t_ns``, as CDR."""
+    sec, nsec = divmod(t_ns, NS)
+    return CLOCK_CDR.pack(CDR_LE, sec, nsec)
+
+
+def fast_timer_callback(method: Callable[[Any], None]) -> Callable[[Any], None]:
+    """``method(info: TimerInfo)`` wrapped so that rclpy's per-call signature check is cheap.
+
+    rclpy inspects a timer callback's signature on every call (~70 us for a bound method);
+    a function carrying ``__signature__`` answers at once.
+    """
+    import inspect
+
+    from rclpy.timer import TimerInfo
+
+    def tick(info: TimerInfo) -> None:
+        method(info)
+
+    tick.__signature__ = inspect.signature(tick)  # type: ignore[attr-defined]
+    return tick
 
 
 class LatencyStats:
@@ -248,14 +320,16 @@ def matched(publishers: Sequence[Publisher], needed: int) -> bool:
     return all(p.get_subscription_count() >= needed for p in publishers)
 
 
-def flush_publishers(publishers: Sequence[Publisher], timeout_s: float = 2.0) -> None:
+def flush_publishers(publishers: Sequence[Publisher], timeout_s: float = 2.0) -> bool:
     """Wait (bounded) until the reliable subscribers acknowledged what was published."""
     from rclpy.duration import Duration
 
     deadline = time.monotonic() + timeout_s
+    acked = True
     for pub in publishers:
         left = max(0.0, deadline - time.monotonic())
-        pub.wait_for_all_acked(Duration(nanoseconds=int(left * NS)))
+        acked = pub.wait_for_all_acked(Duration(nanoseconds=int(left * NS))) and acked
+    return acked
 
 
 class BenchNode(Node):
@@ -337,7 +411,9 @@ def run(prog: str, make: Callable[[argparse.Namespace], BenchNode],
 
         signal.signal(signal.SIGINT, on_signal)
         signal.signal(signal.SIGTERM, on_signal)
-        executor.spin_until_future_complete(node.done)
+        while not node.done.done():
+            # a finite timeout: without one this executor busy-waits
+            executor.spin_until_future_complete(node.done, timeout_sec=1.0)
         node.finish(executor)
         return node.exit_code
     finally:

@@ -30,13 +30,17 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.timer import TimerInfo
 from rosgraph_msgs.msg import Clock as ClockMsg
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, UInt64
 
 from hydrobench.io import topics as T
 from hydrobench.nodes import common as C
 
 COMMAND_LIMIT_V = 10.0
 BURST_GAP_NS = C.NS
+CATCH_UP = 20
+"""Real time: missed ticks published late (at most this many); beyond, they are skipped."""
+RECORDER_TIMEOUT_NS = 10 * C.NS
+"""Lockstep: stop waiting for a recorder that reported no progress for this long."""
 """A rejection or clamp after this long without one starts a new burst (logged again)."""
 
 
@@ -84,6 +88,12 @@ class PlantNode(C.BenchNode):
         self.startup_timeout_ns = round(C.NS * C.declare(
             self, 'startup_timeout', 60.0, 'start anyway after this long, s (0: wait forever)'))
         diag_period = C.declare(self, 'diagnostics_period', 1.0, '/diagnostics period, s')
+        self.recorder_window = C.declare(
+            self, 'recorder_window', 0, 'lockstep: ticks the recorder may lag before the '
+            'plant waits for it (0: never wait)')
+        self.linger_ns = round(C.NS * C.declare(
+            self, 'linger', 0.0, 'after the last tick, stay up to this long until nothing '
+            'subscribes the sensor topics any more (the recorder is done), s'))
         for name, value in (('rate', rate), ('watchdog_timeout', self.watchdog_ns),
                             ('lockstep_timeout', self.lockstep_timeout_ns),
                             ('diagnostics_period', diag_period)):
@@ -101,13 +111,21 @@ class PlantNode(C.BenchNode):
         qos = C.bench_qos(1000 if self.lockstep else None)
         self.sensors = C.SampleMessages(self, self.plant.actuator, qos)
         self.clock_pub = self.create_publisher(ClockMsg, T.CLOCK_TOPIC.name, qos)
-        self.clock_msg = ClockMsg()
         self.diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS.name, 10)
         self.command_sub = self.create_subscription(
-            Float64, T.VALVE_COMMAND.name, self._on_command, C.bench_qos(depth))
+            Float64, T.VALVE_COMMAND.name, self._on_command, C.bench_qos(depth or 1000),
+            raw=True)
+        self.recorder_progress = 0
+        self.blocked = False
+        self.blocked_since_ns = 0
+        if self.lockstep and self.recorder_window > 0:
+            self.progress_sub = self.create_subscription(
+                UInt64, C.RECORDER_PROGRESS, self._on_progress, 10)
 
         # Command state (all times monotonic ns).
         self.good_command = self.plant.command
+        self.rt_command = self.plant.command
+        self.arrivals: collections.deque[tuple[int, float]] = collections.deque(maxlen=4096)
         self.last_command_ns = time.monotonic_ns()
         self.last_command_tick = 0
         self.received = 0
@@ -116,6 +134,7 @@ class PlantNode(C.BenchNode):
         self.missing = 0
         self.watchdog_tripped = False
         self.watchdog_trips = 0
+        self.watchdog_silence_ns = 0
         self.pending: collections.deque[float] = collections.deque()
 
         # Tick state.
@@ -131,6 +150,7 @@ class PlantNode(C.BenchNode):
         self.solver_error = ''
         self.ticks_late = 0
         self.ticks_skipped = 0
+        self.ticks_caught_up = 0
         self.lateness = C.LatencyStats(window=max(64, int(2 * rate * diag_period)))
         self.round_trip = C.LatencyStats(window=max(64, int(2 * rate * diag_period)))
         self.window_ticks = 0
@@ -174,6 +194,7 @@ class PlantNode(C.BenchNode):
 
     def _start(self) -> None:
         self.started = True
+        self.sensors.refresh()
         self.last_command_ns = time.monotonic_ns()
         self.cpu_mark = (time.monotonic(), time.process_time())
         self.get_logger().info('graph connected: tick 0')
@@ -183,14 +204,15 @@ class PlantNode(C.BenchNode):
             self._publish_tick(0)
             self._wait_for_command()
         else:
-            self.tick_timer = self.create_timer(self.period_ns / C.NS, self._tick)
+            self.tick_timer = self.create_timer(self.period_ns / C.NS,
+                                                C.fast_timer_callback(self._tick))
 
     # ---- commands -------------------------------------------------------------------
 
-    def _on_command(self, msg: Float64) -> None:
+    def _on_command(self, raw: bytes) -> None:
         """Filter one command (reject non-finite, clamp to +-10 V); lockstep: drive a tick."""
         now = time.monotonic_ns()
-        value = msg.data
+        value = C.cdr_float64(raw)
         self.received += 1
         if self.awaiting_reply:
             self.round_trip.add(now - self.published_at_ns)
@@ -206,6 +228,8 @@ class PlantNode(C.BenchNode):
                     self.get_logger().warn(f'clamping valve command {value:g} V to +-10 V')
                 value = COMMAND_LIMIT_V if value > 0 else -COMMAND_LIMIT_V
             self.good_command = value
+        if not self.lockstep:
+            self.arrivals.append((time.time_ns(), value))
         self.last_command_ns = now
         self.last_command_tick = self.k
         if self.watchdog_tripped:
@@ -217,11 +241,34 @@ class PlantNode(C.BenchNode):
                 self.get_logger().info('lockstep: waiting for commands again')
                 self.waiting = True
             self.pending.append(value)
-            while self.waiting and self.pending:
-                self._lockstep_advance(self.pending.popleft())
+            self._pump()
 
-    def _held_command(self, now_ns: int) -> float:
-        """The command for this tick: the last good one, or 0 V after the watchdog timeout."""
+    def _pump(self) -> None:
+        """Lockstep: each queued command drives one tick while the plant waits for one."""
+        while self.waiting and self.pending and not self.finished:
+            self._lockstep_advance(self.pending.popleft())
+
+    def _on_progress(self, msg: UInt64) -> None:
+        """Lockstep: the recorder has taken this many ticks; go on if it was behind."""
+        self.recorder_progress = msg.data
+        if self.blocked:
+            self._emit()
+            self._pump()
+
+    def _command_at(self, t_ns: int) -> float:
+        """Real time: the last good command that had arrived by ``t_ns`` (ROS time).
+
+        A tick applies what had arrived by its scheduled time, also when it runs late, so a
+        late tick never takes a command from its future.
+        """
+        arrivals = self.arrivals
+        while arrivals and arrivals[0][0] <= t_ns:
+            self.rt_command = arrivals.popleft()[1]
+        return self.rt_command
+
+    def _held_command(self, now_ns: int, command: float | None = None) -> float:
+        """The command for this tick (``command``, or the last good one), or 0 V after the
+        watchdog timeout."""
         if self.lockstep:
             silent = (self.k - self.last_command_tick) * self.period_ns
         else:
@@ -230,9 +277,10 @@ class PlantNode(C.BenchNode):
             if not self.watchdog_tripped:
                 self.watchdog_tripped = True
                 self.watchdog_trips += 1
+                self.watchdog_silence_ns = silent
                 self.get_logger().warn(f'no valve command for {silent / 1e9:.3f} s: valve to 0 V')
             return 0.0
-        return self.good_command
+        return self.good_command if command is None else command
 
     # ---- ticks ----------------------------------------------------------------------
 
@@ -240,8 +288,7 @@ class PlantNode(C.BenchNode):
         """Publish the state at tick ``k`` (lockstep: /clock first)."""
         if self.lockstep:
             t_ns = k * self.period_ns
-            C.set_stamp(self.clock_msg.clock, t_ns)
-            self.clock_pub.publish(self.clock_msg)
+            self.clock_pub.publish(C.clock_cdr(t_ns))
         else:
             t_ns = self.t0_ns + k * self.period_ns
         self.sensors.publish(self.plant.sample(), t_ns)
@@ -259,29 +306,43 @@ class PlantNode(C.BenchNode):
         return True
 
     def _tick(self, info: TimerInfo) -> None:
-        """Real-time tick: publish the state at t_k, then advance to t_k+1."""
+        """Real-time tick: publish the state at t_k, then advance to t_k+1.
+
+        Ticks the timer missed (it skips them when late) are caught up here, published late
+        with their own stamps, up to CATCH_UP of them; older ones are skipped (integrated
+        over without publishing). Every tick applies the command that had arrived by its
+        scheduled time.
+        """
         expected = info.expected_call_time.nanoseconds
         late = info.actual_call_time.nanoseconds - expected
         if self.t0_ns is None:
             self.t0_ns = expected
         k = (expected - self.t0_ns + self.period_ns // 2) // self.period_ns
+        if 0 <= self.final_tick < k:
+            k = self.final_tick
         self.lateness.add(late)
         if late > self.period_ns:
             self.ticks_late += 1
             self.window_late += 1
-        if k > self.k:
-            self.ticks_skipped += k - self.k
-            if not self._advance_to(k, self.plant.command):
+        if k < self.k:
+            return
+        if k - self.k > CATCH_UP:
+            self.ticks_skipped += k - CATCH_UP - self.k
+            if not self._advance_to(k - CATCH_UP, self.plant.command):
                 return
-            self.k = k
-        elif k < self.k:
-            return
-        self._publish_tick(k)
-        if k == self.final_tick:
-            self._complete()
-            return
-        if self._advance_to(k + 1, self._held_command(time.monotonic_ns())):
-            self.k = k + 1
+            self.k = k - CATCH_UP
+        self.ticks_caught_up += k - self.k
+        now = time.monotonic_ns()
+        while self.k <= k:
+            j = self.k
+            self._publish_tick(j)
+            if j == self.final_tick:
+                self._complete()
+                return
+            command = self._held_command(now, self._command_at(self.t0_ns + j * self.period_ns))
+            if not self._advance_to(j + 1, command):
+                return
+            self.k = j + 1
 
     def _wait_for_command(self) -> None:
         self.waiting = True
@@ -297,14 +358,33 @@ class PlantNode(C.BenchNode):
         if not self._advance_to(k + 1, command):
             return
         self.k = k + 1
-        self._publish_tick(k + 1)
+        self._emit()
+
+    def _emit(self) -> None:
+        """Publish tick k and wait for its command, unless the recorder lags too far."""
+        if self.recorder_window and self.k - self.recorder_progress > self.recorder_window:
+            if not self.blocked:
+                self.blocked = True
+                self.blocked_since_ns = time.monotonic_ns()
+            return
+        self.blocked = False
+        self._publish_tick(self.k)
         self._wait_for_command()
 
     def _lockstep_check(self) -> None:
-        """Bounded wait: a command overdue by lockstep_timeout is missing; then run freely."""
+        """Bounded waits: for a command (then run freely) and for a lagging recorder."""
         if self.finished:
             return
         now = time.monotonic_ns()
+        if self.blocked:
+            gone = self.progress_sub.get_publisher_count() == 0
+            if gone or now - self.blocked_since_ns > RECORDER_TIMEOUT_NS:
+                self.get_logger().warn('the recorder ' + ('is gone' if gone else 'stopped '
+                                       'reporting progress') + ': not waiting for it any more')
+                self.recorder_window = 0
+                self._emit()
+                self._pump()
+            return
         if self.waiting and now - self.wait_since_ns > self.lockstep_timeout_ns:
             self.get_logger().warn(f'lockstep: no command for tick {self.k} within '
                                    f'{self.lockstep_timeout_ns / 1e9:g} s: holding the last '
@@ -314,14 +394,15 @@ class PlantNode(C.BenchNode):
         if not self.free_running:
             return
         deadline = now + 4_000_000
-        while self.free_running and not self.finished and time.monotonic_ns() < deadline:
+        while (self.free_running and not self.finished and not self.blocked
+               and time.monotonic_ns() < deadline):
             self.missing += 1
             self.waiting = True
             self._lockstep_advance(self._held_command(now))
             self.waiting = False
 
     def _complete(self) -> None:
-        """The scenario is over: deliver what was published, report, end the process."""
+        """The scenario is over: report, let the recorder finish (``linger``), then end."""
         if self.finished:
             return
         self.finished = True
@@ -330,8 +411,16 @@ class PlantNode(C.BenchNode):
             if timer is not None:
                 timer.cancel()
         self._publish_diagnostics()
-        C.flush_publishers([*self.sensors.publishers, self.diag_pub])
         self.get_logger().info(f'scenario done at tick {self.k}')
+        self.done_at_ns = time.monotonic_ns()
+        self.linger_timer = self.create_timer(0.02, self._linger, clock=C.steady_clock())
+
+    def _linger(self) -> None:
+        listening = any(p.get_subscription_count() for p in self.sensors.sensor_publishers)
+        if listening and time.monotonic_ns() - self.done_at_ns < self.linger_ns:
+            return
+        self.linger_timer.cancel()
+        C.flush_publishers([*self.sensors.publishers, self.diag_pub])
         self.request_stop(0, 'done')
 
     def _solver_failed(self, exc: Exception) -> None:
@@ -393,6 +482,7 @@ class PlantNode(C.BenchNode):
             'ticks_late_window': self.window_late,
             'ticks_late_total': self.ticks_late,
             'ticks_skipped_total': self.ticks_skipped,
+            'ticks_caught_up_total': self.ticks_caught_up,
             'lateness_total_samples': total_n,
             'lateness_total_p50_us': f'{total_p50:.0f}',
             'lateness_total_p99_us': f'{total_p99:.0f}',
@@ -410,6 +500,7 @@ class PlantNode(C.BenchNode):
             'command_applied_v': f'{self.plant.command:.6g}',
             'watchdog': 'tripped' if self.watchdog_tripped else 'ok',
             'watchdog_trips': self.watchdog_trips,
+            'watchdog_tripped_after_s': f'{self.watchdog_silence_ns / 1e9:.4f}',
             'solver': self.solver_error or 'ok',
             'cpu_percent': f'{100.0 * cpu_share:.1f}',
         }

@@ -1,0 +1,171 @@
+"""Real-time plant benchmark: tick lateness, late ticks, plant CPU and the round trip.
+
+Runs the plant node in real time at 1 kHz for ``--duration`` s next to a second process
+that answers every joint state with a valve command (the minimal controller), and reports:
+
+* ticks later than one period, tick lateness p50/p99/max (the plant's TimerInfo figures);
+* plant CPU as a share of one core: per 1 s window from the plant's own
+  ``time.process_time`` (in /diagnostics), and over the whole process from ``os.times``;
+* the state -> command round trip through the second process (the plant timestamps the
+  publication of a state and the arrival of the next command).
+
+Targets: no tick later than one period, p99 < 300 us, CPU < 30 %. Not a test: run it as
+``python benchmarks/bench_realtime.py --duration 60`` (DDS stays on localhost).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+SCENARIO = """\
+description: real-time benchmark, valve held by the echo controller
+bench: {bench}
+circuit: open_loop
+duration: {duration} s
+rate: {rate} Hz
+output_rate: {rate} Hz
+stimulus: {{kind: steps, initial: 0 V}}
+"""
+
+
+def echo(out: str) -> int:
+    """The second process: a command for every joint state; collects the plant's diagnostics."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+
+    rclpy.init()
+    node = rclpy.create_node('bench_echo')
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    pub = node.create_publisher(Float64, '/bench/valve/command', qos)
+    command = Float64(data=0.5)
+    found: list[dict[str, str]] = []
+
+    def on_state(msg: JointState) -> None:
+        del msg
+        pub.publish(command)
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name == 'hydrobench: plant':
+                found.append({kv.key: kv.value for kv in status.values})
+
+    node.create_subscription(JointState, '/bench/cylinder/joint_state', on_state, qos)
+    node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 100)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        Path(out).write_text(json.dumps(found))
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def run(duration: float, rate: float) -> dict[str, float]:
+    """One benchmark run; the figures as a dict."""
+    from hydrobench.graph import node_command, node_env
+
+    env = node_env()
+    env.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 80 + 20))
+    with tempfile.TemporaryDirectory(prefix='bench_realtime_') as tmp:
+        scenario = Path(tmp) / 'bench.yaml'
+        scenario.write_text(SCENARIO.format(bench=REPO / 'config' / 'bench.yaml',
+                                            duration=duration, rate=rate))
+        diag_file = Path(tmp) / 'diagnostics.json'
+        helper = subprocess.Popen([sys.executable, __file__, '--echo', str(diag_file)], env=env)
+        params = ['-p', f'scenario:={scenario}', '-p', 'clock_mode:=realtime',
+                  '-p', 'expect_subscribers:=1', '-p', 'expect_command_publishers:=1',
+                  '-p', 'watchdog_timeout:=1.0']
+        before = os.times()
+        start = time.monotonic()
+        plant = subprocess.Popen(node_command('plant', ros_args=params), env=env)
+        code = plant.wait()
+        wall = time.monotonic() - start
+        after = os.times()
+        time.sleep(0.5)
+        helper.send_signal(2)
+        helper.wait(10)
+        if code != 0:
+            raise SystemExit(f'the plant failed with status {code}')
+        diags = json.loads(diag_file.read_text())
+    running = [d for d in diags if d.get('started') == 'True' and int(d['ticks_window']) > 0]
+    final = diags[-1]
+    cpu_windows = [float(d['cpu_percent']) for d in running[1:]]
+    process_cpu = (after.children_user - before.children_user
+                   + after.children_system - before.children_system)
+    return {
+        'duration_s': duration,
+        'rate_hz': rate,
+        'ticks': int(final['lateness_total_samples']),
+        'ticks_late': int(final['ticks_late_total']),
+        'ticks_skipped': int(final['ticks_skipped_total']),
+        'lateness_p50_us': float(final['lateness_total_p50_us']),
+        'lateness_p99_us': float(final['lateness_total_p99_us']),
+        'lateness_max_us': float(final['lateness_total_max_us']),
+        'cpu_percent_median': statistics.median(cpu_windows) if cpu_windows else float('nan'),
+        'cpu_percent_max': max(cpu_windows) if cpu_windows else float('nan'),
+        'cpu_percent_process': 100.0 * process_cpu / wall,
+        'round_trip_p50_us': float(final['round_trip_total_p50_us']),
+        'round_trip_p99_us': float(final['round_trip_total_p99_us']),
+        'commands_received': int(final['commands_received']),
+    }
+
+
+def table(figures: dict[str, float]) -> str:
+    """The figures as a small text table, with the targets."""
+    rows = [
+        ('ticks', f"{figures['ticks']}", ''),
+        ('ticks later than one period', f"{figures['ticks_late']}", '0'),
+        ('ticks skipped', f"{figures['ticks_skipped']}", '0'),
+        ('tick lateness p50', f"{figures['lateness_p50_us']:.0f} us", ''),
+        ('tick lateness p99', f"{figures['lateness_p99_us']:.0f} us", '< 300 us'),
+        ('tick lateness max', f"{figures['lateness_max_us']:.0f} us", ''),
+        ('plant CPU (median of 1 s windows)', f"{figures['cpu_percent_median']:.1f} %",
+         '< 30 %'),
+        ('plant CPU (whole process, os.times)', f"{figures['cpu_percent_process']:.1f} %", ''),
+        ('state -> command round trip p50', f"{figures['round_trip_p50_us']:.0f} us", ''),
+        ('state -> command round trip p99', f"{figures['round_trip_p99_us']:.0f} us", ''),
+    ]
+    width = max(len(r[0]) for r in rows)
+    lines = [f"{'figure':<{width}}  {'value':>10}  target", '-' * (width + 22)]
+    lines += [f'{name:<{width}}  {value:>10}  {target}' for name, value, target in rows]
+    return '\n'.join(lines)
+
+
+def main() -> int:
+    """Parse the arguments, run, print the table and the JSON."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--duration', type=float, default=60.0, help='run length, s')
+    parser.add_argument('--rate', type=float, default=1000.0, help='tick rate, Hz')
+    parser.add_argument('--json', help='also write the figures to this file')
+    parser.add_argument('--echo', help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.echo:
+        return echo(args.echo)
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    figures = run(args.duration, args.rate)
+    print(table(figures))
+    print(json.dumps(figures))
+    if args.json:
+        Path(args.json).write_text(json.dumps(figures, indent=2))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,302 @@
+"""Start, watch and stop the bench's node graph: what ``hydrobench run`` does.
+
+Plant, signal, controller (when the scenario closes a loop) and recorder each run as their
+own process (``python -m hydrobench.nodes.<name>``), with parameters in one YAML params
+file. The start-up handshake needs no sleeps: every node that publishes waits until its
+publisher has the expected matched subscriptions before it subscribes to its trigger, and
+the plant waits for all of them (see docs/interface.md), so no first message is lost.
+
+The run ends when the plant has done the scenario's last tick: the signal and controller
+are stopped with SIGINT (they flush their publishers), the recorder ends by itself after the
+final tick in lockstep, or is stopped with SIGINT in real time (it drains its queues and
+closes the bag). No ROS import here: this module is plain process management.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from hydrobench.errors import HydrobenchError
+
+LOCKSTEP = 'lockstep'
+REALTIME = 'realtime'
+NODE_ORDER = ('recorder', 'controller', 'signal', 'plant')
+"""Start order: listeners first (the handshake does not need it, it only saves time)."""
+STOP_ORDER = ('plant', 'signal', 'controller', 'recorder')
+
+
+class GraphError(HydrobenchError):
+    """A node of the graph failed or the graph could not be started."""
+
+
+def node_env(base: Mapping[str, str] | None = None) -> dict[str, str]:
+    """Environment of the node processes: hydrobench importable, DDS on localhost unless set."""
+    env = dict(os.environ if base is None else base)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    root = str(Path(__file__).resolve().parents[1])
+    paths = [p for p in env.get('PYTHONPATH', '').split(os.pathsep) if p]
+    if root not in paths:
+        env['PYTHONPATH'] = os.pathsep.join([root, *paths])
+    env.setdefault('PYTHONUNBUFFERED', '1')
+    return env
+
+
+def node_command(name: str, params_file: str | os.PathLike[str] | None = None,
+                 ros_args: list[str] | None = None) -> list[str]:
+    """The command line running node ``name`` with this Python."""
+    cmd = [sys.executable, '-m', f'hydrobench.nodes.{name}', '--ros-args',
+           '-r', f'__node:={name}']
+    if params_file is not None:
+        cmd += ['--params-file', str(params_file)]
+    return cmd + list(ros_args or [])
+
+
+def plan(scenario: Any, output: str | os.PathLike[str], mode: str = LOCKSTEP, *,
+         external_controller: bool = False, record: bool = True,
+         overrides: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, dict[str, Any]]:
+    """Parameters of each node of the graph for ``scenario`` (a loaded Scenario).
+
+    ``overrides`` maps a node name to parameters replacing the planned ones.
+    """
+    if mode not in (LOCKSTEP, REALTIME):
+        raise GraphError(f'clock mode must be {LOCKSTEP!r} or {REALTIME!r}, got {mode!r}')
+    closed = scenario.closed_loop
+    own_controller = closed and not external_controller
+    scenario_file = str(Path(scenario.file).resolve())
+    recorder = 1 if record else 0
+    common: dict[str, Any] = {'scenario': scenario_file, 'clock_mode': mode}
+    sim = {'use_sim_time': mode == LOCKSTEP}
+    nodes: dict[str, dict[str, Any]] = {
+        'plant': {
+            **common,
+            # the joint state feeds the signal (its trigger), the recorder and the controller
+            'expect_subscribers': 1 + recorder + (1 if closed else 0),
+            'expect_sensor_subscribers': recorder,
+            'expect_command_publishers': 1,
+            # after the last tick, stay until the recorder has it all (it then unsubscribes)
+            'linger': 30.0 if record else 0.0,
+            # lockstep flow control: never more than this many ticks ahead of the recorder
+            'recorder_window': 300 if record and mode == LOCKSTEP else 0,
+        },
+        'signal': {**common, **sim, 'expect_subscribers': 1 + recorder},
+    }
+    if own_controller:
+        nodes['controller'] = {**common, **sim, 'expect_subscribers': 1 + recorder}
+    if record:
+        nodes['recorder'] = {**common, **sim, 'output': str(Path(output).resolve())}
+    for name, params in (overrides or {}).items():
+        if name not in nodes:
+            raise GraphError(f'no node {name!r} in this graph (nodes: {", ".join(nodes)})')
+        nodes[name].update(params)
+    return nodes
+
+
+def write_params(nodes: Mapping[str, Mapping[str, Any]], path: Path) -> Path:
+    """Write a ROS 2 params file for ``nodes`` (block YAML, JSON-quoted scalars)."""
+    lines = []
+    for name, params in nodes.items():
+        lines += [f'{name}:', '  ros__parameters:']
+        lines += [f'    {key}: {json.dumps(value)}' for key, value in params.items()]
+    path.write_text('\n'.join(lines) + '\n')
+    return path
+
+
+def prepare_output(path: Path, overwrite: bool) -> None:
+    """Make room for a bag directory at ``path`` (only a bag is ever removed)."""
+    if path.exists():
+        if not overwrite:
+            raise GraphError(f'{path} exists; remove it or pass --overwrite')
+        if not (path / 'metadata.yaml').exists() and not any(path.glob('*.mcap')) and any(
+                path.iterdir()):
+            raise GraphError(f'{path} exists and is not a bag; not overwriting it')
+        shutil.rmtree(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+
+
+@dataclass
+class GraphResult:
+    """Exit codes of the nodes and how long the run took (s)."""
+
+    returncodes: dict[str, int | None]
+    wall_time: float
+    interrupted: bool = False
+    logs: dict[str, Path] = field(default_factory=dict)
+
+
+class Graph:
+    """The node processes of one run; ``start``, then ``wait`` (or ``stop``)."""
+
+    def __init__(self, scenario: Any, output: str | os.PathLike[str], mode: str = LOCKSTEP, *,
+                 external_controller: bool = False, record: bool = True,
+                 overwrite: bool = False, log_dir: str | os.PathLike[str] | None = None,
+                 env: Mapping[str, str] | None = None,
+                 overrides: Mapping[str, Mapping[str, Any]] | None = None) -> None:
+        self.scenario = scenario
+        self.output = Path(output)
+        self.mode = mode
+        self.overwrite = overwrite
+        self.nodes = plan(scenario, output, mode, external_controller=external_controller,
+                          record=record, overrides=overrides)
+        self.env = node_env(env)
+        self.log_dir = Path(log_dir) if log_dir is not None else None
+        self.procs: dict[str, subprocess.Popen[bytes]] = {}
+        self.may_fail: set[str] = set()
+        """Nodes whose failure does not end the run (e.g. one a test kills on purpose)."""
+        self.logs: dict[str, Path] = {}
+        self._files: list[IO[bytes]] = []
+        self._tmp = tempfile.TemporaryDirectory(prefix='hydrobench-graph-')
+        self.params_file = write_params(self.nodes, Path(self._tmp.name) / 'params.yaml')
+        self.started_at = 0.0
+
+    def start(self) -> None:
+        """Prepare the output and start every node process."""
+        if 'recorder' in self.nodes:
+            prepare_output(self.output, self.overwrite)
+        if self.log_dir is not None:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.started_at = time.monotonic()
+        for name in NODE_ORDER:
+            if name not in self.nodes:
+                continue
+            out: IO[bytes] | None = None
+            if self.log_dir is not None:
+                self.logs[name] = self.log_dir / f'{name}.log'
+                out = self.logs[name].open('wb')
+                self._files.append(out)
+            self.procs[name] = subprocess.Popen(
+                node_command(name, self.params_file), env=self.env, stdin=subprocess.DEVNULL,
+                stdout=out, stderr=subprocess.STDOUT if out else None, start_new_session=True,
+                preexec_fn=_die_with_parent)
+
+    def _failed(self) -> tuple[str, int] | None:
+        for name, proc in self.procs.items():
+            code = proc.poll()
+            if code not in (None, 0) and name != 'plant' and name not in self.may_fail:
+                return name, code
+        return None
+
+    def wait(self, timeout: float | None = None) -> GraphResult:
+        """Wait for the scenario's end, stop the graph in order and return the exit codes.
+
+        Raises GraphError if a node fails or ``timeout`` (s) passes first; the graph is
+        stopped either way.
+        """
+        plant = self.procs['plant']
+        deadline = None if timeout is None else time.monotonic() + timeout
+        try:
+            while plant.poll() is None:
+                failed = self._failed()
+                if failed:
+                    raise GraphError(f'{failed[0]} exited with status {failed[1]}'
+                                     + self._log_tail(failed[0]))
+                if deadline is not None and time.monotonic() > deadline:
+                    raise GraphError(f'the run did not end within {timeout:g} s')
+                time.sleep(0.05)
+            if plant.returncode != 0:
+                raise GraphError(f'plant exited with status {plant.returncode}'
+                                 + self._log_tail('plant'))
+            self._stop(('signal', 'controller'))
+            recorder = self.procs.get('recorder')
+            if recorder is not None:
+                _wait(recorder, 5.0)
+                self._stop(('recorder',))
+            return self._result()
+        except BaseException:
+            self.stop()
+            raise
+
+    def stop(self) -> GraphResult:
+        """Stop every node (SIGINT in order, SIGKILL if one hangs); the bag is closed."""
+        self._stop(STOP_ORDER)
+        return self._result(interrupted=True)
+
+    def _stop(self, names: tuple[str, ...], grace: float = 10.0) -> None:
+        procs = [self.procs[n] for n in names if n in self.procs]
+        for proc in procs:
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        for proc in procs:
+            if not _wait(proc, grace):
+                proc.kill()
+                proc.wait()
+
+    def _result(self, interrupted: bool = False) -> GraphResult:
+        for f in self._files:
+            f.close()
+        self._files.clear()
+        return GraphResult({n: p.returncode for n, p in self.procs.items()},
+                           time.monotonic() - self.started_at, interrupted, dict(self.logs))
+
+    def _log_tail(self, name: str, lines: int = 5) -> str:
+        log = self.logs.get(name)
+        if log is None or not log.exists():
+            return ''
+        tail = log.read_text(errors='replace').strip().splitlines()[-lines:]
+        return ':\n' + '\n'.join(tail) if tail else ''
+
+    def close(self) -> None:
+        """Remove the temporary params file."""
+        self._tmp.cleanup()
+
+    def __enter__(self) -> Graph:
+        """Start the graph."""
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        """Stop whatever still runs and clean up."""
+        if any(p.poll() is None for p in self.procs.values()):
+            self.stop()
+        self._result()
+        self.close()
+
+
+def _die_with_parent() -> None:
+    """In the child: get SIGTERM if the launcher dies (Linux), so no node is orphaned."""
+    if sys.platform.startswith('linux'):
+        import ctypes
+
+        pr_set_pdeathsig = 1
+        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
+
+
+def _wait(proc: subprocess.Popen[bytes], timeout: float) -> bool:
+    try:
+        proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return False
+    return True
+
+
+def run_graph(scenario: Any, output: str | os.PathLike[str], mode: str = LOCKSTEP,
+              **kwargs: Any) -> GraphResult:
+    """Run ``scenario`` through the graph into the bag ``output``; Ctrl-C stops it cleanly."""
+    timeout = kwargs.pop('timeout', None)
+    graph = Graph(scenario, output, mode, **kwargs)
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        graph.start()
+        try:
+            return graph.wait(timeout)
+        except KeyboardInterrupt:
+            return graph.stop()
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        graph.close()
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    """SIGTERM of the launcher: stop the graph as Ctrl-C does."""
+    del signum, frame
+    raise KeyboardInterrupt

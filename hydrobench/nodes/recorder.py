@@ -1,0 +1,331 @@
+"""The recorder node: bench topics into an MCAP bag (rosbag2 directory), as CDR straight through.
+
+Subscriptions are raw (no deserialisation) and written with ``BagWriter.write_raw``. Every
+message is logged at the plant's output time it belongs to:
+
+* stamped messages (pressures, joint state): their header stamp;
+* the plant's Float64 topics (spool, flows), published once per tick like the joint state:
+  the stamp of the joint state of the same tick (the k-th message gets the k-th stamp);
+* command and setpoint: in lockstep, by the same pairing (one message per tick); in real
+  time, the time they were received (the recorder's clock);
+* any other topic: the time received.
+
+Tick-synchronous topics are kept every ``decimation``-th tick and at ``final_tick``, as the
+offline run keeps its output samples. Finished chunks are flushed to the OS at once and the
+open chunk every ``flush_period``, so a SIGKILLed recorder loses at most that chunk
+(``hydrobench.io.recover_bag`` rebuilds the bag). SIGINT/SIGTERM drain what is still queued
+and close the bag. In lockstep the recorder ends by itself after the final tick.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import importlib
+import shutil
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from std_msgs.msg import UInt64
+
+from hydrobench.io import samples as S
+from hydrobench.io import topics as T
+from hydrobench.nodes import common as C
+
+STAMPED = (T.FLUID_PRESSURE, T.JOINT_STATE, T.DIAGNOSTIC_ARRAY)
+PLANT_FLOATS = frozenset(topic for topic, _ in S.FLOAT_FIELDS)
+TICK_FLOATS = frozenset((T.VALVE_COMMAND.name, T.SETPOINT.name))
+MAX_REFERENCES = 100_000
+"""Joint-state stamps kept for pairing; older ones are dropped once every topic used them."""
+
+
+def default_topics(actuator: str) -> list[str]:
+    """The topics of an offline bag of ``actuator``: command, sensors, joint state, setpoint."""
+    return [
+        T.VALVE_COMMAND.name,
+        *(topic for topic, _ in S.FLOAT_FIELDS),
+        *(topic for topic, _ in S.PRESSURE_FIELDS),
+        S.joint_topic(actuator),
+        T.SETPOINT.name,
+    ]
+
+
+def message_class(msgtype: str) -> type:
+    """The rclpy class of 'pkg/msg/Name'."""
+    pkg, _, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{pkg}.msg'), name)
+
+
+def parse_topics(entries: Sequence[str]) -> dict[str, str]:
+    """Topic -> type from 'name' (a contract topic) or 'name=pkg/msg/Type' entries."""
+    result = {}
+    for entry in entries:
+        name, _, msgtype = entry.partition('=')
+        name = name.strip()
+        if not msgtype:
+            if name not in T.TOPICS:
+                raise C.NodeConfigError(f'parameter topics: {name} is not a bench topic; '
+                                        'give its type as NAME=pkg/msg/Type')
+            msgtype = T.TOPICS[name].msgtype
+        try:
+            message_class(msgtype.strip())
+        except (ValueError, ImportError, AttributeError) as exc:
+            raise C.NodeConfigError(f'parameter topics: {entry}: unknown type ({exc})') from exc
+        result[name] = msgtype.strip()
+    return result
+
+
+class RecorderNode(C.BenchNode):
+    """Records bench topics into a bag (see the module docstring)."""
+
+    def __init__(self, scenario_arg: str = '') -> None:
+        super().__init__('recorder')
+        scenario = C.load_scenario_param(self, scenario_arg)
+        self.mode = C.clock_mode(self)
+        self.lockstep = self.mode == C.LOCKSTEP
+        output = C.declare(self, 'output', '', 'bag directory to write (must not exist)')
+        overwrite = C.declare(self, 'overwrite', False, 'replace an existing bag at output')
+        actuator = C.declare(self, 'actuator', scenario.actuator if scenario else 'cylinder',
+                             "'cylinder' or 'motor': which joint state is the time reference")
+        topics = C.declare(self, 'topics', default_topics(actuator),
+                           "topics to record: bench names or 'name=pkg/msg/Type'")
+        decimation = 1
+        final_tick = -1
+        rate = scenario.rate if scenario is not None else 1000.0
+        if scenario is not None:
+            decimation = max(1, round(scenario.rate / scenario.output_rate))
+            final_tick = round(scenario.duration * scenario.rate)
+        self.decimation = C.declare(self, 'decimation', decimation,
+                                    'keep every n-th tick of tick-synchronous topics')
+        self.final_tick = C.declare(self, 'final_tick', final_tick,
+                                    'last tick (always kept; lockstep: end after it), -1: none')
+        rate = C.declare(self, 'rate', rate, "the plant's tick rate, Hz (finds the final tick)")
+        chunk_size = C.declare(self, 'chunk_size', 256 * 1024, 'MCAP chunk size, bytes')
+        flush_period = C.declare(self, 'flush_period', 1.0, 'flush the open chunk every, s')
+        self.drain_s = C.declare(self, 'drain_timeout', 3.0,
+                                 'on SIGINT/SIGTERM: at most this long to take queued messages')
+        if not output:
+            raise C.NodeConfigError('give the output parameter: the bag directory')
+        if actuator not in S.JOINT_NAMES:
+            raise C.NodeConfigError("parameter actuator: must be 'cylinder' or 'motor'")
+        if self.decimation < 1 or chunk_size < 1 or not flush_period > 0 or not rate > 0:
+            raise C.NodeConfigError('decimation, chunk_size, flush_period and rate must be '
+                                    'positive')
+        self.final_offset_ns = self.final_tick * C.period_ns(rate) - C.period_ns(rate) // 2
+        self.types = parse_topics(topics)
+        self.reference = S.joint_topic(actuator)
+
+        from hydrobench.io.bag import BagWriter
+
+        path = Path(output)
+        _make_room(path, overwrite)
+        custom = {'hydrobench.clock_mode': self.mode}
+        if scenario is not None:
+            custom['hydrobench.scenario'] = scenario.name
+        self.writer = BagWriter(path, chunk_size=chunk_size, custom_data=custom)
+        self.path = path
+
+        self.refs: collections.deque[int] = collections.deque()
+        self.ref_base = 0
+        self.ref_count = 0
+        self.t0_ns: int | None = None
+        self.final_seen = False
+        self.counts: dict[str, int] = {}
+        self.pending: dict[str, collections.deque[bytes]] = {}
+        self.paired: set[str] = set()
+        self.tick_topics: set[str] = set()
+        self.written = 0
+        self.last_message = time.monotonic()
+        self.closed = False
+        qos = C.bench_qos(C.LOCKSTEP_DEPTH if self.lockstep else 1000)
+        self.staged: dict[int, list[tuple[str, str, int, bytes]]] = {}
+        self.released = 0
+        self.active: set[str] | None = None
+        self.subs = {}
+        for name, msgtype in self.types.items():
+            callback = self._callback_for(name, msgtype)
+            self.subs[name] = self.create_subscription(
+                message_class(msgtype), name, callback, qos, raw=True)
+        self.progress_pub = self.create_publisher(UInt64, C.RECORDER_PROGRESS, 10)
+        self.progress = UInt64()
+        # lockstep flushes every flush_period of sim time, at a tick boundary, so that chunks
+        # (and so the file) are the same every run; real time flushes on the wall clock
+        self.flush_ticks = max(1, round(flush_period * rate))
+        self.flush_timer = self.create_timer(flush_period, self._flush, clock=C.steady_clock())
+        self.get_logger().info(f'recording {len(self.types)} topics into {path} ({self.mode})')
+
+    def _callback_for(self, name: str, msgtype: str) -> Callable[[bytes], None]:
+        """The raw callback of one topic, by how its log time is found."""
+        self.counts[name] = 0
+        if name == self.reference:
+            self.tick_topics.add(name)
+            return lambda raw: self._on_reference(name, msgtype, raw)
+        if name in PLANT_FLOATS or (self.lockstep and name in TICK_FLOATS):
+            self.paired.add(name)
+            self.tick_topics.add(name)
+            self.pending[name] = collections.deque()
+            return lambda raw: self._on_paired(name, msgtype, raw)
+        if msgtype in STAMPED and name in T.TOPICS and msgtype != T.DIAGNOSTIC_ARRAY:
+            self.tick_topics.add(name)
+            return lambda raw: self._on_stamped(name, msgtype, raw)
+        return lambda raw: self._on_other(name, msgtype, raw)
+
+    def _keep(self, index: int) -> bool:
+        return index % self.decimation == 0 or index == self.final_tick
+
+    def _write(self, name: str, msgtype: str, t_ns: int, raw: bytes) -> None:
+        if not self.closed:
+            self.writer.write_raw(name, msgtype, t_ns, raw)
+            self.written += 1
+
+    def _write_tick(self, index: int, name: str, msgtype: str, t_ns: int, raw: bytes) -> None:
+        """Write a message of tick ``index``; lockstep: in a fixed order within the tick.
+
+        The messages of one tick come from several processes in any order; staged until
+        every topic with a publisher has delivered the tick, they are written sorted by
+        topic, so two runs give the same bag file.
+        """
+        if not self.lockstep or index < self.released:
+            self._write(name, msgtype, t_ns, raw)
+            return
+        self.staged.setdefault(index, []).append((name, msgtype, t_ns, raw))
+        if self.active is None:
+            return
+        ready = min(self.counts[t] for t in self.active)
+        while self.released < ready:
+            self._release(self.released)
+
+    def _release(self, index: int) -> None:
+        for name, msgtype, t_ns, raw in sorted(self.staged.pop(index, ()),
+                                               key=lambda m: m[0]):
+            self._write(name, msgtype, t_ns, raw)
+        self.released = index + 1
+        if self.released % self.flush_ticks == 0 and not self.closed:
+            self.writer.flush()
+
+    def _on_reference(self, name: str, msgtype: str, raw: bytes) -> None:
+        self.last_message = time.monotonic()
+        index = self.ref_count
+        t_ns = C.cdr_stamp_ns(raw)
+        if self.t0_ns is None:
+            self.t0_ns = t_ns
+            # the handshake has every publisher in place before tick 0: these are the topics
+            # a tick is complete with
+            self.active = {t for t in self.tick_topics if self.subs[t].get_publisher_count()}
+            self.active.add(name)
+        if self.final_tick >= 0 and t_ns - self.t0_ns >= self.final_offset_ns:
+            self.final_seen = True
+        self.refs.append(t_ns)
+        self.ref_count += 1
+        self.counts[name] += 1
+        if self._keep(index):
+            self._write_tick(index, name, msgtype, t_ns, raw)
+        if self.ref_count % C.PROGRESS_EVERY == 0 and not self.done.done():
+            self.progress.data = self.ref_count
+            self.progress_pub.publish(self.progress)
+        for topic, queue in self.pending.items():
+            while queue and self.counts[topic] < self.ref_count:
+                self._write_paired(topic, self.types[topic], queue.popleft())
+        self._check_done()
+
+    def _write_paired(self, name: str, msgtype: str, raw: bytes) -> None:
+        index = self.counts[name]
+        self.counts[name] = index + 1
+        if self._keep(index):
+            if index >= self.ref_base:
+                t_ns = self.refs[index - self.ref_base]
+            else:
+                t_ns = self.get_clock().now().nanoseconds
+            self._write_tick(index, name, msgtype, t_ns, raw)
+
+    def _on_paired(self, name: str, msgtype: str, raw: bytes) -> None:
+        self.last_message = time.monotonic()
+        queue = self.pending[name]
+        if queue or self.counts[name] >= self.ref_count:
+            queue.append(raw)
+        else:
+            self._write_paired(name, msgtype, raw)
+            self._check_done()
+
+    def _on_stamped(self, name: str, msgtype: str, raw: bytes) -> None:
+        self.last_message = time.monotonic()
+        index = self.counts[name]
+        self.counts[name] = index + 1
+        if self._keep(index):
+            self._write_tick(index, name, msgtype, C.cdr_stamp_ns(raw), raw)
+        self._check_done()
+
+    def _on_other(self, name: str, msgtype: str, raw: bytes) -> None:
+        self.last_message = time.monotonic()
+        self.counts[name] += 1
+        self._write(name, msgtype, self.get_clock().now().nanoseconds, raw)
+
+    def _check_done(self) -> None:
+        """End once the final tick is in and every tick topic in use has caught up with it."""
+        if not self.final_seen:
+            return
+        need = self.ref_count
+        if all(self.counts[t] >= need or self.counts[t] == 0 for t in self.tick_topics):
+            if not any(self.pending.values()):
+                self.request_stop(0, 'final tick recorded')
+
+    def _flush(self) -> None:
+        """Hand the open chunk to the OS; drop pairing stamps every topic has used."""
+        if self.closed:
+            return
+        if not self.lockstep:
+            self.writer.flush()
+        used = [self.counts[t] for t in self.paired if self.counts[t] > 0]
+        keep_from = min(used) if used else self.ref_base
+        if len(self.refs) > MAX_REFERENCES:
+            keep_from = max(keep_from, self.ref_count - MAX_REFERENCES)
+        while self.ref_base < keep_from and self.refs:
+            self.refs.popleft()
+            self.ref_base += 1
+
+    def finish(self, executor: Any) -> None:
+        """Take what is still queued (until quiet for 0.3 s, bounded), then close the bag.
+
+        Progress reports have stopped, so a lockstep plant pauses within its recorder window
+        and the drain ends; in real time it ends after ``drain_timeout`` at the latest.
+        """
+        if self.stop_reason != 'final tick recorded':
+            deadline = time.monotonic() + self.drain_s
+            while time.monotonic() < deadline and time.monotonic() - self.last_message < 0.3:
+                executor.spin_once(timeout_sec=0.05)
+        for index in sorted(self.staged):
+            self._release(index)
+        self.closed = True
+        self.flush_timer.cancel()
+        self.writer.close()
+        self.get_logger().info(f'closed {self.path}: {self.written} messages')
+
+
+def _make_room(path: Path, overwrite: bool) -> None:
+    """Remove an existing bag at ``path`` if allowed; never anything that is not a bag."""
+    if not path.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return
+    if not overwrite:
+        raise C.NodeConfigError(f'{path} exists; remove it or set overwrite:=true')
+    is_bag = (path / 'metadata.yaml').exists() or any(path.glob('*.mcap'))
+    if path.is_dir() and (is_bag or not any(path.iterdir())):
+        shutil.rmtree(path)
+        return
+    raise C.NodeConfigError(f'{path} exists and is not a bag; not overwriting it')
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``recorder`` executable."""
+
+    def make(own: argparse.Namespace) -> RecorderNode:
+        return RecorderNode(own.scenario)
+
+    return C.run('recorder', make, argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,55 @@
+"""A controller that knows only the topic contract closes the loop through the graph."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_graph_support import POSITION_SERVO, dump_logs, series, start_graph, write_scenario
+
+from hydrobench.config.scenario import load_scenario
+from hydrobench.graph import node_env
+
+pytestmark = pytest.mark.ros
+
+FOREIGN = Path(__file__).with_name('foreign_controller.py')
+
+
+def test_foreign_controller_closes_the_loop(ros_env: dict[str, str], tmp_path: Path) -> None:
+    source = FOREIGN.read_text()
+    imported = {line.split()[1].split('.')[0] for line in source.splitlines()
+                if line.startswith(('import ', 'from '))}
+    assert imported <= {'__future__', 'sys', 'rclpy', 'std_msgs', 'sensor_msgs'}
+
+    path = write_scenario(tmp_path, POSITION_SERVO, 2.0, 'position_servo')
+    bag = tmp_path / 'bag'
+    logs = tmp_path / 'logs'
+    env = node_env()
+    env.pop('PYTHONPATH', None)  # the foreign controller must not need hydrobench
+    with (logs.parent / 'foreign.log').open('wb') as out:
+        foreign = subprocess.Popen([sys.executable, str(FOREIGN), '200'], env=env,
+                                   stdout=out, stderr=subprocess.STDOUT)
+        graph = start_graph(load_scenario(path), bag, 'realtime', logs,
+                            external_controller=True)
+        try:
+            result = graph.wait(90)
+        except Exception as exc:
+            raise AssertionError(f'{exc}\n{dump_logs(logs)}') from exc
+        finally:
+            graph.close()
+            foreign.terminate()
+            foreign.wait(10)
+    assert 'controller' not in result.returncodes
+    t, x = series(bag, '/bench/cylinder/joint_state', 'position')
+    rel = (t - t[0]) / 1e9
+    at = [np.interp(s, rel, x) for s in (0.25, 0.95, 2.0)]
+    assert abs(at[0] - 0.150) < 1e-3  # at rest before the step
+    # moved to the 200 mm setpoint and back to 150 mm (a loaded machine delays commands
+    # at times, which a P loop pays for with some overshoot)
+    assert abs(at[1] - 0.200) < 1e-2
+    assert abs(at[2] - 0.150) < 1e-2
+    _, command = series(bag, '/bench/valve/command')
+    assert np.max(np.abs(command)) > 5.0

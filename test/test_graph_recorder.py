@@ -1,0 +1,98 @@
+"""The recorder survives its own end: SIGKILL loses at most a chunk, SIGINT nothing."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_graph_support import OPEN_LOOP, dump_logs, offline, start_graph, write_scenario
+
+from hydrobench.config.scenario import load_scenario
+from hydrobench.io.bag import read_bag, recover_bag
+
+pytestmark = pytest.mark.ros
+
+CHUNK = 64 * 1024
+FIELDS = {
+    '/bench/pressure/a': ('fluid_pressure', 'p_a'),
+    '/bench/cylinder/joint_state': ('position', 'position'),
+    '/bench/valve/spool': ('data', 'spool'),
+    '/bench/valve/command': ('data', 'command'),
+}
+
+
+def _stop_recorder_mid_run(tmp_path: Path, signum: int) -> tuple[Path, Path, int]:
+    """Run the open-loop step in lockstep and hit the recorder with ``signum`` mid-run."""
+    path = write_scenario(tmp_path, OPEN_LOOP, 5.0, 'open_loop_step')
+    bag = tmp_path / 'bag'
+    logs = tmp_path / 'logs'
+    graph = start_graph(load_scenario(path), bag, 'lockstep', logs,
+                        overrides={'recorder': {'chunk_size': CHUNK, 'flush_period': 0.5}})
+    graph.may_fail.add('recorder')
+    try:
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline:
+            files = list(bag.glob('*.mcap'))
+            if files and files[0].stat().st_size > 1_000_000:
+                break
+            time.sleep(0.02)
+        size = files[0].stat().st_size
+        os.kill(graph.procs['recorder'].pid, signum)
+        result = graph.wait(90)
+    except Exception as exc:
+        raise AssertionError(f'{exc}\n{dump_logs(logs)}') from exc
+    finally:
+        graph.close()
+    assert result.returncodes['plant'] == 0, 'the plant runs on without its recorder'
+    expected = 0 if signum == signal.SIGINT else -signal.SIGKILL
+    assert result.returncodes['recorder'] == expected
+    return bag, path, size
+
+
+def _check_prefix(bag: Path, scenario_file: Path) -> dict[str, int]:
+    """Every topic holds ticks 0, 1, 2, ... without a hole, equal to the offline run's."""
+    recording = offline(scenario_file)
+    times: dict[str, list[int]] = {}
+    values: dict[str, list[float]] = {}
+    for topic, _, t_ns, msg in read_bag(bag):
+        times.setdefault(topic, []).append(t_ns)
+        if topic in FIELDS:
+            value = getattr(msg, FIELDS[topic][0])
+            values.setdefault(topic, []).append(float(value[0] if np.ndim(value) else value))
+    counts = {topic: len(t) for topic, t in times.items()}
+    for topic, t in times.items():
+        np.testing.assert_array_equal(np.asarray(t), np.arange(len(t)) * 1_000_000,
+                                      err_msg=f'{topic}: not a gapless prefix')
+    for topic, (_, column) in FIELDS.items():
+        v = np.asarray(values[topic])
+        np.testing.assert_allclose(v, recording[column][:len(v)], rtol=1e-9, atol=0,
+                                   err_msg=topic)
+    return counts
+
+
+def test_sigkill_loses_at_most_the_open_chunk(ros_env: dict[str, str], tmp_path: Path) -> None:
+    bag, path, size = _stop_recorder_mid_run(tmp_path, signal.SIGKILL)
+    assert not (bag / 'metadata.yaml').exists()
+    count = recover_bag(bag)
+    counts = _check_prefix(bag, path)
+    assert sum(counts.values()) == count
+    assert len(counts) == 11
+    # what reached the file before the kill (at least `size` bytes, ~80 bytes a message,
+    # less the chunk being filled) is all there
+    assert count >= (size - CHUNK) / 100
+    assert max(counts.values()) < 5001, 'the kill came before the end'
+
+
+def test_sigint_leaves_a_complete_bag(ros_env: dict[str, str], tmp_path: Path) -> None:
+    bag, path, _ = _stop_recorder_mid_run(tmp_path, signal.SIGINT)
+    assert (bag / 'metadata.yaml').exists()
+    counts = _check_prefix(bag, path)
+    assert len(counts) == 11
+    # closed cleanly: readable without recovery, every topic a gapless prefix (topics are
+    # taken independently, so they may end a few ticks apart)
+    assert min(counts.values()) > 100
+    assert max(counts.values()) < 5001, 'the recorder stopped before the end'
