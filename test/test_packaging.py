@@ -82,6 +82,41 @@ def test_colcon_build_installs_ros_executables(
     assert list(site.glob('site-packages/hydrobench-0.1.0*-info'))
     for module in ('io/bag.py', 'model/bench.py', 'solver/rosenbrock.py', 'cli.py'):
         assert (site / 'site-packages' / 'hydrobench' / module).is_file(), module
+    _start_installed(tmp_path, prefix, env)
+
+
+def _start_installed(tmp_path: Path, prefix: Path, env: dict[str, str]) -> None:
+    """What `ros2 run hydrobench <exe>` does: source the install, resolve the executable
+    through the ament index and start it (a missing scenario must end in one clear line,
+    exit 2, from the installed copy of the package)."""
+    resolver = ("import sys; from ament_index_python.packages import get_package_prefix; "
+                "print(get_package_prefix('hydrobench') + '/lib/hydrobench/' + sys.argv[1])")
+    where = "import hydrobench, sys; sys.stdout.write(hydrobench.__file__)"
+    script = f'''
+set -e
+source {tmp_path}/install/setup.bash
+resolve() {{
+  {sys.executable} -c "{resolver}" "$1"
+}}
+{sys.executable} -c "{where}" > {tmp_path}/where
+"$(resolve hydrobench)" --help > /dev/null
+for exe in plant signal controller recorder; do
+  set +e
+  "$(resolve $exe)" --ros-args -p scenario:={tmp_path}/missing.yaml > {tmp_path}/$exe.out 2>&1
+  echo $? > {tmp_path}/$exe.rc
+  set -e
+done
+'''
+    ros_env = {**env, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+               'ROS_DOMAIN_ID': os.environ.get('ROS_DOMAIN_ID', '42')}
+    done = subprocess.run(['bash', '-c', script], cwd=tmp_path, env=ros_env,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert (tmp_path / 'where').read_text().startswith(str(prefix)), 'not the installed copy'
+    for exe in ('plant', 'signal', 'controller', 'recorder'):
+        output = (tmp_path / f'{exe}.out').read_text()
+        assert (tmp_path / f'{exe}.rc').read_text().strip() == '2', f'{exe}: {output}'
+        assert 'missing.yaml' in output and 'Traceback' not in output, output
 
 
 def test_pip_editable_install_puts_scripts_in_bin(tmp_path: Path) -> None:
