@@ -33,6 +33,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     run.add_argument('--log-dir', help='write each node\'s output to DIR/<node>.log')
     run.add_argument('--timeout', type=float, help='give up after this many seconds')
     run.add_argument('--json', action='store_true', help='print a JSON summary')
+    run.add_argument('--faults', help='YAML file with a faults: list to inject in the plant '
+                     '(sensor noise/bias/quantization/delay/dropout/frozen, command delay, '
+                     'stuck spool, supply drop, pump failure)')
     run.set_defaults(func=cmd_run)
 
     node = sub.add_parser(
@@ -51,9 +54,14 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     scenario = load_scenario(args.scenario)
+    overrides = {}
+    if args.faults:
+        from hydrobench.hil.spec import faults_json, load_fault_file
+
+        overrides = {'plant': {'faults': faults_json(load_fault_file(args.faults))}}
     result = run_graph(scenario, Path(args.output), args.mode, overwrite=args.overwrite,
                        external_controller=args.external_controller, log_dir=args.log_dir,
-                       timeout=args.timeout)
+                       timeout=args.timeout, overrides=overrides)
     summary = {'scenario': scenario.file, 'bag': args.output, 'mode': args.mode,
                'wall_time_s': round(result.wall_time, 3), 'exit': result.returncodes,
                'interrupted': result.interrupted}

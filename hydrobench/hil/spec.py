@@ -110,6 +110,33 @@ def _fault(raw: Any, key: str, file: str, issues: list[Issue]) -> Fault | None:
         return None
 
 
+def load_fault_file(path: str | os.PathLike[str]) -> list[Fault]:
+    """A YAML file with a ``faults:`` list (datasheet units), as ``hydrobench run --faults``."""
+    file = os.fspath(path)
+    raw = load_yaml(file)
+    items = raw.get("faults")
+    if not isinstance(items, list) or set(raw) != {"faults"}:
+        raise ConfigError(file, "faults", "the file must hold one key, faults: a list")
+    issues: list[Issue] = []
+    faults = [f for i, item in enumerate(items)
+              if (f := _fault(item, f"faults[{i}]", file, issues)) is not None]
+    if issues:
+        raise ConfigError.from_issues(issues)
+    return faults
+
+
+def faults_json(faults: list[Fault]) -> str:
+    """The plant node's ``faults`` parameter for these faults (SI, JSON)."""
+    import json
+    import math
+    from dataclasses import asdict
+
+    def finite(item: dict[str, Any]) -> dict[str, Any]:
+        return {k: v for k, v in item.items() if not (isinstance(v, float) and math.isinf(v))}
+
+    return json.dumps([finite(asdict(f)) for f in faults])
+
+
 def _criteria(raw: Any, output_kind: str, key: str, file: str,
               issues: list[Issue]) -> dict[str, float | bool]:
     if not isinstance(raw, dict) or not raw:

@@ -42,7 +42,9 @@ class Result:
     reason: str
 
 
-def _fmt(name: str, value: float) -> str:
+def _fmt(name: str, value: float, unit: tuple[str, float]) -> str:
+    if name in ("steady_state_error", "tracking_rmse"):
+        return f"{value * unit[1]:.4g} {unit[0]}"
     if name == "overshoot":
         return f"{value * 100:.3g} %"
     if name in ("rise_time", "settling_time"):
@@ -54,8 +56,12 @@ def _fmt(name: str, value: float) -> str:
     return f"{value:.4g}"
 
 
-def evaluate(record: CaseRecord, criteria: dict[str, float | bool]) -> list[Result]:
-    """Each criterion of the case against the record, plus the run's own problems."""
+def evaluate(record: CaseRecord, criteria: dict[str, float | bool],
+             unit: tuple[str, float] = ("mm", 1e3)) -> list[Result]:
+    """Each criterion of the case against the record, plus the run's own problems.
+
+    ``unit`` is how the controlled variable's errors are shown: (name, factor from SI).
+    """
     results = [Result("run", False, True, False, problem) for problem in record.problems]
     if record.problems and len(record.time) < 3:
         return results
@@ -106,7 +112,8 @@ def evaluate(record: CaseRecord, criteria: dict[str, float | bool]) -> list[Resu
         passed = value <= float(limit)
         relation = "<=" if passed else ">"
         results.append(Result(name, value, limit, passed,
-                              f"{name} {_fmt(name, value)} {relation} {_fmt(name, float(limit))}"))
+                              f"{name} {_fmt(name, value, unit)} {relation} "
+                              f"{_fmt(name, float(limit), unit)}"))
     return results
 
 

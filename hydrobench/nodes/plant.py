@@ -103,6 +103,15 @@ class PlantNode(C.BenchNode):
             raise C.NodeConfigError('parameter duration: must be >= 0')
 
         self.plant = _make_plant(scenario, bench_file)
+        self.faults = _make_faults(
+            C.declare(self, 'faults', '', 'faults to inject: a JSON list of SI fault mappings '
+                      '(hydrobench.faults.Fault fields), e.g. [{"kind": "sensor_noise", '
+                      '"signal": "position", "std": 1e-4}]'),
+            C.declare(self, 'fault_seed', 0, 'seed of the faults\' random numbers'))
+        if self.faults is not None and self.mode == C.LOCKSTEP and any(
+                f.kind == 'dropout' for f in self.faults.faults):
+            raise C.NodeConfigError('parameter faults: dropped sensor messages need the '
+                                    'real-time clock mode (lockstep pairs every tick)')
         self.period_ns = C.period_ns(rate)
         self.final_tick = round(duration * rate) if duration > 0 else -1
         self.lockstep = self.mode == C.LOCKSTEP
@@ -291,13 +300,21 @@ class PlantNode(C.BenchNode):
             self.clock_pub.publish(C.clock_cdr(t_ns))
         else:
             t_ns = self.t0_ns + k * self.period_ns
-        self.sensors.publish(self.plant.sample(), t_ns)
+        sample = self.plant.sample()
+        if self.faults is not None:
+            self.faults.act_on_plant(self.plant.time, self.plant)
+            sample = self.faults.sample(self.plant.time, sample)
+            if sample is None:
+                return
+        self.sensors.publish(sample, t_ns)
         self.published_at_ns = time.monotonic_ns()
         self.awaiting_reply = True
         self.window_ticks += 1
 
     def _advance_to(self, k: int, command: float) -> bool:
         """Advance the model to tick ``k`` holding ``command``; False if the solver failed."""
+        if self.faults is not None:
+            command = self.faults.command(self.plant.time, command)
         try:
             self.plant.advance(k * self.period_ns / C.NS, command)
         except Exception as exc:  # SolverError, or a numba error on a broken state
@@ -513,6 +530,23 @@ class PlantNode(C.BenchNode):
         self.diag_pub.publish(array)
         self.window_ticks = 0
         self.window_late = 0
+
+
+def _make_faults(text: str, seed: int) -> Any:
+    """The fault injector of the ``faults`` parameter (None without faults)."""
+    if not text.strip():
+        return None
+    import json
+
+    from hydrobench.faults import FaultError, FaultInjector, faults_from_config
+
+    try:
+        items = json.loads(text)
+        if not isinstance(items, list):
+            raise ValueError('not a list')
+        return FaultInjector(faults_from_config(items), seed=int(seed))
+    except (ValueError, FaultError) as exc:
+        raise C.NodeConfigError(f'parameter faults: {exc}') from None
 
 
 def _make_plant(scenario: Any, bench_file: str) -> Any:

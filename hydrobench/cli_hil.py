@@ -1,0 +1,61 @@
+"""``hydrobench hil``: a controller under test against the emulated bench, with verdicts."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``hil`` subcommand."""
+    hil = sub.add_parser(
+        "hil", help="test a controller against the bench: cases, faults, verdicts, reports",
+        description="Run each case of a HIL test file through the node graph with the "
+        "controller under test, record a bag per case, evaluate the criteria, write "
+        "report.md (with PNG plots) and junit.xml; exit 1 when a criterion fails.")
+    hil.add_argument("test_file", help="HIL test YAML")
+    hil.add_argument("-o", "--output", required=True, help="report directory")
+    hil.add_argument("--controller-cmd",
+                     help="command starting the controller under test ({python}, {scenario}, "
+                     "{mode}, {domain} are replaced); default: the test file's "
+                     "controller.command, else hydrobench's own controller node")
+    mode = hil.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", dest="mode", action="store_const", const="lockstep")
+    mode.add_argument("--realtime", dest="mode", action="store_const", const="realtime")
+    hil.add_argument("--json", action="store_true", help="print the verdicts as JSON")
+    hil.add_argument("--quiet", action="store_true", help="no progress lines")
+    hil.set_defaults(func=cmd_hil)
+
+
+def cmd_hil(args: argparse.Namespace) -> int:
+    """Run the test file; 0 when every case passed, 1 otherwise."""
+    from dataclasses import replace
+
+    from hydrobench.hil.runner import run_test_file
+    from hydrobench.hil.spec import load_test_file
+
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    test = load_test_file(args.test_file, out / "cases")
+    if args.mode:
+        test = replace(test, mode=args.mode)
+    controller = args.controller_cmd or test.controller_command
+    outcomes = run_test_file(test, out, controller, progress=not args.quiet)
+    failed = [o for o in outcomes if not o.passed]
+    if args.json:
+        print(json.dumps({"passed": not failed, "report": str(out / "report.md"),
+                          "junit": str(out / "junit.xml"),
+                          "cases": [{"name": o.name, "passed": o.passed,
+                                     "reasons": [r.reason for r in o.results if not r.passed]}
+                                    for o in outcomes]}))
+    elif not args.quiet:
+        for o in outcomes:
+            reasons = "; ".join(r.reason for r in o.results if not r.passed)
+            print(f"{o.name}: {'PASS' if o.passed else 'FAIL'}"
+                  + (f" ({reasons})" if reasons else ""))
+        print(f"{len(outcomes) - len(failed)} of {len(outcomes)} cases passed; "
+              f"report {out / 'report.md'}, JUnit {out / 'junit.xml'}")
+    return 1 if failed else 0

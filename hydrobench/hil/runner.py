@@ -1,0 +1,201 @@
+"""Run a HIL test file: per case the graph (plant, signal, recorder) plus the controller
+under test, a bag, a verdict; then the reports.
+
+The controller under test is any command (``--controller-cmd``); it is started with
+``{python}``, ``{scenario}``, ``{mode}`` and ``{domain}`` replaced in its text and the same
+values in HYDROBENCH_* environment variables, and must close the loop on the bench topics
+(docs/interface.md). Without a command, hydrobench's own controller node is the one under
+test. Every case ends within its time budget: a controller that crashes, hangs or never
+publishes gives a failing verdict with its reason, not a hung harness.
+"""
+
+from __future__ import annotations
+
+import os
+import shlex
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import IO
+
+import numpy as np
+
+from hydrobench.config.scenario import load_scenario
+from hydrobench.graph import Graph, GraphError
+from hydrobench.hil.report import CaseOutcome, plot_case, write_junit, write_markdown
+from hydrobench.hil.spec import Case, TestFile, faults_json
+from hydrobench.hil.verdict import CaseRecord, evaluate
+from hydrobench.io import BagError, read_series_many
+from hydrobench.io import topics as T
+from hydrobench.io.samples import joint_topic
+
+OUR_CONTROLLER = "hydrobench's controller node"
+
+
+def _controller_command(template: str, scenario_file: Path, mode: str) -> list[str]:
+    text = template.format(python=shlex.quote(sys.executable),
+                           scenario=shlex.quote(str(scenario_file)), mode=mode,
+                           domain=os.environ.get("ROS_DOMAIN_ID", "0"))
+    return ["bash", "-c", text]
+
+
+def _stop(proc: subprocess.Popen[bytes], grace: float = 5.0) -> None:
+    if proc.poll() is not None:
+        return
+    try:
+        os.killpg(proc.pid, signal.SIGINT)
+        proc.wait(timeout=grace)
+    except (subprocess.TimeoutExpired, ProcessLookupError):
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.wait()
+
+
+def _record(bag: Path, actuator: str, output: str, stroke: float,
+            problems: list[str]) -> CaseRecord:
+    joint = joint_topic(actuator)
+    field = "velocity" if output == "angular_velocity" else "position"
+    requests = [(joint, field), (joint, "position"), (T.SETPOINT.name, None),
+                (T.VALVE_COMMAND.name, None), (T.PRESSURE_A.name, None),
+                (T.PRESSURE_B.name, None)]
+    try:
+        series = read_series_many(bag, requests)
+    except BagError as exc:
+        if not any(p.startswith("the controller never") for p in problems):
+            problems.append(f"no usable recording: {exc}")
+        empty = np.zeros(0)
+        return CaseRecord(empty, empty, empty, empty, empty, empty, empty, stroke,
+                          problems=problems)
+    t, y = series[requests[0]]
+    n = len(t)
+
+    def on_grid(key: tuple[str, str | None]) -> np.ndarray:
+        ts, values = series[key]
+        if len(ts) == 0:
+            return np.full(n, np.nan)
+        idx = np.clip(np.searchsorted(ts, t, side="right") - 1, 0, len(ts) - 1)
+        return values[idx]
+
+    command = on_grid(requests[3])
+    if np.all(np.isnan(command)) and not any("never" in p for p in problems):
+        problems.append("the controller never published a valve command")
+    return CaseRecord(time=t, setpoint=on_grid(requests[2]), output=y,
+                      command=np.nan_to_num(command), p_a=on_grid(requests[4]),
+                      p_b=on_grid(requests[5]), position=on_grid(requests[1]), stroke=stroke,
+                      problems=problems)
+
+
+def _read(log: Path | None) -> str:
+    return log.read_text(errors="replace") if log is not None and log.exists() else ""
+
+
+def _diagnostics_timeouts(log: Path | None) -> int:
+    """Command timeouts the plant logged (watchdog trips and missing lockstep commands)."""
+    if log is None or not log.exists():
+        return 0
+    text = log.read_text(errors="replace")
+    return text.count("no valve command for") + text.count("lockstep: no command for tick")
+
+
+def run_case(test: TestFile, case: Case, out_dir: Path, controller: str | None) -> CaseOutcome:
+    """One case: graph + controller under test, bag, verdict (never hangs past the budget)."""
+    scenario = load_scenario(case.scenario_file)
+    case_dir = out_dir / case.name
+    bag = case_dir / "bag"
+    logs = case_dir / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    external = controller is not None
+    plant_params = {"startup_timeout": test.ready_timeout, "lockstep_timeout": 0.25,
+                    "faults": faults_json(case.faults), "fault_seed": 1}
+    graph = Graph(scenario, bag, test.mode, external_controller=external, overwrite=True,
+                  log_dir=logs, overrides={"plant": plant_params})
+    problems: list[str] = []
+    started = time.monotonic()
+    proc: subprocess.Popen[bytes] | None = None
+    log_file: IO[bytes] | None = None
+    try:
+        graph.start()
+        if external:
+            log_file = (logs / "controller_under_test.log").open("wb")
+            proc = subprocess.Popen(_controller_command(controller, case.scenario_file,
+                                                        test.mode),
+                                    env={**graph.env,
+                                         "HYDROBENCH_SCENARIO": str(case.scenario_file),
+                                         "HYDROBENCH_CLOCK_MODE": test.mode},
+                                    stdin=subprocess.DEVNULL, stdout=log_file,
+                                    stderr=subprocess.STDOUT, start_new_session=True)
+        deadline = started + case.budget
+        plant = graph.procs["plant"]
+        while plant.poll() is None:
+            if proc is not None and proc.poll() is not None:
+                problems.append(f"the controller under test exited with code "
+                                f"{proc.returncode} during the case")
+                proc = None
+            if time.monotonic() > deadline:
+                problems.append(f"the case did not end within its time budget of "
+                                f"{case.budget:g} s (controller hung or never published?)")
+                break
+            time.sleep(0.05)
+        if "graph not connected" in _read(graph.logs.get("plant")) and external:
+            problems.append("the controller under test never published a valve command "
+                            f"within the ready timeout of {test.ready_timeout:g} s")
+        if not problems or plant.poll() is not None:
+            try:
+                graph.wait(timeout=max(5.0, deadline - time.monotonic()))
+            except GraphError as exc:
+                problems.append(str(exc).splitlines()[0])
+        else:
+            graph.stop()
+    except GraphError as exc:
+        problems.append(str(exc).splitlines()[0])
+        graph.stop()
+    finally:
+        if proc is not None:
+            _stop(proc)
+        if log_file is not None:
+            log_file.close()
+        if any(p.poll() is None for p in graph.procs.values()):
+            graph.stop()
+        graph.close()
+    wall = time.monotonic() - started
+    stroke = scenario.bench["cylinder"]["stroke"] if scenario.actuator == "cylinder" else np.inf
+    record = _record(bag, scenario.actuator, test.output_kind, stroke, problems)
+    record = CaseRecord(**{**record.__dict__, "command_timeouts": _diagnostics_timeouts(
+        graph.logs.get("plant"))})
+    unit = {"length": ("mm", 1e3), "angle": ("rad", 1.0),
+            "angular_velocity": ("rpm", 60 / (2 * np.pi))}[test.output_kind]
+    results = evaluate(record, case.criteria, unit)
+    return CaseOutcome(case.name, results, record if len(record.time) >= 3 else None,
+                       bag if bag.exists() else None, wall)
+
+
+def run_test_file(test: TestFile, out_dir: Path, controller: str | None,
+                  progress: bool = True) -> list[CaseOutcome]:
+    """Every case of the test file, then the Markdown and JUnit reports in ``out_dir``."""
+    outcomes = []
+    for i, case in enumerate(test.cases, 1):
+        if progress:
+            print(f"[{i}/{len(test.cases)}] {case.name} ...", file=sys.stderr, flush=True)
+        outcome = run_case(test, case, out_dir, controller)
+        if progress:
+            verdict = "PASS" if outcome.passed else "FAIL"
+            print(f"[{i}/{len(test.cases)}] {case.name}: {verdict} ({outcome.wall_time:.1f} s)",
+                  file=sys.stderr, flush=True)
+        outcomes.append(outcome)
+    plots = {}
+    label, scale = {"length": ("position (mm)", 1e3), "angle": ("angle (rad)", 1.0),
+                    "angular_velocity": ("speed (rad/s)", 1.0)}[test.output_kind]
+    for o in outcomes:
+        if o.record is not None:
+            png = out_dir / f"{o.name}.png"
+            plot_case(o, png, label, scale)
+            plots[o.name] = png.name
+    suite = Path(test.file).stem
+    write_markdown(out_dir / "report.md", f"{suite} ({test.mode})", outcomes, plots,
+                   controller or OUR_CONTROLLER)
+    write_junit(out_dir / "junit.xml", suite, outcomes)
+    return outcomes

@@ -1,0 +1,106 @@
+"""The HIL harness end to end: our PID passes, a detuned one fails, broken controllers
+fail with their reason within the time budget, and the JUnit XML is well formed."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+TEST_FILE = f"""
+scenario: {REPO / 'config/scenarios/position_servo.yaml'}
+mode: lockstep
+controller: {{ready_timeout: 8 s}}
+cases:
+  - name: step
+    duration: 1.2 s
+    budget: 60 s
+    setpoint: {{kind: steps, initial: 150 mm, steps: [[0.2 s, 200 mm]]}}
+    bench: {{cylinder: {{mass: 100 kg}}}}
+    criteria: {{overshoot: 10 %, settling_time: 0.6 s, steady_state_error: 1 mm,
+               max_chamber_pressure: 110 bar, no_end_stop_hit: true, no_command_timeout: true}}
+"""
+
+
+def _hil(tmp_path: Path, controller: str | None) -> tuple[int, dict, float]:
+    spec = tmp_path / "test.yaml"
+    spec.write_text(TEST_FILE)
+    cmd = [sys.executable, "-m", "hydrobench.cli", "hil", str(spec), "-o",
+           str(tmp_path / "report"), "--json", "--quiet"]
+    if controller:
+        cmd += ["--controller-cmd", controller]
+    start = time.monotonic()
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=240, cwd=REPO)
+    assert "Traceback" not in done.stderr, done.stderr
+    return done.returncode, json.loads(done.stdout), time.monotonic() - start
+
+
+def test_our_pid_passes_and_the_reports_are_written(ros_env: dict, tmp_path: Path) -> None:
+    code, verdict, _ = _hil(tmp_path, None)
+    assert code == 0, verdict
+    assert verdict["passed"] and verdict["cases"][0]["passed"]
+    report = (tmp_path / "report" / "report.md").read_text()
+    assert "1 of 1 cases passed" in report and "step.png" in report
+    assert (tmp_path / "report" / "step.png").stat().st_size > 10_000
+    suite = ET.parse(tmp_path / "report" / "junit.xml").getroot().find("testsuite")
+    assert suite is not None and suite.get("failures") == "0"
+    assert (tmp_path / "report" / "step" / "bag" / "metadata.yaml").exists()
+
+
+def test_detuned_pid_fails_for_the_reason_stated(ros_env: dict, tmp_path: Path) -> None:
+    detuned = f"{REPO / 'config/hil/detuned_controller.sh'} {{python}} {{scenario}} {{mode}}"
+    code, verdict, _ = _hil(tmp_path, detuned)
+    assert code == 1
+    reasons = " ".join(verdict["cases"][0]["reasons"])
+    assert "settling_time" in reasons and ">" in reasons
+    failure = ET.parse(tmp_path / "report" / "junit.xml").getroot().find(
+        "testsuite/testcase/failure")
+    assert failure is not None and "settling_time" in failure.get("message")
+
+
+def test_crashing_controller_fails_with_its_reason(ros_env: dict, tmp_path: Path) -> None:
+    code, verdict, elapsed = _hil(tmp_path, "sleep 1; exit 3")
+    assert code == 1
+    reasons = " ".join(verdict["cases"][0]["reasons"])
+    assert "exited with code 3" in reasons
+    assert elapsed < 120
+
+
+def test_silent_controller_fails_within_the_budget(ros_env: dict, tmp_path: Path) -> None:
+    code, verdict, elapsed = _hil(tmp_path, "sleep 600")
+    assert code == 1
+    reasons = " ".join(verdict["cases"][0]["reasons"])
+    assert "never published" in reasons
+    assert elapsed < 120, "the harness must not hang on a silent controller"
+
+
+@pytest.mark.parametrize("bias", [0.005])
+def test_run_with_a_fault_file_shifts_the_measurement(ros_env: dict, tmp_path: Path,
+                                                      bias: float) -> None:
+    """`hydrobench run --faults`: a position sensor bias shows on the recorded position."""
+    from hydrobench.io import read_series_many
+
+    faults = tmp_path / "faults.yaml"
+    faults.write_text(f"faults: [{{kind: sensor_bias, signal: position, bias: {bias} m, "
+                      "start: 0.5 s}]\n")
+    (tmp_path / "s.yaml").write_text(
+        f"bench: {REPO / 'config/bench.yaml'}\ncircuit: open_loop\nduration: 1 s\n"
+        "stimulus: {kind: steps, initial: 0 V}\n")
+    for name, extra in (("plain", []), ("biased", ["--faults", str(faults)])):
+        done = subprocess.run([sys.executable, "-m", "hydrobench.cli", "run",
+                               str(tmp_path / "s.yaml"), "-o", str(tmp_path / name), *extra],
+                              capture_output=True, text=True, timeout=120, cwd=REPO)
+        assert done.returncode == 0, done.stderr
+    key = ("/bench/cylinder/joint_state", "position")
+    t, plain = read_series_many(tmp_path / "plain", [key])[key]
+    _, biased = read_series_many(tmp_path / "biased", [key])[key]
+    late = t >= 0.5
+    assert abs(float((biased - plain)[late].mean()) - bias) < 1e-9
+    assert float(abs(biased - plain)[~late].max()) == 0.0
