@@ -92,10 +92,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _extensions():  # noqa: ANN202
     """``register(subparsers)`` functions of the command groups kept in their own modules."""
-    from hydrobench import cli_control, cli_data, cli_graph, cli_hil, cli_valves
+    from hydrobench import cli_control, cli_data, cli_graph, cli_hil, cli_replay, cli_valves
 
-    return [cli_graph.register, cli_data.register, cli_control.register, cli_valves.register,
-            cli_hil.register]
+    return [cli_graph.register, cli_data.register, cli_replay.register, cli_control.register,
+            cli_valves.register, cli_hil.register]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
