@@ -10,6 +10,7 @@ SIGINT/SIGTERM into an orderly stop and bad configuration into one line and exit
 from __future__ import annotations
 
 import argparse
+import gc
 import signal
 import struct
 import sys
@@ -404,6 +405,11 @@ def run(prog: str, make: Callable[[argparse.Namespace], BenchNode],
         executor = EventsExecutor()
         executor.add_node(node)
         stop_node = node
+        # Everything built so far (modules, compiled kernels, the node) lives for the whole
+        # run: keep it out of the collector's sweeps, whose full passes over it took
+        # milliseconds and made 1 kHz ticks late.
+        gc.collect()
+        gc.freeze()
 
         def on_signal(signum: int, frame: object) -> None:
             del frame
