@@ -77,7 +77,7 @@ def echo(out: str) -> int:
     return 0
 
 
-def run(duration: float, rate: float) -> dict[str, float]:
+def run(duration: float, rate: float, priority: int = 0) -> dict[str, float]:
     """One benchmark run; the figures as a dict."""
     from hydrobench.graph import node_command, node_env
 
@@ -91,7 +91,8 @@ def run(duration: float, rate: float) -> dict[str, float]:
         helper = subprocess.Popen([sys.executable, __file__, '--echo', str(diag_file)], env=env)
         params = ['-p', f'scenario:={scenario}', '-p', 'clock_mode:=realtime',
                   '-p', 'expect_subscribers:=1', '-p', 'expect_command_publishers:=1',
-                  '-p', 'watchdog_timeout:=1.0']
+                  '-p', 'watchdog_timeout:=1.0',
+                  '-p', f'realtime_priority:={priority}']
         before = os.times()
         start = time.monotonic()
         plant = subprocess.Popen(node_command('plant', ros_args=params), env=env)
@@ -154,12 +155,14 @@ def main() -> int:
     parser.add_argument('--duration', type=float, default=60.0, help='run length, s')
     parser.add_argument('--rate', type=float, default=1000.0, help='tick rate, Hz')
     parser.add_argument('--json', help='also write the figures to this file')
+    parser.add_argument('--priority', type=int, default=0,
+                        help="the plant's SCHED_FIFO priority (needs root; 0: normal)")
     parser.add_argument('--echo', help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.echo:
         return echo(args.echo)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    figures = run(args.duration, args.rate)
+    figures = run(args.duration, args.rate, args.priority)
     print(table(figures))
     print(json.dumps(figures))
     if args.json:

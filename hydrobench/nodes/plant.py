@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import collections
 import math
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -112,6 +113,14 @@ class PlantNode(C.BenchNode):
                 f.kind == 'dropout' for f in self.faults.faults):
             raise C.NodeConfigError('parameter faults: dropped sensor messages need the '
                                     'real-time clock mode (lockstep pairs every tick)')
+        priority = C.declare(self, 'realtime_priority', 0,
+                             'real time: SCHED_FIFO priority of the plant (1-99; 0: normal '
+                             'scheduling; needs root or CAP_SYS_NICE)')
+        if priority and self.mode != C.LOCKSTEP:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
+            except (PermissionError, OSError, ValueError) as exc:
+                self.get_logger().warn(f'realtime_priority {priority}: not granted ({exc})')
         self.period_ns = C.period_ns(rate)
         self.final_tick = round(duration * rate) if duration > 0 else -1
         self.lockstep = self.mode == C.LOCKSTEP
