@@ -46,43 +46,26 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import damping
-from hydrobench.model.orifice import DEFAULT_SMOOTHING_PA, turbulent_flow
-
-D = 0            # compensator spool diameter, m
-CD = 1           # discharge coefficient (both edges), -
-THETA = 2        # jet angle, rad
-SPRING = 3       # kj, N/m
-PRELOAD = 4      # x0, spring compression at x = 0, m
-DAMPING = 5      # damping.ORIFICE or damping.PISTON
-K_DAMP = 6       # m^3/(s Pa^0.5)
-C_DAMP = 7       # N s/m
-X_MAX = 8        # m
-DENSITY = 9      # kg/m^3
-DP0 = 10         # Pa
-DP0_DAMP = 11    # Pa
-N_PARAMS = 12
-
-
-def preload_from_setting(setting: float, diameter: float, spring: float) -> float:
-    """x0 = dp_set pi D^2 / (4 kj) in m from the compensator pressure drop in Pa."""
-    return setting * math.pi * diameter * diameter / 4.0 / spring
-
-
-def pack(*, diameter: float, discharge_coefficient: float, jet_angle: float, spring: float,
-         preload: float, damping_kind: int, damping_k: float = 0.0, damping_c: float = 0.0,
-         max_opening: float, density: float, dp0: float = DEFAULT_SMOOTHING_PA,
-         dp0_damping: float = DEFAULT_SMOOTHING_PA) -> np.ndarray:
-    """Parameter vector of the valve from SI values (angle in rad)."""
-    p = np.zeros(N_PARAMS)
-    p[D], p[CD], p[THETA], p[SPRING], p[PRELOAD] = (diameter, discharge_coefficient,
-                                                    jet_angle, spring, preload)
-    p[DAMPING], p[K_DAMP], p[C_DAMP] = damping_kind, damping_k, damping_c
-    p[X_MAX], p[DENSITY], p[DP0], p[DP0_DAMP] = max_opening, density, dp0, dp0_damping
-    return p
+from hydrobench.model.components.spool_valve import (  # noqa: F401 (the shared layout)
+    C_DAMP,
+    CD,
+    DAMPING,
+    DENSITY,
+    DP0,
+    DP0_DAMP,
+    K_DAMP,
+    N_PARAMS,
+    PRELOAD,
+    SPRING,
+    THETA,
+    X_MAX,
+    D,
+    pack,
+    preload_from_setting,
+)
+from hydrobench.model.orifice import turbulent_flow
 
 
 @kernel
