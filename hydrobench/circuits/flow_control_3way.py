@@ -20,7 +20,12 @@ from typing import Any
 import numpy as np
 
 from hydrobench.circuits.base import Circuit, Result, input_table
-from hydrobench.circuits.parameters import DAMPING_SPEC, Param, damping_args, load_component
+from hydrobench.circuits.parameters import (
+    DAMPING_SPEC,
+    Param,
+    load_component,
+    spool_valve_vector,
+)
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import flow_control_3way as fcv
 from hydrobench.model.orifice import turbulent_flow
@@ -69,15 +74,7 @@ def load() -> dict[str, dict[str, Any]]:
 
 def valve_vector(valve: dict[str, Any]) -> np.ndarray:
     """The component's parameter vector from the SI ``valve`` section."""
-    d, rho, cd, kj = (valve["compensator_diameter"], valve["density"],
-                      valve["discharge_coefficient"], valve["spring_rate"])
-    damp = damping_args(valve, d, rho, cd)
-    return fcv.pack(diameter=d, discharge_coefficient=cd, jet_angle=valve["jet_angle"],
-                    spring=kj, preload=fcv.preload_from_setting(valve["setting"], d, kj),
-                    damping_kind=damp["damping_kind"], damping_k=damp["damping_k"],
-                    damping_c=damp["damping_c"], max_opening=valve["max_opening"],
-                    density=rho, dp0=valve["smoothing"],
-                    dp0_damping=valve["damping_smoothing"])
+    return spool_valve_vector(valve, valve["compensator_diameter"])
 
 
 @kernel

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from hydrobench.config.errors import ConfigError, Issue
 from hydrobench.config.loader import load_yaml
 from hydrobench.config.units import KINDS, UnitError, describe_value, from_si, to_si
@@ -302,3 +304,18 @@ def damping_args(values: Mapping[str, Any], default_diameter: float | None, dens
                                    values.get("damping_eccentricity") or 0.0,
                                    values["viscosity"])
     return {"damping_kind": kind, "area": area, "damping_k": 0.0, "damping_c": c}
+
+
+def spool_valve_vector(valve: Mapping[str, Any], diameter: float) -> np.ndarray:
+    """Parameter vector (model.components.spool_valve layout) of a spool-type pressure or
+    flow valve from its SI ``valve`` section; ``diameter`` is its spool's, m."""
+    from hydrobench.model.components import spool_valve
+
+    rho, cd, kj = valve["density"], valve["discharge_coefficient"], valve["spring_rate"]
+    damp = damping_args(valve, diameter, rho, cd)
+    return spool_valve.pack(
+        diameter=diameter, discharge_coefficient=cd, jet_angle=valve["jet_angle"], spring=kj,
+        preload=spool_valve.preload_from_setting(valve["setting"], diameter, kj),
+        damping_kind=damp["damping_kind"], damping_k=damp["damping_k"],
+        damping_c=damp["damping_c"], max_opening=valve["max_opening"], density=rho,
+        dp0=valve["smoothing"], dp0_damping=valve["damping_smoothing"])

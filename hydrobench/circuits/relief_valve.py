@@ -19,7 +19,13 @@ from typing import Any
 import numpy as np
 
 from hydrobench.circuits.base import Circuit, Result, input_table
-from hydrobench.circuits.parameters import DAMPING_SPEC, Param, damping_args, load_component
+from hydrobench.circuits.parameters import (
+    DAMPING_SPEC,
+    Param,
+    damping_args,
+    load_component,
+    spool_valve_vector,
+)
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import relief_poppet, relief_spool
 from hydrobench.model.volume import pressure_rate_bounded
@@ -78,16 +84,9 @@ def load(variant: int = SPOOL) -> dict[str, dict[str, Any]]:
 
 def valve_vector(variant: int, valve: dict[str, Any]) -> np.ndarray:
     """The component's parameter vector from the SI ``valve`` section."""
-    rho, cd, kj = valve["density"], valve["discharge_coefficient"], valve["spring_rate"]
     if variant == SPOOL:
-        d = valve["spool_diameter"]
-        damp = damping_args(valve, d, rho, cd)
-        return relief_spool.pack(
-            diameter=d, discharge_coefficient=cd, jet_angle=valve["jet_angle"], spring=kj,
-            preload=relief_spool.preload_from_setting(valve["setting"], d, kj),
-            damping_kind=damp["damping_kind"], damping_k=damp["damping_k"],
-            damping_c=damp["damping_c"], max_opening=valve["max_opening"], density=rho,
-            dp0=valve["smoothing"], dp0_damping=valve["damping_smoothing"])
+        return spool_valve_vector(valve, valve["spool_diameter"])
+    rho, cd, kj = valve["density"], valve["discharge_coefficient"], valve["spring_rate"]
     d = valve["seat_diameter"]
     damp = damping_args(valve, None, rho, cd)
     return relief_poppet.pack(
