@@ -37,6 +37,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                        help="a measured point, e.g. 90bar,10l/min (repeat, at least twice)")
     ident.add_argument("--pref", required=True, help="reference (setting) pressure, e.g. 80bar")
     ident.add_argument("--json", action="store_true", help="print the result as JSON")
+    dyn = ident.add_argument_group(
+        "Cdyna from a step response (Eq. 2.134)",
+        "a CSV of time (s) and p1 (bar gauge) measured after a flow step into a volume")
+    dyn.add_argument("--step", help="CSV file: time_s, p1_bar (header lines allowed)")
+    dyn.add_argument("--flow-before", default="0 l/min", help="flow before the step")
+    dyn.add_argument("--flow-after", help="flow after the step, e.g. 30l/min")
+    dyn.add_argument("--step-time", default="0 s", help="when the flow steps, e.g. 5ms")
+    dyn.add_argument("--volume", default="1 l", help="volume between source and valve")
+    dyn.add_argument("--bulk-modulus", default="1.4 GPa", help="its effective bulk modulus")
     ident.set_defaults(func=cmd_identify_relief)
 
     params = sub.add_parser(
@@ -67,9 +76,10 @@ def cmd_identify_relief(args: argparse.Namespace) -> int:
     c1, c2 = se.identify_static(points, pref)
     limit = se.valid_pressure_limit(c1, c2)
     fitted = [se.static_flow(p1, pref, c1, c2) for p1, _ in points]
+    dynamic = _identify_cdyna(args, pref, c1, c2) if args.step else None
     if args.json:
         print(json.dumps({
-            "c1": c1, "c2": c2, "pref_pa": pref,
+            "c1": c1, "c2": c2, "pref_pa": pref, **(dynamic or {}),
             "valid_below_pa": None if math.isinf(limit) else limit,
             "points": [{"pressure_pa": p1, "flow_m3_per_s": q1, "fitted_m3_per_s": f}
                        for (p1, q1), f in zip(points, fitted, strict=True)],
@@ -84,7 +94,50 @@ def cmd_identify_relief(args: argparse.Namespace) -> int:
     for (p1, q1), f in zip(points, fitted, strict=True):
         print(f"  {format_quantity(p1, 'bar')}: measured {format_quantity(q1, 'l/min')}, "
               f"Eq. 2.135 {format_quantity(f, 'l/min')}")
+    if dynamic:
+        print(f"Cdyna = {dynamic['cdyna']:.4g} Pa*s^2/m^3 (Eq. 2.134), RMS residual "
+              f"{dynamic['rms_pa'] / 1e5:.3g} bar over {dynamic['samples']} samples")
     return 0
+
+
+def _identify_cdyna(args: argparse.Namespace, pref: float, c1: float,
+                    c2: float) -> dict[str, float]:
+    """Cdyna by least squares of the Eq. 2.134 test system against the measured step."""
+    import numpy as np
+
+    from hydrobench.circuits import semi_empirical_relief as ser
+    from hydrobench.circuits.base import input_table
+    from hydrobench.model.components import semi_empirical as se
+
+    if not args.flow_after:
+        raise ValveCommandError("--step needs --flow-after (the flow after the step)")
+    try:
+        data = np.genfromtxt(args.step, delimiter=",", comments="#", invalid_raise=True)
+    except (OSError, ValueError) as exc:
+        raise ValveCommandError(f"{args.step}: cannot read time,p1 columns ({exc})") from None
+    data = data[~np.isnan(data).any(axis=1)] if data.ndim == 2 else data
+    if data.ndim != 2 or data.shape[1] < 2 or len(data) < 3 or np.any(np.diff(data[:, 0]) <= 0):
+        raise ValveCommandError(f"{args.step}: need at least 3 rows of increasing time_s, "
+                                "p1_bar")
+    times = data[:, 0]
+    measured = data[:, 1] * 1e5
+    q0 = to_si(args.flow_before, "flow", "l/min")
+    q1 = to_si(args.flow_after, "flow", "l/min")
+    ts = to_si(args.step_time, "time", "s")
+    values = ser.load()
+    values["valve"].update(reference_pressure=pref, c1=c1, c2=c2)
+    inputs = input_table([(0.0, [q0]), (ts, [q0]), (ts, [q1]), (float(times[-1]) + 1.0, [q1])])
+
+    def simulate(cdyna: float) -> np.ndarray:
+        values["valve"]["cdyna"] = cdyna
+        circuit = ser.build(values, inputs,
+                            bulk_modulus=to_si(args.bulk_modulus, "pressure", "bar"),
+                            volume=to_si(args.volume, "volume", "l"))
+        result = circuit.offline(float(times[-1]), 4 * len(times))
+        return np.interp(times, result.t, result["p1"])
+
+    cdyna, rms = se.fit_cdyna(times, measured, simulate, 0.005 * (c1 + c2 * pref))
+    return {"cdyna": cdyna, "rms_pa": rms, "samples": int(len(times))}
 
 
 def _component_specs() -> dict[str, dict]:
