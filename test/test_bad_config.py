@@ -39,6 +39,9 @@ CASES = [
     ("bad choice", "friction:\n  model: coulomb\n", "bench.yaml", "friction.model",
      "stribeck"),
     ("yaml syntax", "valve:\n  tau: [1\n", "bench.yaml", "line", "YAML"),
+    ("edge geometry without its angle",
+     "valve:\n  edges:\n    pa:\n      geometry: {shape: triangular, max_opening: 2 mm}\n",
+     "bench.yaml", "valve.edges.pa.geometry.shape", "triangular grooves need their angle"),
 ]
 
 

@@ -211,3 +211,26 @@ def test_asymmetric_edges_replace_the_datasheet_values(bench: dict) -> None:
     p_s, p_a, p_b, p_t = P_ATM + 100e5, P_ATM + 30e5, P_ATM + 60e5, P_ATM
     assert s.q_a == pytest.approx(-2 * K10 * math.sqrt(p_a - p_t), rel=1e-9)
     assert s.q_b == pytest.approx(K10 * math.sqrt(p_s - p_b), rel=1e-9)
+
+
+def test_triangular_groove_edge_follows_eq_2_33(bench: dict) -> None:
+    """PA with two 30 deg triangular grooves opening 2 mm at 10 V: at 5 V, x = 1 mm and
+    A = n tan(alpha) x^2 (Eq. 2.33); the other edges keep the datasheet table."""
+    bench["valve"]["edges"] = {"pa": {"k_full": None, "k_zero": None, "overlap": None,
+                                      "geometry": {"shape": "triangular", "count": 2,
+                                                   "angle": math.radians(30.0),
+                                                   "max_opening": 2e-3, "width": None,
+                                                   "diameter": None,
+                                                   "discharge_coefficient": 0.61,
+                                                   "leakage": 0.0}},
+                               "pb": None, "at": None, "bt": None}
+    plant = _valve_test(bench, 30e5, 60e5)
+    p_s, p_a, p_t = P_ATM + 100e5, P_ATM + 30e5, P_ATM
+    rho = bench["fluid"]["density"]
+    for u, x in ((5.0, 1e-3), (2.5, 0.5e-3), (10.0, 2e-3)):
+        plant.integrator.state[L.U] = u
+        plant.integrator.evaluate(u)
+        area = 2 * math.tan(math.radians(30.0)) * x * x
+        q_pa = 0.61 * area * math.sqrt(2 / rho) * math.sqrt(p_s - p_a)
+        q_at = _q(_k(u, False), p_a - p_t)
+        assert plant.sample().q_a == pytest.approx(q_pa - q_at, rel=1e-9)

@@ -60,7 +60,7 @@ def test_fluid_balance_closes_with_leakage(bench: dict, supply: str) -> None:
     scale = y[L.INT_QP]
     assert scale > 1e-4, "a real amount of oil must have passed"
     assert abs(y[L.INT_LEAK]) > 1e-7, "the seal leakage must take part"
-    assert abs(into_valve - stored) <= 1e-12 * scale
+    assert abs(into_valve - stored) <= 1e-11 * scale  # rounding over ~7500 steps
     if supply == "pump":
         assert y[L.INT_PRV] > 0.0
         supply_balance = y[L.INT_PUMP] - y[L.INT_PRV] - y[L.INT_COMP_S] - y[L.INT_QP]

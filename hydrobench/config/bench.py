@@ -162,10 +162,37 @@ FLUID = Section({
                                source="chapter Eq. 2.14, recommended 1e4 Pa"),
 })
 
+_GEOMETRY = Section({
+    "shape": Field("choice", required=True,
+                   choices=("sharp_spool", "triangular", "rectangular", "circular"),
+                   doc="orifice geometry of the edge (chapter Eq. 2.30-2.36)"),
+    "diameter": Field("length", unit="mm", min=0, min_exclusive=True,
+                      doc="spool diameter (sharp_spool) or hole diameter (circular)"),
+    "count": Field("number", 1, min=1, doc="grooves or holes per edge"),
+    "angle": Field("angle", unit="deg", min=0, max=90, min_exclusive=True,
+                   doc="triangular groove angle alpha (area n tan(alpha) x^2, Eq. 2.33)"),
+    "width": Field("length", unit="mm", min=0, min_exclusive=True,
+                   doc="rectangular groove width (Eq. 2.34)"),
+    "max_opening": Field("length", required=True, unit="mm", min=0, min_exclusive=True,
+                         doc="edge opening at 10 V of spool travel"),
+    "discharge_coefficient": Field("number", 0.61, min=0, max=1, min_exclusive=True,
+                                   source="sharp-edged orifice, chapter Fig. 33"),
+    "leakage": Field("orifice", unit="m^3/(s*Pa^0.5)", min=0,
+                     doc="K of the closed edge (default: the datasheet's K0)"),
+}, optional=True, doc="this edge's K(U) from its geometry instead of the datasheet table",
+    checks=(Check(lambda g: g["shape"] not in ("sharp_spool", "circular")
+                  or g["diameter"] is not None, "shape",
+                  "a sharp_spool or circular edge needs its diameter"),
+            Check(lambda g: g["shape"] != "triangular" or g["angle"] is not None, "shape",
+                  "triangular grooves need their angle"),
+            Check(lambda g: g["shape"] != "rectangular" or g["width"] is not None, "shape",
+                  "rectangular grooves need their width")))
+
 _EDGE = Section({
     "k_full": Field("orifice", doc="K at full opening (10 V), replaces the datasheet value"),
     "k_zero": Field("orifice", doc="K at 0 V (leakage), replaces the datasheet value"),
     "overlap": Field("voltage", doc="lap of this edge, V (positive overlap, negative underlap)"),
+    "geometry": _GEOMETRY,
 }, optional=True)
 
 VALVE = Section({

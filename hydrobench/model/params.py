@@ -21,7 +21,7 @@ from hydrobench.model.friction import LUGRE, STRIBECK
 from hydrobench.model.motor import leakage_conductance
 from hydrobench.model.orifice import k_from_nominal
 from hydrobench.model.supply import FIRST_ORDER, FIXED_PUMP, IDEAL, INTEGRATOR, PRESSURE_CONTROLLED
-from hydrobench.model.valve import edge_table
+from hydrobench.model.valve import edge_table, geometric_edge_table
 
 EDGE_NAMES = ("PA", "PB", "AT", "BT")
 _OPENS_POSITIVE = {"PA": True, "PB": False, "AT": False, "BT": True}
@@ -51,8 +51,14 @@ def valve_k_values(valve: dict[str, Any]) -> tuple[float, float]:
     return k_full, k_zero
 
 
-def edge_array(valve: dict[str, Any]) -> np.ndarray:
-    """(4, 4) table of the edges PA, PB, AT, BT: K at -10, 0, +10 V and lap (V)."""
+def edge_array(valve: dict[str, Any], density: float) -> np.ndarray:
+    """Table of the edges PA, PB, AT, BT (valve.edge_coefficient): K(U) samples and lap.
+
+    An edge takes the datasheet's 3-point table, its own K values, or its geometry
+    (Eq. 2.30-2.36 with the oil ``density`` in kg/m^3).
+    """
+    from hydrobench.model.components.geometry import SHAPES
+
     k_full, k_zero = valve_k_values(valve)
     shared = {"k_zero": k_zero, "k_full": k_full, "overlap": valve["overlap"]}
     custom = valve.get("edges") or {}
@@ -61,8 +67,22 @@ def edge_array(valve: dict[str, Any]) -> np.ndarray:
         given = custom.get(name.lower()) or {}
         edge = {key: given[key] if given.get(key) is not None else value
                 for key, value in shared.items()}
-        rows.append(edge_table(edge["k_zero"], edge["k_full"], _OPENS_POSITIVE[name],
-                               edge["overlap"]))
+        geometry = given.get("geometry")
+        if geometry:
+            g1, g2 = {
+                "sharp_spool": (geometry["diameter"], 0.0),
+                "triangular": (geometry["count"], geometry["angle"]),
+                "rectangular": (geometry["count"], geometry["width"]),
+                "circular": (geometry["count"], geometry["diameter"]),
+            }[geometry["shape"]]
+            leak = geometry["leakage"] if geometry["leakage"] is not None else edge["k_zero"]
+            rows.append(geometric_edge_table(
+                SHAPES[geometry["shape"]], g1, g2, geometry["max_opening"],
+                geometry["discharge_coefficient"], density, leak, _OPENS_POSITIVE[name],
+                edge["overlap"]))
+        else:
+            rows.append(edge_table(edge["k_zero"], edge["k_full"], _OPENS_POSITIVE[name],
+                                   edge["overlap"]))
     return np.array(rows, dtype=np.float64)
 
 
@@ -155,7 +175,7 @@ def pack(cfg: dict[str, Any]) -> PackedBench:
     p[L.SPOOL_TAU] = valve["tau"]
     p[L.SPOOL_OMEGA] = 2.0 * math.pi * valve["natural_frequency"]
     p[L.SPOOL_ZETA] = valve["damping"]
-    edges = edge_array(valve)
+    edges = edge_array(valve, cfg["fluid"]["density"])
 
     supply = cfg["supply"]
     mode = _SUPPLY_MODES[supply["type"]]

@@ -12,7 +12,12 @@ coefficient K depends on the spool position U (in volts, -10..+10 V) through the
     K10 = q_nom / sqrt(dp_nom)           (40 l/min at 35 bar per edge at 10 V)
     K0  = q_leak / sqrt(dp_leak)         (0.45 l/min at 50 bar per edge at 0 V)
 
-and the port flows combine as (slides "Flow rates in a proportional valve")::
+Any edge may instead take its own K values, or its geometry (chapter Eq. 2.30-2.36,
+e.g. triangular grooves for a proportional valve, Eq. 2.33): K(U) = Cd A(x) sqrt(2/rho)
++ K_leak with the opening x proportional to U. Each edge's K(U) is tabulated at
+EDGE_SAMPLES spool positions and interpolated linearly (exact for the 3-point table).
+
+The port flows combine as (slides "Flow rates in a proportional valve")::
 
     qA = qPA - qAT,  qB = qPB - qBT,  qP = qPA + qPB,  qT = qAT + qBT
 
@@ -33,6 +38,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from hydrobench.model._jit import kernel
 from hydrobench.model.orifice import turbulent_flow
 
@@ -40,36 +47,44 @@ SPOOL_LIMIT_V = 10.0
 """The spool position in volts is limited to +-10 V (slides, "Wiring the signals 2")."""
 
 
-@kernel
-def edge_coefficient(u: float, k_neg: float, k_zero: float, k_pos: float, lap: float,
-                     opens_positive: bool) -> float:
-    """K of one control edge at spool position ``u`` V from its 3-point table.
+EDGE_SAMPLES = 41
+"""K(U) of each edge is tabulated at this many spool positions, evenly from -10 to +10 V
+(every 0.5 V, so the datasheet table's breakpoints at -10, 0 and +10 V are exact)."""
+LAP_COLUMN = EDGE_SAMPLES
+"""Column of the edge table holding the edge's lap (V)."""
 
-    ``k_neg``, ``k_zero``, ``k_pos`` are K at -10 V, 0 V and +10 V in
-    m^3/(s*Pa^0.5); ``lap`` (V) shifts the table away from centre for the edge's
-    opening direction (positive = overlap, negative = underlap, Eq. 2.111-2.112).
+
+@kernel
+def edge_coefficient(u: float, edges, i: int, opens_positive: bool) -> float:
+    """K of control edge ``i`` at spool position ``u`` V, in m^3/(s*Pa^0.5).
+
+    Row ``i`` of ``edges`` holds K at EDGE_SAMPLES positions from -10 to +10 V and, last,
+    the edge's lap (V), which shifts the table away from centre for the edge's opening
+    direction (positive = overlap, negative = underlap, Eq. 2.111-2.112).
     """
+    lap = edges[i, LAP_COLUMN]
     shifted = u - lap if opens_positive else u + lap
-    if shifted <= -SPOOL_LIMIT_V:
-        return k_neg
-    if shifted >= SPOOL_LIMIT_V:
-        return k_pos
-    if shifted < 0.0:
-        return k_zero + (k_zero - k_neg) * shifted / SPOOL_LIMIT_V
-    return k_zero + (k_pos - k_zero) * shifted / SPOOL_LIMIT_V
+    position = (shifted + SPOOL_LIMIT_V) / (2.0 * SPOOL_LIMIT_V) * (EDGE_SAMPLES - 1)
+    if position <= 0.0:
+        return edges[i, 0]
+    if position >= EDGE_SAMPLES - 1:
+        return edges[i, EDGE_SAMPLES - 1]
+    j = int(position)
+    frac = position - j
+    return edges[i, j] + (edges[i, j + 1] - edges[i, j]) * frac
 
 
 @kernel
 def valve_flows(u: float, p_p: float, p_a: float, p_b: float, p_t: float, edges, dp0: float):
     """Port flows (qA, qB, qP, qT) in m^3/s of the four-edge valve at spool ``u`` V.
 
-    ``edges`` is a (4, 4) array, one row per edge in the order PA, PB, AT, BT,
-    holding (K at -10 V, K at 0 V, K at +10 V, lap V). Pressures in Pa.
+    ``edges`` is the (4, EDGE_SAMPLES + 1) table of :func:`edge_coefficient`, one row per
+    edge in the order PA, PB, AT, BT. Pressures in Pa.
     """
-    k_pa = edge_coefficient(u, edges[0, 0], edges[0, 1], edges[0, 2], edges[0, 3], True)
-    k_pb = edge_coefficient(u, edges[1, 0], edges[1, 1], edges[1, 2], edges[1, 3], False)
-    k_at = edge_coefficient(u, edges[2, 0], edges[2, 1], edges[2, 2], edges[2, 3], False)
-    k_bt = edge_coefficient(u, edges[3, 0], edges[3, 1], edges[3, 2], edges[3, 3], True)
+    k_pa = edge_coefficient(u, edges, 0, True)
+    k_pb = edge_coefficient(u, edges, 1, False)
+    k_at = edge_coefficient(u, edges, 2, False)
+    k_bt = edge_coefficient(u, edges, 3, True)
     q_pa = turbulent_flow(k_pa, p_p - p_a, dp0)
     q_pb = turbulent_flow(k_pb, p_p - p_b, dp0)
     q_at = turbulent_flow(k_at, p_a - p_t, dp0)
@@ -86,11 +101,31 @@ def spool_rates(u_in: float, u: float, du: float, order: int, tau: float, omega:
     return du, omega * omega * (u_in - u) - 2.0 * zeta * omega * du
 
 
+def sample_positions() -> np.ndarray:
+    """The spool positions (V) at which edge tables hold K."""
+    return np.linspace(-SPOOL_LIMIT_V, SPOOL_LIMIT_V, EDGE_SAMPLES)
+
+
 def edge_table(k_zero: float, k_full: float, opens_positive: bool, lap: float = 0.0) -> list[float]:
-    """Row (K at -10 V, K at 0 V, K at +10 V, lap) of one edge from K0 and K10."""
-    if opens_positive:
-        return [0.0, k_zero, k_full, lap]
-    return [k_full, k_zero, 0.0, lap]
+    """Row of one edge from the slides' 3-point table [-10, 0, 10] V -> K (K0, K10)."""
+    points = [0.0, k_zero, k_full] if opens_positive else [k_full, k_zero, 0.0]
+    samples = np.interp(sample_positions(), [-SPOOL_LIMIT_V, 0.0, SPOOL_LIMIT_V], points)
+    return [*samples.tolist(), lap]
+
+
+def geometric_edge_table(shape: int, g1: float, g2: float, max_opening: float,
+                         discharge_coefficient: float, density: float, k_leak: float,
+                         opens_positive: bool, lap: float = 0.0) -> list[float]:
+    """Row of one edge from its geometry (chapter Eq. 2.30-2.36, e.g. triangular grooves,
+    Eq. 2.33): K(U) = Cd A(x) sqrt(2/rho) + K_leak with x = max(+-U, 0)/10 V * x_max."""
+    from hydrobench.model.components.geometry import edge_area
+
+    side = sample_positions() if opens_positive else -sample_positions()
+    openings = np.maximum(side, 0.0) / SPOOL_LIMIT_V * max_opening
+    root = math.sqrt(2.0 / density)
+    samples = [discharge_coefficient * edge_area(shape, x, g1, g2) * root + k_leak
+               for x in openings]
+    return [*samples, lap]
 
 
 def time_constant_from_phase45(frequency_hz: float) -> float:
