@@ -9,8 +9,13 @@ that answers every joint state with a valve command (the minimal controller), an
 * the state -> command round trip through the second process (the plant timestamps the
   publication of a state and the arrival of the next command).
 
+The baseline, run in this process with the same scheduling, is a bare loop that sleeps to
+each tick's deadline (no ROS, no model): its lateness is what the OS gives any 1 kHz
+thread, so the plant's figures read as ratios against it.
+
 Targets: no tick later than one period, p99 < 300 us, CPU < 30 %. Not a test: run it as
-``python benchmarks/bench_realtime.py --duration 60`` (DDS stays on localhost).
+``python benchmarks/bench_realtime.py --duration 60`` (DDS stays on localhost). The plant
+asks for SCHED_FIFO 50 as it does by default (``--priority 0``: normal scheduling).
 """
 
 from __future__ import annotations
@@ -77,7 +82,41 @@ def echo(out: str) -> int:
     return 0
 
 
-def run(duration: float, rate: float, priority: int = 0) -> dict[str, float]:
+def baseline(duration: float, rate: float, priority: int) -> dict[str, float]:
+    """A bare loop sleeping to each tick's deadline for ``duration`` s: its lateness figures."""
+    import numpy as np
+
+    period = round(1e9 / rate)
+    ticks = round(duration * rate)
+    lateness = np.empty(ticks, dtype=np.int64)
+    if priority:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except PermissionError:
+            print(f'SCHED_FIFO {priority} not granted: the bare loop runs unprioritised')
+            priority = 0
+    try:
+        deadline = time.monotonic_ns()
+        for i in range(ticks):
+            deadline += period
+            wait = deadline - time.monotonic_ns()
+            if wait > 0:
+                time.sleep(wait / 1e9)
+            lateness[i] = time.monotonic_ns() - deadline
+    finally:
+        if priority:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    p50, p99 = np.percentile(lateness, (50, 99)) / 1e3
+    return {
+        'ticks': ticks,
+        'ticks_late': int(np.count_nonzero(lateness > period)),
+        'lateness_p50_us': float(p50),
+        'lateness_p99_us': float(p99),
+        'lateness_max_us': float(lateness.max() / 1e3),
+    }
+
+
+def run(duration: float, rate: float, priority: int) -> dict[str, float]:
     """One benchmark run; the figures as a dict."""
     from hydrobench.graph import node_command, node_env
 
@@ -128,24 +167,31 @@ def run(duration: float, rate: float, priority: int = 0) -> dict[str, float]:
     }
 
 
-def table(figures: dict[str, float]) -> str:
-    """The figures as a small text table, with the targets."""
+def table(figures: dict[str, float], bare: dict[str, float]) -> str:
+    """The plant's figures beside the bare loop's, with the targets."""
+    def us(key: str) -> tuple[str, str]:
+        return f'{figures[key]:.0f} us', f'{bare[key]:.0f} us'
+
     rows = [
-        ('ticks', f"{figures['ticks']}", ''),
-        ('ticks later than one period', f"{figures['ticks_late']}", '0'),
-        ('ticks skipped', f"{figures['ticks_skipped']}", '0'),
-        ('tick lateness p50', f"{figures['lateness_p50_us']:.0f} us", ''),
-        ('tick lateness p99', f"{figures['lateness_p99_us']:.0f} us", '< 300 us'),
-        ('tick lateness max', f"{figures['lateness_max_us']:.0f} us", ''),
-        ('plant CPU (median of 1 s windows)', f"{figures['cpu_percent_median']:.1f} %",
+        ('ticks', f"{figures['ticks']}", f"{bare['ticks']}", ''),
+        ('ticks later than one period', f"{figures['ticks_late']}", f"{bare['ticks_late']}",
+         '0'),
+        ('ticks skipped', f"{figures['ticks_skipped']}", '', '0'),
+        ('tick lateness p50', *us('lateness_p50_us'), ''),
+        ('tick lateness p99', *us('lateness_p99_us'), '< 300 us'),
+        ('tick lateness max', *us('lateness_max_us'), ''),
+        ('plant CPU (median of 1 s windows)', f"{figures['cpu_percent_median']:.1f} %", '',
          '< 30 %'),
-        ('plant CPU (whole process, os.times)', f"{figures['cpu_percent_process']:.1f} %", ''),
-        ('state -> command round trip p50', f"{figures['round_trip_p50_us']:.0f} us", ''),
-        ('state -> command round trip p99', f"{figures['round_trip_p99_us']:.0f} us", ''),
+        ('plant CPU (whole process, os.times)', f"{figures['cpu_percent_process']:.1f} %", '',
+         ''),
+        ('state -> command round trip p50', f"{figures['round_trip_p50_us']:.0f} us", '', ''),
+        ('state -> command round trip p99', f"{figures['round_trip_p99_us']:.0f} us", '', ''),
     ]
     width = max(len(r[0]) for r in rows)
-    lines = [f"{'figure':<{width}}  {'value':>10}  target", '-' * (width + 22)]
-    lines += [f'{name:<{width}}  {value:>10}  {target}' for name, value, target in rows]
+    lines = [f"{'figure':<{width}}  {'plant':>10}  {'bare loop':>10}  target",
+             '-' * (width + 34)]
+    lines += [f'{name:<{width}}  {value:>10}  {base:>10}  {target}'
+              for name, value, base, target in rows]
     return '\n'.join(lines)
 
 
@@ -155,18 +201,22 @@ def main() -> int:
     parser.add_argument('--duration', type=float, default=60.0, help='run length, s')
     parser.add_argument('--rate', type=float, default=1000.0, help='tick rate, Hz')
     parser.add_argument('--json', help='also write the figures to this file')
-    parser.add_argument('--priority', type=int, default=0,
-                        help="the plant's SCHED_FIFO priority (needs root; 0: normal)")
+    parser.add_argument('--priority', type=int, default=50,
+                        help="the plant's SCHED_FIFO priority, as its realtime_priority "
+                        'parameter (needs root or CAP_SYS_NICE; 0: normal scheduling)')
     parser.add_argument('--echo', help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.echo:
         return echo(args.echo)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     figures = run(args.duration, args.rate, args.priority)
-    print(table(figures))
-    print(json.dumps(figures))
+    bare = baseline(args.duration, args.rate, args.priority)
+    print(f'SCHED_FIFO {args.priority}' if args.priority else 'normal scheduling')
+    print(table(figures, bare))
+    result = {'plant': figures, 'bare_loop': bare, 'priority': args.priority}
+    print(json.dumps(result))
     if args.json:
-        Path(args.json).write_text(json.dumps(figures, indent=2))
+        Path(args.json).write_text(json.dumps(result, indent=2))
     return 0
 
 

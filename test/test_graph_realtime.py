@@ -18,6 +18,7 @@ from test_graph_support import (
     SERIES,
     diagnostics,
     dump_logs,
+    fifo_permitted,
     offline,
     record_diagnostics,
     relative_error,
@@ -217,6 +218,13 @@ def test_bad_commands_are_counted_and_survived(ros_env: dict[str, str], tmp_path
     assert np.all(np.isfinite(x))
     assert t[-1] - t[0] == 3_000_000_000
     assert len(t) >= 0.5 * 3001, f'{3001 - len(t)} of 3001 ticks missing'
+    # the plant asked for SCHED_FIFO (its default) for every thread: DDS and timer ones too
+    threads = int(final['realtime_threads'])
+    assert threads >= 10 if fifo_permitted() else threads == 0, final
+    # while ticking, diagnostics still come once a second (deferred into a tick's slack)
+    ticks = [int(d['tick']) for d in diagnostics(bag) if d['started'] == 'True']
+    running = [k for k in ticks if k < 3000]
+    assert len(running) >= 2 and np.all(np.diff(running) > 500), ticks
     print('bad commands:', json.dumps({k: final[k] for k in (
         'commands_received', 'commands_rejected', 'commands_clamped', 'ticks_skipped_total',
         'ticks_late_total', 'lateness_total_p99_us')}))

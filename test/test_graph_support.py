@@ -143,3 +143,13 @@ def record_diagnostics() -> dict[str, dict[str, Any]]:
     from hydrobench.nodes.recorder import default_topics
 
     return {'recorder': {'topics': [*default_topics('cylinder'), '/diagnostics']}}
+
+
+def fifo_permitted() -> bool:
+    """Whether this machine lets a process take SCHED_FIFO (root, CAP_SYS_NICE, rtprio)."""
+    import subprocess
+    import sys
+
+    probe = subprocess.run([sys.executable, '-c', 'import os; os.sched_setscheduler('
+                            '0, os.SCHED_FIFO, os.sched_param(1))'], capture_output=True)
+    return probe.returncode == 0

@@ -11,9 +11,11 @@ from __future__ import annotations
 
 import argparse
 import gc
+import os
 import signal
 import struct
 import sys
+import threading
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -216,53 +218,117 @@ def fast_timer_callback(method: Callable[[Any], None]) -> Callable[[Any], None]:
     return tick
 
 
-class LatencyStats:
-    """Latencies in ns: a window (percentiles, reset by the caller) and a whole-run histogram.
+DEFAULT_REALTIME_PRIORITY = 50
+"""SCHED_FIFO priority the real-time plant asks for (ros2_control's default too)."""
 
-    Adding is O(1) without allocation; the histogram has 1 us bins up to ``max_us``.
+
+class RealtimeScheduling:
+    """SCHED_FIFO at one priority for every thread of this process (Linux).
+
+    The executor's timer thread and the DDS receive threads wake the tick as much as the
+    main thread runs it, so all of them must be real-time: ``apply()`` puts each thread not
+    yet done under SCHED_FIFO and is called again to catch threads started later.
     """
 
-    def __init__(self, window: int = 4096, max_us: int = 100_000) -> None:
-        self._window = np.zeros(window, dtype=np.int64)
-        self._n = 0
-        self._hist = np.zeros(max_us + 1, dtype=np.int64)
-        self._max_us = max_us
+    def __init__(self, priority: int) -> None:
+        if not 1 <= priority <= 99:
+            raise NodeConfigError(
+                f'parameter realtime_priority: must be 0 or 1-99, got {priority}')
+        self.priority = priority
+        self.done: set[int] = set()
+        self.error = ''
+
+    def apply(self) -> int:
+        """Schedule every thread not yet done; the number of threads now real-time.
+
+        A refusal (no root or CAP_SYS_NICE) is kept in ``error`` and ends the attempts.
+        """
+        if self.error:
+            return len(self.done)
+        param = os.sched_param(self.priority)
+        try:
+            threads = [int(t) for t in os.listdir('/proc/self/task')]
+        except OSError:
+            threads = [threading.get_native_id()]
+        for tid in threads:
+            if tid in self.done:
+                continue
+            try:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, param)
+            except ProcessLookupError:
+                continue
+            except (PermissionError, OSError) as exc:
+                self.error = str(exc)
+                break
+            self.done.add(tid)
+        return len(self.done)
+
+
+class LatencyStats:
+    """Latencies in ns, counted in histograms: the whole run and a window the caller empties.
+
+    Bins are 1 us wide up to FINE_US, then 1 ms wide up to 1 s, then one overflow bin, so
+    percentiles cost a cumulative sum over ~5000 bins (no sort, no allocation per sample):
+    ``window()`` and ``total()`` take tens of us, not the milliseconds of a percentile over
+    raw samples, which made the tick after them late.
+    """
+
+    FINE_US = 4096
+    COARSE_BINS = 1000
+
+    def __init__(self) -> None:
+        size = self.FINE_US + self.COARSE_BINS + 1
+        self._total = np.zeros(size, dtype=np.int64)
+        self._window = np.zeros(size, dtype=np.int64)
+        self._last = size - 1
+        edges = np.arange(size, dtype=np.float64)
+        coarse = edges >= self.FINE_US
+        edges[coarse] = self.FINE_US + 1000.0 * (edges[coarse] - self.FINE_US)
+        self._edges_us = edges
         self.count = 0
+        self.window_count = 0
         self.max_ns = 0
         self.window_max_ns = 0
 
     def add(self, ns: int) -> None:
-        """Record one latency (ns)."""
-        n = self._n
-        if n < self._window.shape[0]:
-            self._window[n] = ns
-            self._n = n + 1
+        """Record one latency (ns); a negative one counts as 0."""
         us = ns // 1000
-        self._hist[us if 0 <= us < self._max_us else (0 if us < 0 else self._max_us)] += 1
+        if us < self.FINE_US:
+            index = us if us > 0 else 0
+        else:
+            index = min(self.FINE_US + (us - self.FINE_US) // 1000, self._last)
+        self._total[index] += 1
+        self._window[index] += 1
         self.count += 1
+        self.window_count += 1
         if ns > self.max_ns:
             self.max_ns = ns
         if ns > self.window_max_ns:
             self.window_max_ns = ns
 
+    def _percentiles(self, hist: np.ndarray, count: int) -> tuple[float, float]:
+        """p50 and p99 (us): the lower edge of the bin holding that share of the samples."""
+        cum = np.cumsum(hist)
+        p50, p99 = np.searchsorted(cum, (0.5 * count, 0.99 * count))
+        return float(self._edges_us[p50]), float(self._edges_us[p99])
+
     def window(self) -> tuple[int, float, float, float]:
         """Samples, p50, p99 and max (us) of the window; then the window is emptied."""
-        n = self._n
+        n = self.window_count
         if n == 0:
             return 0, float('nan'), float('nan'), float('nan')
-        p50, p99 = np.percentile(self._window[:n], (50, 99)) / 1e3
+        p50, p99 = self._percentiles(self._window, n)
         top = self.window_max_ns / 1e3
-        self._n = 0
+        self._window[:] = 0
+        self.window_count = 0
         self.window_max_ns = 0
-        return n, float(p50), float(p99), top
+        return n, p50, p99, top
 
     def total(self) -> tuple[int, float, float, float]:
-        """Samples, p50, p99 and max (us) of the whole run (percentiles to 1 us)."""
+        """Samples, p50, p99 and max (us) of the whole run."""
         if self.count == 0:
             return 0, float('nan'), float('nan'), float('nan')
-        cum = np.cumsum(self._hist)
-        p50 = float(np.searchsorted(cum, 0.5 * self.count))
-        p99 = float(np.searchsorted(cum, 0.99 * self.count))
+        p50, p99 = self._percentiles(self._total, self.count)
         return self.count, p50, p99, self.max_ns / 1e3
 
 

@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import collections
 import math
-import os
 import sys
 import time
 from collections.abc import Sequence
@@ -113,14 +112,12 @@ class PlantNode(C.BenchNode):
                 f.kind == 'dropout' for f in self.faults.faults):
             raise C.NodeConfigError('parameter faults: dropped sensor messages need the '
                                     'real-time clock mode (lockstep pairs every tick)')
-        priority = C.declare(self, 'realtime_priority', 0,
-                             'real time: SCHED_FIFO priority of the plant (1-99; 0: normal '
-                             'scheduling; needs root or CAP_SYS_NICE)')
-        if priority and self.mode != C.LOCKSTEP:
-            try:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
-            except (PermissionError, OSError, ValueError) as exc:
-                self.get_logger().warn(f'realtime_priority {priority}: not granted ({exc})')
+        priority = C.declare(self, 'realtime_priority', C.DEFAULT_REALTIME_PRIORITY,
+                             'real time: SCHED_FIFO priority of every plant thread (1-99; '
+                             '0: normal scheduling); needs root, CAP_SYS_NICE or an rtprio '
+                             'limit, else the plant warns and runs with normal scheduling')
+        realtime = C.RealtimeScheduling(priority) if priority else None
+        self.realtime = realtime if self.mode != C.LOCKSTEP else None
         self.period_ns = C.period_ns(rate)
         self.final_tick = round(duration * rate) if duration > 0 else -1
         self.lockstep = self.mode == C.LOCKSTEP
@@ -169,8 +166,9 @@ class PlantNode(C.BenchNode):
         self.ticks_late = 0
         self.ticks_skipped = 0
         self.ticks_caught_up = 0
-        self.lateness = C.LatencyStats(window=max(64, int(2 * rate * diag_period)))
-        self.round_trip = C.LatencyStats(window=max(64, int(2 * rate * diag_period)))
+        self.lateness = C.LatencyStats()
+        self.round_trip = C.LatencyStats()
+        self.diagnostics_due = False
         self.window_ticks = 0
         self.window_late = 0
         self.window_rejected = 0
@@ -180,7 +178,7 @@ class PlantNode(C.BenchNode):
         self.start_ns = time.monotonic_ns()
         self.ready_since_ns: int | None = None
         self.ready_timer = self.create_timer(0.02, self._check_ready, clock=steady)
-        self.diag_timer = self.create_timer(diag_period, self._publish_diagnostics,
+        self.diag_timer = self.create_timer(diag_period, self._diagnostics_timer,
                                             clock=steady)
         self.tick_timer = None
         self.check_timer = None
@@ -209,6 +207,17 @@ class PlantNode(C.BenchNode):
             self.get_logger().warn('graph not connected within startup_timeout: starting anyway')
         self.ready_timer.cancel()
         self._start()
+
+    def _go_realtime(self) -> None:
+        """Real time, first tick: every thread (the executor's timer thread is new) to FIFO."""
+        threads = self.realtime.apply()
+        if self.realtime.error:
+            self.get_logger().warn(
+                f'realtime_priority {self.realtime.priority} not granted '
+                f'({self.realtime.error}): normal scheduling, ticks may be late (grant '
+                'CAP_SYS_NICE or an rtprio limit, or set realtime_priority:=0)')
+        else:
+            self.get_logger().info(f'SCHED_FIFO {self.realtime.priority} on {threads} threads')
 
     def _start(self) -> None:
         self.started = True
@@ -343,6 +352,8 @@ class PlantNode(C.BenchNode):
         late = info.actual_call_time.nanoseconds - expected
         if self.t0_ns is None:
             self.t0_ns = expected
+            if self.realtime is not None:
+                self._go_realtime()
         k = (expected - self.t0_ns + self.period_ns // 2) // self.period_ns
         if 0 <= self.final_tick < k:
             k = self.final_tick
@@ -369,6 +380,9 @@ class PlantNode(C.BenchNode):
             if not self._advance_to(j + 1, command):
                 return
             self.k = j + 1
+        if self.diagnostics_due:
+            self.diagnostics_due = False
+            self._publish_diagnostics()
 
     def _wait_for_command(self) -> None:
         self.waiting = True
@@ -469,8 +483,21 @@ class PlantNode(C.BenchNode):
 
     # ---- diagnostics ----------------------------------------------------------------
 
+    def _diagnostics_timer(self) -> None:
+        """Publish /diagnostics; while ticking in real time, leave it to the next tick.
+
+        Done right after a tick's own work, the diagnostics use the slack before the next
+        tick instead of landing, at an arbitrary phase, just before one and making it late.
+        """
+        if self.tick_timer is not None and not self.finished:
+            self.diagnostics_due = True
+        else:
+            self._publish_diagnostics()
+
     def _publish_diagnostics(self) -> None:
         """One DiagnosticArray: timing, commands, watchdog, solver and CPU of the plant."""
+        if self.realtime is not None and self.started:
+            self.realtime.apply()
         wall, cpu = time.monotonic(), time.process_time()
         cpu_share = (cpu - self.cpu_mark[1]) / max(wall - self.cpu_mark[0], 1e-9)
         self.cpu_mark = (wall, cpu)
@@ -529,6 +556,7 @@ class PlantNode(C.BenchNode):
             'watchdog_tripped_after_s': f'{self.watchdog_silence_ns / 1e9:.4f}',
             'solver': self.solver_error or 'ok',
             'cpu_percent': f'{100.0 * cpu_share:.1f}',
+            'realtime_threads': 0 if self.realtime is None else len(self.realtime.done),
         }
         status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
         array = DiagnosticArray(status=[status])
