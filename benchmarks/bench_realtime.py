@@ -158,6 +158,7 @@ def run(duration: float, rate: float, priority: int) -> dict[str, float]:
         'lateness_p50_us': float(final['lateness_total_p50_us']),
         'lateness_p99_us': float(final['lateness_total_p99_us']),
         'lateness_max_us': float(final['lateness_total_max_us']),
+        'lateness_window_max_us': [float(d['lateness_max_us']) for d in running],
         'cpu_percent_median': statistics.median(cpu_windows) if cpu_windows else float('nan'),
         'cpu_percent_max': max(cpu_windows) if cpu_windows else float('nan'),
         'cpu_percent_process': 100.0 * process_cpu / wall,
@@ -213,6 +214,8 @@ def main() -> int:
     bare = baseline(args.duration, args.rate, args.priority)
     print(f'SCHED_FIFO {args.priority}' if args.priority else 'normal scheduling')
     print(table(figures, bare))
+    print('plant tick lateness max of each 1 s window, us:',
+          ' '.join(f"{v:.0f}" for v in figures['lateness_window_max_us']))
     result = {'plant': figures, 'bare_loop': bare, 'priority': args.priority}
     print(json.dumps(result))
     if args.json:

@@ -6,7 +6,7 @@ class, so they run the same model with the same integrator. No ROS here.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -42,6 +42,16 @@ class Sample:
     friction: float
     power: float
     work: float
+
+
+SAMPLE_FIELDS = tuple(field.name for field in fields(Sample))
+STATE_READINGS = (("p_a", L.PA), ("p_b", L.PB), ("p_supply", L.PS), ("position", L.X),
+                  ("work", L.INT_WORK))
+"""Sample fields read straight off the integrator's state: (field, state index)."""
+OUTPUT_READINGS = (("effort", L.OUT_EFFORT), ("q_a", L.OUT_QA), ("q_b", L.OUT_QB),
+                   ("q_supply", L.OUT_QP), ("q_tank", L.OUT_QT),
+                   ("friction", L.OUT_FRICTION), ("power", L.OUT_POWER))
+"""Sample fields read off the integrator's outputs: (field, output index)."""
 
 
 class Plant:
@@ -171,18 +181,16 @@ class Plant:
         """Sensor readings as arrays (one per Sample field) from integrator rows."""
         p = self.params
         velocity = commands if p[L.DRIVE] == L.DRIVE_VELOCITY else states[:, L.V]
-        return {
+        found = {
             "time": np.asarray(times, dtype=np.float64),
             "command": np.asarray(commands, dtype=np.float64),
             "spool": np.clip(states[:, L.U], -SPOOL_LIMIT_V, SPOOL_LIMIT_V),
-            "p_a": states[:, L.PA], "p_b": states[:, L.PB], "p_supply": states[:, L.PS],
-            "p_tank": np.full(len(times), p[L.P_TANK]), "position": states[:, L.X],
+            "p_tank": np.full(len(times), p[L.P_TANK]),
             "velocity": np.asarray(velocity, dtype=np.float64),
-            "effort": outputs[:, L.OUT_EFFORT], "q_a": outputs[:, L.OUT_QA],
-            "q_b": outputs[:, L.OUT_QB], "q_supply": outputs[:, L.OUT_QP],
-            "q_tank": outputs[:, L.OUT_QT], "friction": outputs[:, L.OUT_FRICTION],
-            "power": outputs[:, L.OUT_POWER], "work": states[:, L.INT_WORK],
         }
+        found.update((name, states[:, i]) for name, i in STATE_READINGS)
+        found.update((name, outputs[:, i]) for name, i in OUTPUT_READINGS)
+        return {name: found[name] for name in SAMPLE_FIELDS}
 
     def run_schedule(self, times: np.ndarray, commands: np.ndarray,
                      record: np.ndarray) -> dict[str, np.ndarray]:
@@ -196,7 +204,16 @@ class Plant:
                             outputs)
 
     def sample(self) -> Sample:
-        """The sensors' reading at the current time."""
-        row = self.columns(np.array([self.time]), np.array([self.command]),
-                           self.integrator.state[None, :], self.integrator.outputs[None, :])
-        return Sample(**{name: float(values[0]) for name, values in row.items()})
+        """The sensors' reading at the current time: ``columns`` for one row, in scalars
+        (several times cheaper, which matters at 1 kHz)."""
+        state = self.integrator.state.tolist()
+        out = self.integrator.outputs.tolist()
+        found = {name: state[i] for name, i in STATE_READINGS}
+        found.update((name, out[i]) for name, i in OUTPUT_READINGS)
+        command = self.command
+        return Sample(
+            time=self.time, command=command,
+            spool=min(max(state[L.U], -SPOOL_LIMIT_V), SPOOL_LIMIT_V),
+            p_tank=float(self.params[L.P_TANK]),
+            velocity=command if self.params[L.DRIVE] == L.DRIVE_VELOCITY else state[L.V],
+            **found)
