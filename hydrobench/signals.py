@@ -104,8 +104,12 @@ class Chirp:
         return self.offset + self.amplitude * math.sin(phase)
 
     def events(self) -> tuple[float, ...]:
-        """Continuous: no discontinuities."""
-        return ()
+        """The end of the sweep, where the value drops back to ``offset``."""
+        return (self.start + self.duration,)
+
+
+EDGE_TOLERANCE = 1e-9
+"""Square wave: share of a half period within which a time counts as on the edge."""
 
 
 @dataclass(frozen=True)
@@ -122,8 +126,10 @@ class Square:
         """Value at time ``t`` s."""
         if t < self.start or t >= self.stop:
             return self.offset
-        phase = ((t - self.start) * self.frequency) % 1.0
-        return self.offset + (self.amplitude if phase < 0.5 else -self.amplitude)
+        # half periods elapsed; a time within 1e-9 half periods of an edge (a tick on the
+        # edge, or an events() instant, however the arithmetic rounds) is past it
+        i = math.floor((t - self.start) * 2.0 * self.frequency + EDGE_TOLERANCE)
+        return self.offset + (self.amplitude if i % 2 == 0 else -self.amplitude)
 
     def events(self, until: float = 0.0) -> tuple[float, ...]:
         """Switching instants up to ``until`` s (and ``stop``)."""

@@ -26,8 +26,9 @@ from hydrobench.solver.rosenbrock import _is_active
 NEW_STATES = (L.X_PRV, L.V_ACC, L.PNA, L.XCA, L.PNB, L.XCB)
 
 
-def _run(plant: Plant, t_end: float, command: float, check: bool = True) -> None:
-    """Advance tick by tick (1 ms) to ``t_end``, checking the state stays finite and bounded."""
+def run_ticks(plant: Plant, t_end: float, command: float, check: bool = True) -> None:
+    """Advance tick by tick (1 ms) to ``t_end``, checking the state stays finite and bounded
+    (pressures; a cylinder's piston within its stroke)."""
     start = int(round(plant.time * 1000))
     for k in range(start + 1, int(round(t_end * 1000)) + 1):
         plant.advance(k * 1e-3, command)
@@ -36,7 +37,8 @@ def _run(plant: Plant, t_end: float, command: float, check: bool = True) -> None
             assert np.all(np.isfinite(y))
             for i in (L.PA, L.PB, L.PS, L.PNA, L.PNB):
                 assert -1.0 <= y[i] < 1e9
-            assert 0.0 <= y[L.X] <= plant.params[L.STROKE]
+            if plant.actuator == "cylinder":
+                assert 0.0 <= y[L.X] <= plant.params[L.STROKE]
 
 
 def _cone_area(x: float, d: float, alpha: float) -> float:
@@ -56,7 +58,7 @@ def test_defaults_leave_the_new_states_off(bench: dict[str, Any]) -> None:
         cfg["supply"]["type"] = supply
         plant = Plant(cfg)
         assert not any(_is_active(j, plant.params) for j in NEW_STATES)
-        _run(plant, 0.05, 3.0)
+        run_ticks(plant, 0.05, 3.0)
         assert np.all(plant.state[list(NEW_STATES)] == 0.0)
 
 
@@ -67,7 +69,7 @@ def test_spool_relief_valve_holds_the_supply_pressure(bench: dict[str, Any]) -> 
     bench["supply"]["relief_valve"] = {"model": "spool", "parameters": "relief_valve_spool"}
     bench["valve"]["leakage_flow"] = 0.0
     plant = Plant(bench)
-    _run(plant, 0.3, 0.0)
+    run_ticks(plant, 0.3, 0.0)
     v = component_values("relief_spool", "relief_valve_spool")
     d, cd, rho, kj = v["spool_diameter"], v["discharge_coefficient"], v["density"], \
         v["spring_rate"]
@@ -103,7 +105,7 @@ def test_accumulator_charge_follows_the_gas_law_and_the_balance_closes(
     q, v_s, beta = p[L.PUMP_FLOW], p[L.LINE_V_S], p[L.BETA]
     ps0 = plant.state[L.PS]
     for t in (0.5, 1.0, 1.5):
-        _run(plant, t, 0.0)
+        run_ticks(plant, t, 0.0)
         y = plant.state
         # the gas pressure is the line pressure less the port's drop (< 0.3 bar here)
         assert y[L.PS] * (v_max - y[L.V_ACC]) == pytest.approx(p0 * v_max, rel=0.01)
@@ -129,7 +131,7 @@ def test_counterbalance_valve_holds_the_load(bench: dict[str, Any]) -> None:
     chamber A carries the load, p_A A_A - p_B A_B = F (no seal leakage: no drift)."""
     plant = Plant(_counterbalance_bench(bench, 10e3))
     x0 = plant.state[L.X]
-    _run(plant, 1.0, 0.0)
+    run_ticks(plant, 1.0, 0.0)
     y, p = plant.state, plant.params
     assert y[L.XCA] == 0.0
     assert abs(y[L.X] - x0) < 1e-6
@@ -142,7 +144,7 @@ def test_counterbalance_lowering_speed_at_the_pilot_pressure(bench: dict[str, An
     piston force balance, the poppet flow Eq. 2.107 and its force balance Eq. 2.105 (x' = 0)
     fix the speed, the load pressure and the opening."""
     plant = Plant(_counterbalance_bench(bench, 10e3))
-    _run(plant, 0.3, -1.5)
+    run_ticks(plant, 0.3, -1.5)
     y, p = plant.state, plant.params
     assert y[L.V] < -1e-3 and y[L.XCA] > 0.0
     v = component_values("counterbalance", "counterbalance_valve")
@@ -173,6 +175,37 @@ def test_counterbalance_lowering_speed_at_the_pilot_pressure(bench: dict[str, An
     assert y[L.XCA] == pytest.approx(x, rel=0.01)
 
 
+def compensated_flow(ps: float, p2: float) -> tuple[float, float]:
+    """(opening m, flow m^3/s) of the shipped 2-way flow control valve at rest between
+    inlet ``ps`` and outlet ``p2`` (gauge Pa): the compensator's force balance Eq. 2.100
+    with the intermediate pressure of Eq. 2.95, solved by brentq, and the flow Eq. 2.96."""
+    v = component_values("flow_control", "flow_control_valve_2way")
+    dd, cd, rho, kj, at = (v["compensator_diameter"], v["discharge_coefficient"],
+                           v["density"], v["spring_rate"], v["throttle_area"])
+    area = math.pi * dd * dd / 4.0
+    x0 = v["setting"] * area / kj
+
+    def gains(x: float) -> tuple[float, float]:
+        return cd * math.pi * dd * x * math.sqrt(2 / rho), cd * at * math.sqrt(2 / rho)
+
+    def force(x: float) -> float:
+        kx, kt = gains(x)
+        p1 = (kx * kx * ps + kt * kt * p2) / (kx * kx + kt * kt)          # Eq. 2.95
+        fr = 2.0 * cd * math.pi * dd * x * math.cos(v["jet_angle"]) * (ps - p1)
+        return kj * (x0 - x) - fr - (p1 - p2) * area                      # Eq. 2.100
+
+    x = brentq(force, 1e-9, v["max_opening"])
+    kx, kt = gains(x)
+    return x, kx * kt / math.sqrt(kx * kx + kt * kt) * math.sqrt(ps - p2)  # Eq. 2.96
+
+
+def nominal_flow() -> float:
+    """The shipped flow control valve's set flow Cd At sqrt(2 dp_set / rho), m^3/s."""
+    v = component_values("flow_control", "flow_control_valve_2way")
+    return v["discharge_coefficient"] * v["throttle_area"] * math.sqrt(
+        2.0 * v["setting"] / v["density"])
+
+
 @pytest.mark.parametrize("supply", [70e5, 100e5, 140e5])
 def test_flow_control_valve_limits_the_piston_speed(bench: dict[str, Any],
                                                      supply: float) -> None:
@@ -183,29 +216,14 @@ def test_flow_control_valve_limits_the_piston_speed(bench: dict[str, Any],
     bench["lines"]["a"]["flow_control"] = {"parameters": "flow_control_valve_2way",
                                            "orientation": "meter_in"}
     plant = Plant(bench)
-    _run(plant, 0.4, 10.0)
+    run_ticks(plant, 0.4, 10.0)
     y, p = plant.state, plant.params
-    v = component_values("flow_control", "flow_control_valve_2way")
-    dd, cd, rho, kj, at = (v["compensator_diameter"], v["discharge_coefficient"],
-                           v["density"], v["spring_rate"], v["throttle_area"])
-    area = math.pi * dd * dd / 4.0
-    x0 = v["setting"] * area / kj
     ps, p2 = y[L.PNA] - p[L.P_TANK], y[L.PA] - p[L.P_TANK]
-
-    def force(x: float) -> float:
-        kx, kt = cd * math.pi * dd * x * math.sqrt(2 / rho), cd * at * math.sqrt(2 / rho)
-        p1 = (kx * kx * ps + kt * kt * p2) / (kx * kx + kt * kt)          # Eq. 2.95
-        fr = 2.0 * cd * math.pi * dd * x * math.cos(v["jet_angle"]) * (ps - p1)
-        return kj * (x0 - x) - fr - (p1 - p2) * area                      # Eq. 2.100
-
-    x = brentq(force, 1e-9, v["max_opening"])
-    kx, kt = cd * math.pi * dd * x * math.sqrt(2 / rho), cd * at * math.sqrt(2 / rho)
-    q = kx * kt / math.sqrt(kx * kx + kt * kt) * math.sqrt(ps - p2)      # Eq. 2.96
+    _, q = compensated_flow(ps, p2)
     assert y[L.V] == pytest.approx(q / p[L.AREA_A], rel=0.01)
     # the flow force (Eq. 2.90) droops the flow as ps - p2 grows: within 15 % of the
     # set flow from 70 to 140 bar, where the open valve alone would pass several times it
-    nominal = cd * at * math.sqrt(2.0 * v["setting"] / rho) / p[L.AREA_A]
-    assert 0.85 * nominal < y[L.V] < 1.02 * nominal
+    assert 0.85 * nominal_flow() < y[L.V] * p[L.AREA_A] < 1.02 * nominal_flow()
 
 
 def _bad(changes: dict[str, Any]) -> str:
@@ -264,7 +282,7 @@ def test_placed_components_keep_the_rhs_consistent(bench: dict[str, Any]) -> Non
     bench_rhs(plant.state, 0.0, plant.params, plant.integrator.edges, dy, out)
     # settled: the blocked lines' pressures creep by leakage only (below 1 bar/s)
     assert np.max(np.abs(dy[[L.PA, L.PB, L.PS, L.PNA, L.PNB]])) < 1e5
-    _run(plant, 0.3, 4.0)
+    run_ticks(plant, 0.3, 4.0)
     assert plant.state[L.X_PRV] > 0.0
 
 
@@ -283,10 +301,10 @@ def test_fluid_balance_closes_with_line_components(bench: dict[str, Any]) -> Non
 
     start = volumes(plant.state)
     x0 = plant.state[L.X]
-    _run(plant, 0.3, 6.0)
+    run_ticks(plant, 0.3, 6.0)
     assert plant.state[L.X] > x0 + 0.01 and plant.state[L.XCB] > 0.0, "B lets the oil out"
     x1 = plant.state[L.X]
-    _run(plant, 0.6, -4.0)
+    run_ticks(plant, 0.6, -4.0)
     y = plant.state
     assert y[L.X] < x1 - 0.01
     into_valve = y[L.INT_QP] - y[L.INT_QT]

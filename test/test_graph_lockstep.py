@@ -12,7 +12,7 @@ from test_graph_support import (
     OPEN_LOOP,
     POSITION_SERVO,
     REPO,
-    SERIES,
+    assert_equals_offline,
     offline,
     raw_messages,
     relative_error,
@@ -28,16 +28,6 @@ from hydrobench.io.bag import read_bag
 pytestmark = pytest.mark.ros
 
 
-def _assert_equals_offline(bag: Path, scenario_file: Path) -> None:
-    recording = offline(scenario_file)
-    t_ref = np.round(recording['time'] * 1e9).astype(np.int64)
-    for topic, field, column in SERIES:
-        t, v = series(bag, topic, field)
-        assert len(t) == len(t_ref), f'{topic}: {len(t)} samples, offline {len(t_ref)}'
-        np.testing.assert_array_equal(t, t_ref, err_msg=topic)
-        assert relative_error(v, recording[column]) <= 1e-9, topic
-
-
 def test_open_loop_step_lockstep_equals_offline(
     ros_env: dict[str, str], tmp_path: Path
 ) -> None:
@@ -45,7 +35,7 @@ def test_open_loop_step_lockstep_equals_offline(
     bag = tmp_path / 'bag'
     result = run_graph(load_scenario(path), bag, 'lockstep', tmp_path / 'logs')
     assert result.returncodes == {'recorder': 0, 'signal': 0, 'plant': 0}
-    _assert_equals_offline(bag, path)
+    assert_equals_offline(bag, path)
     topics = {topic for topic, _, _, _ in read_bag(bag)}
     assert '/bench/setpoint' not in topics and '/clock' not in topics
 
@@ -69,7 +59,7 @@ def test_position_servo_lockstep_is_deterministic(
     mcaps = [next(b.glob('*.mcap')).read_bytes() for b in bags]
     assert mcaps[0] == mcaps[1]
     assert (bags[0] / 'metadata.yaml').read_text() == (bags[1] / 'metadata.yaml').read_text()
-    _assert_equals_offline(bags[0], path)
+    assert_equals_offline(bags[0], path)
     t, setpoint = series(bags[0], '/bench/setpoint')
     np.testing.assert_array_equal(setpoint, offline(path)['setpoint'])
 
@@ -99,3 +89,60 @@ def test_node_bad_parameters_exit_2(ros_env: dict[str, str], ros_args: list[str]
         capture_output=True, text=True, env=node_env(), timeout=60)
     assert proc.returncode == 2, proc.stderr
     assert 'plant: error: ' in proc.stderr and 'Traceback' not in proc.stderr
+
+
+MOTOR_SERVOS = {
+    # velocity loop (rad/s), PI with back-calculation: the 1000 rpm step saturates the valve
+    'motor_velocity_servo': """\
+description: motor velocity servo through the graph, PI with back-calculation
+bench: {bench}
+bench_overrides: {{actuator: motor}}
+circuit: motor_velocity_servo
+duration: 0.8 s
+stimulus: {{kind: steps, initial: 0 rpm, steps: [[0.1 s, 1000 rpm], [0.5 s, 500 rpm]]}}
+controller: {{kp: 0.02, ki: 0.5, anti_windup: back_calculation, tracking_time: 0.05 s,
+             output_min: -2 V, output_max: 2 V}}
+""",
+    # angle loop (rad), PID with a filtered derivative on the measurement
+    'motor_position_servo': """\
+description: motor position servo through the graph, filtered PID
+bench: {bench}
+bench_overrides: {{actuator: motor}}
+circuit: motor_position_servo
+duration: 0.8 s
+stimulus: {{kind: steps, initial: 0 rad, steps: [[0.1 s, 6.283 rad]]}}
+controller: {{kp: 0.3, ki: 0.05, kd: 0.004, derivative_filter: 5 ms}}
+""",
+}
+
+
+@pytest.mark.parametrize('name', sorted(MOTOR_SERVOS))
+def test_motor_servo_through_the_graph_equals_offline(
+    ros_env: dict[str, str], tmp_path: Path, name: str
+) -> None:
+    """The controller node runs the control library's PID on the motor's angle or speed:
+    in lockstep its loop through three processes gives the offline closed loop exactly."""
+    from hydrobench.io.samples import joint_topic
+
+    path = write_scenario(tmp_path, MOTOR_SERVOS[name], 0.8, name)
+    bag = tmp_path / 'bag'
+    result = run_graph(load_scenario(path), bag, 'lockstep', tmp_path / 'logs')
+    assert set(result.returncodes) == {'plant', 'signal', 'controller', 'recorder'}
+    assert set(result.returncodes.values()) == {0}
+    recording = offline(path)
+    t_ref = np.round(recording['time'] * 1e9).astype(np.int64)
+    joint = joint_topic('motor')
+    for topic, field, column in (('/bench/pressure/a', None, 'p_a'),
+                                 ('/bench/pressure/b', None, 'p_b'),
+                                 (joint, 'position', 'position'),
+                                 (joint, 'velocity', 'velocity'),
+                                 ('/bench/valve/command', None, 'command'),
+                                 ('/bench/setpoint', None, 'setpoint')):
+        t, v = series(bag, topic, field)
+        np.testing.assert_array_equal(t, t_ref, err_msg=topic)
+        assert relative_error(v, recording[column]) <= 1e-9, topic
+    command = recording['command']
+    if name == 'motor_velocity_servo':  # the limits were reached and held
+        assert command.max() == 2.0 and np.all(np.abs(command) <= 2.0)
+    moved = recording['position'][-1] - recording['position'][0]
+    assert moved > 1.0  # rad: the loop really turned the shaft

@@ -49,7 +49,7 @@ STEP_AT_1S = f"""\
 description: open loop, a -2 V step at 1 s
 bench: {BENCH}
 circuit: open_loop
-duration: 3 s
+duration: 6 s
 stimulus: {{kind: steps, initial: 0 V, steps: [[1 s, -2 V]]}}
 """
 
@@ -170,7 +170,7 @@ def test_watchdog_puts_valve_to_zero_when_controller_dies(
     # the valve is driven to 0 V: the spool (first order, 4.3 ms) falls below half of its
     # last value soon after the timeout (the bound allows for a loaded machine's stalls) ...
     half = after_t[np.nonzero(np.abs(after) < 0.5 * abs(before[-1]))[0][0]]
-    assert (half - last_command) / 1e9 < timeout + 0.5
+    assert (half - last_command) / 1e9 < timeout + 0.1
     assert abs(spool[-1]) < 1e-3
     # the plant kept publishing at its rate to the end
     span = (t_js[-1] - last_command) / 1e9
@@ -197,6 +197,7 @@ def test_bad_commands_are_counted_and_survived(ros_env: dict[str, str], tmp_path
     graph = start_graph(load_scenario(path), bag, 'realtime', logs,
                         overrides=record_diagnostics())
     try:
+        wait_for_log(logs / 'plant.log', 'graph connected: tick 0')  # the burst hits ticks
         sender = subprocess.run([sys.executable, '-c', BAD_SENDER], env=node_env(),
                                 capture_output=True, text=True, timeout=60)
         assert sender.returncode == 0, sender.stderr
@@ -211,19 +212,23 @@ def test_bad_commands_are_counted_and_survived(ros_env: dict[str, str], tmp_path
     final = diagnostics(bag)[-1]
     rejected, clamped = int(final['commands_rejected']), int(final['commands_clamped'])
     # all counted that reached the plant (its queue may overflow on a loaded machine)
-    assert rejected >= 0.5 * 10_003, final
+    assert rejected >= 0.9 * 10_003, final
     assert clamped >= 2, final
+    # logged once per burst: the singles and the burst came without a second's pause
+    log = (logs / 'plant.log').read_text()
+    assert log.count('rejecting non-finite valve command') == 1, log
+    assert log.count('clamping valve command') == 1, log
     assert final['solver'] == 'ok'
     t, x = series(bag, '/bench/cylinder/joint_state', 'position')
     assert np.all(np.isfinite(x))
-    assert t[-1] - t[0] == 3_000_000_000
-    assert len(t) >= 0.5 * 3001, f'{3001 - len(t)} of 3001 ticks missing'
+    assert t[-1] - t[0] == 6_000_000_000
+    assert len(t) >= 0.95 * 6001, f'{6001 - len(t)} of 6001 ticks missing'
     # the plant asked for SCHED_FIFO (its default) for every thread: DDS and timer ones too
     threads = int(final['realtime_threads'])
     assert threads >= 10 if fifo_permitted() else threads == 0, final
     # while ticking, diagnostics still come once a second (deferred into a tick's slack)
     ticks = [int(d['tick']) for d in diagnostics(bag) if d['started'] == 'True']
-    running = [k for k in ticks if k < 3000]
+    running = [k for k in ticks if k < 6000]
     assert len(running) >= 2 and np.all(np.diff(running) > 500), ticks
     print('bad commands:', json.dumps({k: final[k] for k in (
         'commands_received', 'commands_rejected', 'commands_clamped', 'ticks_skipped_total',

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import signal
+import struct
 import time
 from pathlib import Path
 
@@ -74,16 +75,41 @@ def _check_prefix(bag: Path, scenario_file: Path) -> dict[str, int]:
     return counts
 
 
+def _flushed_messages(mcap_file: Path) -> tuple[int, int]:
+    """(messages, bytes) in the complete chunks of a killed writer's file, read with the
+    mcap library's streaming reader alone (not hydrobench's recovery), up to the first
+    record cut off by the kill."""
+    from mcap.exceptions import EndOfFile, McapError
+    from mcap.reader import breakup_chunk
+    from mcap.records import Chunk, Message
+    from mcap.stream_reader import StreamReader
+
+    messages = flushed = 0
+    with mcap_file.open('rb') as stream:
+        reader = StreamReader(stream, emit_chunks=True, validate_crcs=True)
+        try:
+            for record in reader.records:
+                if isinstance(record, Chunk):
+                    inner = breakup_chunk(record, validate_crc=True)
+                    messages += sum(1 for r in inner if isinstance(r, Message))
+                    flushed = stream.tell()
+        except (EndOfFile, McapError, struct.error):
+            pass
+    return messages, flushed
+
+
 def test_sigkill_loses_at_most_the_open_chunk(ros_env: dict[str, str], tmp_path: Path) -> None:
     bag, path, size = _stop_recorder_mid_run(tmp_path, signal.SIGKILL)
     assert not (bag / 'metadata.yaml').exists()
+    flushed, flushed_bytes = _flushed_messages(next(bag.glob('*.mcap')))
+    # the file held at least `size` bytes at the kill: all but the chunk being filled
+    # (at most CHUNK bytes) were complete chunks
+    assert flushed_bytes >= size - CHUNK - 4096 and flushed > 0
     count = recover_bag(bag)
-    counts = _check_prefix(bag, path)
+    assert count == flushed  # recovery keeps every message of the flushed chunks, no more
+    counts = _check_prefix(bag, path)  # rosbags reads them all, a gapless prefix
     assert sum(counts.values()) == count
     assert len(counts) == 11
-    # what reached the file before the kill (at least `size` bytes, ~80 bytes a message,
-    # less the chunk being filled) is all there
-    assert count >= (size - CHUNK) / 100
     assert max(counts.values()) < 5001, 'the kill came before the end'
 
 

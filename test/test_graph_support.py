@@ -153,3 +153,14 @@ def fifo_permitted() -> bool:
     probe = subprocess.run([sys.executable, '-c', 'import os; os.sched_setscheduler('
                             '0, os.SCHED_FIFO, os.sched_param(1))'], capture_output=True)
     return probe.returncode == 0
+
+
+def assert_equals_offline(bag: Path, scenario_file: Path) -> None:
+    """Every SERIES of the bag has the offline run's stamps exactly and its values to 1e-9."""
+    recording = offline(scenario_file)
+    t_ref = np.round(recording['time'] * 1e9).astype(np.int64)
+    for topic, field, column in SERIES:
+        t, v = series(bag, topic, field)
+        assert len(t) == len(t_ref), f'{topic}: {len(t)} samples, offline {len(t_ref)}'
+        np.testing.assert_array_equal(t, t_ref, err_msg=topic)
+        assert relative_error(v, recording[column]) <= 1e-9, topic

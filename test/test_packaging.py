@@ -46,7 +46,7 @@ def test_package_xml() -> None:
 
 @pytest.mark.slow
 def test_colcon_build_installs_ros_executables(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, ros_env: dict[str, str]
 ) -> None:
     colcon = shutil.which('colcon', path=str(BIN_DIR))
     assert colcon, f'colcon is not installed next to {sys.executable}'
@@ -82,13 +82,25 @@ def test_colcon_build_installs_ros_executables(
     assert list(site.glob('site-packages/hydrobench-0.1.0*-info'))
     for module in ('io/bag.py', 'model/bench.py', 'solver/rosenbrock.py', 'cli.py'):
         assert (site / 'site-packages' / 'hydrobench' / module).is_file(), module
-    _start_installed(tmp_path, prefix, env)
+    _start_installed(tmp_path, prefix, {**env, **ros_env})
+
+
+SHORT_STEP = '''\
+description: a short step, run from the colcon install
+bench: {bench}
+circuit: open_loop
+duration: 0.5 s
+stimulus: {{kind: steps, initial: 0 V, steps: [[0.1 s, 3 V]]}}
+'''
 
 
 def _start_installed(tmp_path: Path, prefix: Path, env: dict[str, str]) -> None:
     """What `ros2 run hydrobench <exe>` does: source the install, resolve the executable
-    through the ament index and start it (a missing scenario must end in one clear line,
-    exit 2, from the installed copy of the package)."""
+    through the ament index and start it: a missing scenario must end in one clear line,
+    exit 2, from the installed copy of the package; the installed plant runs a scenario
+    on its own, and the installed `hydrobench run` runs the whole graph into a bag."""
+    scenario = tmp_path / 'short_step.yaml'
+    scenario.write_text(SHORT_STEP.format(bench=REPO / 'config' / 'bench.yaml'))
     resolver = ("import sys; from ament_index_python.packages import get_package_prefix; "
                 "print(get_package_prefix('hydrobench') + '/lib/hydrobench/' + sys.argv[1])")
     where = "import hydrobench, sys; sys.stdout.write(hydrobench.__file__)"
@@ -106,10 +118,11 @@ for exe in plant signal controller recorder; do
   echo $? > {tmp_path}/$exe.rc
   set -e
 done
+"$(resolve plant)" --ros-args -p scenario:={scenario} -p expect_subscribers:=0 \\
+  -p expect_command_publishers:=0 > {tmp_path}/plant_run.out 2>&1
+"$(resolve hydrobench)" run {scenario} -o {tmp_path}/bag --lockstep > {tmp_path}/run.out 2>&1
 '''
-    ros_env = {**env, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
-               'ROS_DOMAIN_ID': os.environ.get('ROS_DOMAIN_ID', '42')}
-    done = subprocess.run(['bash', '-c', script], cwd=tmp_path, env=ros_env,
+    done = subprocess.run(['bash', '-c', script], cwd=tmp_path, env=env,
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stdout + done.stderr
     assert (tmp_path / 'where').read_text().startswith(str(prefix)), 'not the installed copy'
@@ -117,6 +130,12 @@ done
         output = (tmp_path / f'{exe}.out').read_text()
         assert (tmp_path / f'{exe}.rc').read_text().strip() == '2', f'{exe}: {output}'
         assert 'missing.yaml' in output and 'Traceback' not in output, output
+    assert 'scenario done at tick 500' in (tmp_path / 'plant_run.out').read_text()
+    from hydrobench.io.bag import read_series
+
+    t, position = read_series(tmp_path / 'bag', '/bench/cylinder/joint_state', 'position')
+    assert len(t) == 501 and t[-1] == pytest.approx(0.5)
+    assert position[-1] > position[0]  # the 3 V step drove the piston out
 
 
 def test_pip_editable_install_puts_scripts_in_bin(tmp_path: Path) -> None:

@@ -174,13 +174,17 @@ def parse_stimulus(raw: Any, kind: str, unit: str, file: str) -> signals.Stimulu
         start, end = time("start", 0.0), time("end")
         if end <= start and not issues:
             issues.append(Issue(file, f"{key}.end", "must be after start"))
-        stimulus = signals.Ramp(val("start_value"), val("end_value"), start, max(end, start + 1))
+        stimulus = signals.Ramp(val("start_value"), val("end_value"), start,
+                                end if end > start else start + 1.0)
     elif shape == "sine":
         stimulus = signals.Sine(val("amplitude"), freq("frequency"), val("offset", 0.0),
                                 time("start", 0.0))
     elif shape == "chirp":
+        sweep = time("duration")
+        if sweep <= 0.0 and "duration" in raw:
+            issues.append(Issue(file, f"{key}.duration", "must be above 0 s"))
         stimulus = signals.Chirp(val("amplitude"), freq("f0"), freq("f1"),
-                                 max(time("duration"), 1e-9), val("offset", 0.0),
+                                 sweep if sweep > 0.0 else 1.0, val("offset", 0.0),
                                  time("start", 0.0))
     elif shape == "square":
         stimulus = signals.Square(val("amplitude"), freq("frequency"), val("offset", 0.0),
@@ -192,6 +196,8 @@ def parse_stimulus(raw: Any, kind: str, unit: str, file: str) -> signals.Stimulu
         times = [t for t, _ in points]
         if any(b < a for a, b in zip(times, times[1:], strict=False)):
             issues.append(Issue(file, f"{key}.points", "times must not decrease"))
+        if issues:
+            raise ConfigError.from_issues(issues)
         stimulus = signals.Table(times or [0.0], [v for _, v in points] or [0.0])
     if issues:
         raise ConfigError.from_issues(issues)

@@ -222,13 +222,17 @@ def project(y, p) -> None:
     _floor_pressure(y, L.PA, L.INT_COMP_A, v_a, beta, p[L.P_MIN])
     _floor_pressure(y, L.PB, L.INT_COMP_B, v_b, beta, p[L.P_MIN])
     if p[L.SUPPLY_MODE] != IDEAL:
+        if p[L.ACC_ON] != 0.0 and y[L.V_ACC] < 0.0:
+            # an empty accumulator gave oil it did not hold: the line lacks that volume,
+            # so its pressure is lower by Be / V_S of it (Eq. 2.23 integrated)
+            missing = -y[L.V_ACC]
+            y[L.PS] -= beta / p[L.LINE_V_S] * missing
+            y[L.INT_COMP_S] -= missing
+            y[L.V_ACC] = 0.0
         _floor_pressure(y, L.PS, L.INT_COMP_S, p[L.LINE_V_S], beta, p[L.P_MIN])
         model = int(p[L.PRV_MODEL])
         if model != L.PRV_STATIC:
             y[L.X_PRV] = min(max(y[L.X_PRV], 0.0), relief_max_opening(model, p))
-        if p[L.ACC_ON] != 0.0 and y[L.V_ACC] < 0.0:
-            y[L.INT_COMP_S] += y[L.V_ACC]
-            y[L.V_ACC] = 0.0
     if p[L.DRIVE] == L.DRIVE_VALVE:
         for base, node, opening, comp in ((L.LINE_A, L.PNA, L.XCA, L.INT_COMP_A),
                                           (L.LINE_B, L.PNB, L.XCB, L.INT_COMP_B)):

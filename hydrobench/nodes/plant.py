@@ -13,8 +13,8 @@ model sub-steps inside, holding the latest valve command (zero-order hold).
   offline run's.
 
 Commands that are NaN/Inf are rejected (last good value held), those beyond the valve's
-+-10 V clamped; both are counted. A watchdog puts the valve to 0 V when no command came for
-``watchdog_timeout``. /diagnostics reports all of it once a second.
++-10 V clamped; both are counted. A watchdog puts the valve to 0 V when no finite command
+came for ``watchdog_timeout``. /diagnostics reports all of it once a second.
 """
 
 from __future__ import annotations
@@ -37,11 +37,11 @@ from hydrobench.nodes import common as C
 
 COMMAND_LIMIT_V = 10.0
 BURST_GAP_NS = C.NS
+"""A rejection or clamp after this long without one starts a new burst (logged again)."""
 CATCH_UP = 20
 """Real time: missed ticks published late (at most this many); beyond, they are skipped."""
 RECORDER_TIMEOUT_NS = 10 * C.NS
 """Lockstep: stop waiting for a recorder that reported no progress for this long."""
-"""A rejection or clamp after this long without one starts a new burst (logged again)."""
 
 
 class _Burst:
@@ -123,7 +123,7 @@ class PlantNode(C.BenchNode):
         self.lockstep = self.mode == C.LOCKSTEP
 
         depth = C.LOCKSTEP_DEPTH if self.lockstep else None
-        qos = C.bench_qos(1000 if self.lockstep else None)
+        qos = C.bench_qos(1000)  # a reader may fall 1 s behind without losing a sample
         self.sensors = C.SampleMessages(self, self.plant.actuator, qos)
         self.clock_pub = self.create_publisher(ClockMsg, T.CLOCK_TOPIC.name, qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS.name, 10)
@@ -204,7 +204,7 @@ class PlantNode(C.BenchNode):
             self.ready_since_ns = None
             if not (self.startup_timeout_ns and now - self.start_ns > self.startup_timeout_ns):
                 return
-            self.get_logger().warn('graph not connected within startup_timeout: starting anyway')
+            self.get_logger().warning('graph not connected within startup_timeout: starting anyway')
         self.ready_timer.cancel()
         self._start()
 
@@ -212,7 +212,7 @@ class PlantNode(C.BenchNode):
         """Real time, first tick: every thread (the executor's timer thread is new) to FIFO."""
         threads = self.realtime.apply()
         if self.realtime.error:
-            self.get_logger().warn(
+            self.get_logger().warning(
                 f'realtime_priority {self.realtime.priority} not granted '
                 f'({self.realtime.error}): normal scheduling, ticks may be late (grant '
                 'CAP_SYS_NICE or an rtprio limit, or set realtime_priority:=0)')
@@ -244,24 +244,26 @@ class PlantNode(C.BenchNode):
         if self.awaiting_reply:
             self.round_trip.add(now - self.published_at_ns)
             self.awaiting_reply = False
-        if not math.isfinite(value):
+        finite = math.isfinite(value)
+        if not finite:
             if self.rejected.hit(now):
-                self.get_logger().warn(f'rejecting non-finite valve command {value}: '
-                                       f'holding {self.good_command:g} V')
+                self.get_logger().warning(f'rejecting non-finite valve command {value}: '
+                                          f'holding {self.good_command:g} V')
             value = self.good_command
         else:
             if value > COMMAND_LIMIT_V or value < -COMMAND_LIMIT_V:
                 if self.clamped.hit(now):
-                    self.get_logger().warn(f'clamping valve command {value:g} V to +-10 V')
+                    self.get_logger().warning(f'clamping valve command {value:g} V to +-10 V')
                 value = COMMAND_LIMIT_V if value > 0 else -COMMAND_LIMIT_V
             self.good_command = value
         if not self.lockstep:
             self.arrivals.append((time.time_ns(), value))
-        self.last_command_ns = now
-        self.last_command_tick = self.k
-        if self.watchdog_tripped:
-            self.watchdog_tripped = False
-            self.get_logger().info('valve commands are back')
+        if finite:  # a rejected command is no sign of a live controller: no watchdog reset
+            self.last_command_ns = now
+            self.last_command_tick = self.k
+            if self.watchdog_tripped:
+                self.watchdog_tripped = False
+                self.get_logger().info('valve commands are back')
         if self.lockstep and self.started and not self.finished:
             if self.free_running:
                 self.free_running = False
@@ -305,7 +307,12 @@ class PlantNode(C.BenchNode):
                 self.watchdog_tripped = True
                 self.watchdog_trips += 1
                 self.watchdog_silence_ns = silent
-                self.get_logger().warn(f'no valve command for {silent / 1e9:.3f} s: valve to 0 V')
+                # 0 V is now the held value: a rejected command after the trip, or a late
+                # tick before the next command's arrival, applies 0 V, not the stale one
+                self.good_command = 0.0
+                self.rt_command = 0.0
+                self.get_logger().warning(
+                    f'no valve command for {silent / 1e9:.3f} s: valve to 0 V')
             return 0.0
         return self.good_command if command is None else command
 
@@ -419,16 +426,17 @@ class PlantNode(C.BenchNode):
         if self.blocked:
             gone = self.progress_sub.get_publisher_count() == 0
             if gone or now - self.blocked_since_ns > RECORDER_TIMEOUT_NS:
-                self.get_logger().warn('the recorder ' + ('is gone' if gone else 'stopped '
-                                       'reporting progress') + ': not waiting for it any more')
+                self.get_logger().warning(
+                    'the recorder ' + ('is gone' if gone else 'stopped reporting progress')
+                    + ': not waiting for it any more')
                 self.recorder_window = 0
                 self._emit()
                 self._pump()
             return
         if self.waiting and now - self.wait_since_ns > self.lockstep_timeout_ns:
-            self.get_logger().warn(f'lockstep: no command for tick {self.k} within '
-                                   f'{self.lockstep_timeout_ns / 1e9:g} s: holding the last '
-                                   'one and running on until commands return')
+            self.get_logger().warning(f'lockstep: no command for tick {self.k} within '
+                                      f'{self.lockstep_timeout_ns / 1e9:g} s: holding the '
+                                      'last one and running on until commands return')
             self.free_running = True
             self.waiting = False
         if not self.free_running:
