@@ -425,3 +425,23 @@ def test_rejected_commands_do_not_feed_the_watchdog(
         node._on_command(cdr(-1.0))
         assert not node.watchdog_tripped
         assert node._held_command(clock.ns) == -1.0
+
+
+def test_bench_only_plant_runs_until_stopped(ros_env: dict[str, str]) -> None:
+    """Without a scenario the plant takes the bench file: open loop at 1 kHz, no end."""
+    pytest.importorskip('rclpy')
+    import rclpy
+
+    from hydrobench.nodes.plant import PlantNode
+
+    bench = Path(__file__).resolve().parents[1] / 'config' / 'bench.yaml'
+    rclpy.init(args=['plant', '--ros-args', '-p', f'bench:={bench}',
+                     '-p', 'realtime_priority:=0'])
+    try:
+        node = PlantNode()
+        assert node.plant.actuator == 'cylinder'
+        assert node.period_ns == 1_000_000 and node.final_tick == -1
+        assert node.plant.command == 0.0
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
