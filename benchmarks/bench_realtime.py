@@ -3,7 +3,8 @@
 Runs the plant node in real time at 1 kHz for ``--duration`` s next to a second process
 that answers every joint state with a valve command (the minimal controller), and reports:
 
-* ticks later than one period, tick lateness p50/p99/max (the plant's TimerInfo figures);
+* ticks later than one period, tick lateness p50/p99/max (the plant's own measured
+  wake-up lateness, from /diagnostics);
 * plant CPU as a share of one core: per 1 s window from the plant's own
   ``time.process_time`` (in /diagnostics), and over the whole process from ``os.times``;
 * the state -> command round trip through the second process (the plant timestamps the

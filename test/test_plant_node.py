@@ -113,10 +113,9 @@ def clock(monkeypatch: pytest.MonkeyPatch) -> FakeTime:
     return fake
 
 
-def tick_info(expected_ns: int) -> Any:
-    from rclpy.timer import TimerInfo
-
-    return TimerInfo(expected_call_time=expected_ns, actual_call_time=expected_ns)
+def tick_info(expected_ns: int) -> tuple[int, int]:
+    """(due, woken) ROS times of a tick that woke on time."""
+    return expected_ns, expected_ns
 
 
 def diag_status(node: Any) -> tuple[Any, dict[str, str]]:
@@ -143,7 +142,7 @@ def test_non_finite_commands_rejected_and_logged_once_per_burst(
         assert node.log.count('warn', 'rejecting non-finite') == 1
         # a tick scheduled now applies the last finite command, not NaN/Inf
         t0 = time.time_ns()
-        node._tick(tick_info(t0))
+        node._tick(*tick_info(t0))
         assert node.applied == [(0, 3.0)]
         assert node.plant.command == 3.0
         assert node.published == [t0]
@@ -184,7 +183,7 @@ def test_out_of_range_commands_clamped_and_counted(
         clock.ns += MS
         node._on_command(cdr(math.nan))
         assert node.good_command == -10.0
-        node._tick(tick_info(time.time_ns()))
+        node._tick(*tick_info(time.time_ns()))
         assert node.applied == [(0, -10.0)]
         assert node.plant.command == -10.0
 
@@ -222,7 +221,7 @@ def test_watchdog_real_time(ros_env: dict[str, str], clock: FakeTime) -> None:
         # a tick in the silence applies 0 V
         clock.ns = t_cmd + timeout + 3 * MS
         t0 = time.time_ns()
-        node._tick(tick_info(t0))
+        node._tick(*tick_info(t0))
         assert node.applied == [(0, 0.0)]
 
         # normal again when commands return
@@ -235,7 +234,7 @@ def test_watchdog_real_time(ros_env: dict[str, str], clock: FakeTime) -> None:
         assert node._held_command(t_back + MS, 4.0) == 4.0
         assert node.watchdog_trips == 1
         clock.ns = t_back + MS
-        node._tick(tick_info(t0 + node.period_ns))
+        node._tick(*tick_info(t0 + node.period_ns))
         assert node.applied[-1] == (1, 4.0)
 
         # a later silence trips again
@@ -361,9 +360,8 @@ def test_diagnostics_report_the_counters(ros_env: dict[str, str], clock: FakeTim
         for value in (1.0, math.nan, 12.0, -math.inf, 0.75, -20.0):
             clock.ns += MS
             node._on_command(cdr(value))
-        node._start()
-        node.tick_timer.cancel()
-        node._tick(tick_info(time.time_ns()))
+        node.started = True  # as _start does, without starting the tick thread
+        node._tick(*tick_info(time.time_ns()))
         status, values = diag_status(node)
         assert status.name == 'hydrobench: plant'
         assert sorted(values) == sorted(DOCUMENTED_KEYS)
@@ -420,7 +418,7 @@ def test_rejected_commands_do_not_feed_the_watchdog(
         assert node.watchdog_tripped  # still: a NaN does not bring commands back
         assert node._held_command(clock.ns) == 0.0
         t0 = time.time_ns()
-        node._tick(tick_info(t0))
+        node._tick(*tick_info(t0))
         assert node.applied == [(0, 0.0)]  # the NaNs arrived holding 2.5 V; the trip ends it
         node._on_command(cdr(-1.0))
         assert not node.watchdog_tripped
@@ -445,3 +443,30 @@ def test_bench_only_plant_runs_until_stopped(ros_env: dict[str, str]) -> None:
         node.destroy_node()
     finally:
         rclpy.try_shutdown()
+
+
+def test_the_tick_thread_hands_the_end_of_the_run_to_the_executor(
+        ros_env: dict[str, str]) -> None:
+    """The real-time tick thread only asks for the end (scenario done, solver failure); the
+    executor's thread ends the run, where timers may be made and the exit code is set."""
+    import threading
+
+    pytest.importorskip('rclpy')
+    with plant_node('clock_mode:=realtime') as node:
+        from_tick = threading.Thread(target=node._complete)
+        from_tick.start()
+        from_tick.join()
+        assert node.end_request == 'done' and not node.finished
+        node._realtime_check()
+        assert node.finished and node.linger_timer is not None
+        assert node.log.count('info', 'scenario done') == 1
+    with plant_node('clock_mode:=realtime') as node:
+        failure = RuntimeError('step size underflow at t = 1.2 s')
+        from_tick = threading.Thread(target=node._solver_failed, args=(failure,))
+        from_tick.start()
+        from_tick.join()
+        assert node.end_request is failure and node.solver_error == ''
+        node._realtime_check()
+        assert node.finished and node.exit_code == 3
+        assert node.solver_error == str(failure)
+        assert node.diags[-1].status[0].message == 'solver failed'

@@ -201,23 +201,6 @@ def clock_cdr(t_ns: int) -> bytes:
     return CLOCK_CDR.pack(CDR_LE, sec, nsec)
 
 
-def fast_timer_callback(method: Callable[[Any], None]) -> Callable[[Any], None]:
-    """``method(info: TimerInfo)`` wrapped so that rclpy's per-call signature check is cheap.
-
-    rclpy inspects a timer callback's signature on every call (~70 us for a bound method);
-    a function carrying ``__signature__`` answers at once.
-    """
-    import inspect
-
-    from rclpy.timer import TimerInfo
-
-    def tick(info: TimerInfo) -> None:
-        method(info)
-
-    tick.__signature__ = inspect.signature(tick)  # type: ignore[attr-defined]
-    return tick
-
-
 DEFAULT_REALTIME_PRIORITY = 50
 """SCHED_FIFO priority the real-time plant asks for (ros2_control's default too)."""
 

@@ -4,7 +4,9 @@ Each tick publishes the sensors at the tick's time (spool, flows, pressures, joi
 the topics and units of the offline run) and then advances the model one period, with
 model sub-steps inside, holding the latest valve command (zero-order hold).
 
-* Real time: a wall-clock timer ticks; the lateness of every tick (TimerInfo) is measured.
+* Real time: a tick thread sleeps to each tick's deadline on the monotonic clock and runs
+  the tick itself, so a tick costs one wake-up, not the executor's timer thread waking the
+  spinning thread; the lateness of every tick (wake-up less deadline) is measured.
   Stamps are the tick's scheduled ROS time.
 * Lockstep: the plant owns /clock. Tick k publishes /clock = t_k and the state at t_k, waits
   (bounded, wall time) for the k-th command received, then advances. A command that does
@@ -23,12 +25,12 @@ import argparse
 import collections
 import math
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.timer import TimerInfo
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, UInt64
 
@@ -180,7 +182,9 @@ class PlantNode(C.BenchNode):
         self.ready_timer = self.create_timer(0.02, self._check_ready, clock=steady)
         self.diag_timer = self.create_timer(diag_period, self._diagnostics_timer,
                                             clock=steady)
-        self.tick_timer = None
+        self.tick_thread: threading.Thread | None = None
+        self.executor_thread = threading.get_ident()
+        self.end_request: Exception | str | None = None
         self.check_timer = None
         self.get_logger().info(
             f'{self.plant.actuator} plant, {self.mode}, {rate:g} Hz, '
@@ -231,8 +235,11 @@ class PlantNode(C.BenchNode):
             self._publish_tick(0)
             self._wait_for_command()
         else:
-            self.tick_timer = self.create_timer(self.period_ns / C.NS,
-                                                C.fast_timer_callback(self._tick))
+            self.check_timer = self.create_timer(0.02, self._realtime_check,
+                                                 clock=C.steady_clock())
+            self.tick_thread = threading.Thread(target=self._tick_loop, name='plant-tick',
+                                                daemon=True)
+            self.tick_thread.start()
 
     # ---- commands -------------------------------------------------------------------
 
@@ -347,16 +354,45 @@ class PlantNode(C.BenchNode):
             return False
         return True
 
-    def _tick(self, info: TimerInfo) -> None:
-        """Real-time tick: publish the state at t_k, then advance to t_k+1.
+    def _tick_loop(self) -> None:
+        """Real time, in the tick thread: sleep to each deadline, run the tick, repeat.
 
-        Ticks the timer missed (it skips them when late) are caught up here, published late
-        with their own stamps, up to CATCH_UP of them; older ones are skipped (integrated
-        over without publishing). Every tick applies the command that had arrived by its
-        scheduled time.
+        Deadlines are on the monotonic clock, 1/rate apart; a tick that wakes later than a
+        whole period leaves out the deadlines it missed (as an rcl timer does) and
+        ``_tick`` publishes those ticks late. Ends when the run is over or stopped.
         """
-        expected = info.expected_call_time.nanoseconds
-        late = info.actual_call_time.nanoseconds - expected
+        period = self.period_ns
+        ros_minus_monotonic = self.get_clock().now().nanoseconds - time.monotonic_ns()
+        deadline = time.monotonic_ns() + period
+        while not self.finished and self.end_request is None:
+            wait = deadline - time.monotonic_ns()
+            if wait > 0:
+                time.sleep(wait / C.NS)
+            woke = time.monotonic_ns()
+            self._tick(deadline + ros_minus_monotonic, woke + ros_minus_monotonic)
+            deadline += period * (1 + max(0, woke - deadline) // period)
+
+    def _realtime_check(self) -> None:
+        """Real time, in the executor: end the run the tick thread asked to end."""
+        request = self.end_request  # stays set: the tick loop has left for good
+        if isinstance(request, Exception):
+            self._solver_failed(request)
+        elif request is not None:
+            self._complete()
+
+    def _in_tick_thread(self) -> bool:
+        return threading.get_ident() != self.executor_thread
+
+    def _tick(self, expected: int, actual: int) -> None:
+        """Real-time tick due at ROS time ``expected`` ns, woken at ``actual`` ns: publish
+        the state at t_k, then advance to t_k+1.
+
+        Ticks the loop missed (it leaves them out when late) are caught up here, published
+        late with their own stamps, up to CATCH_UP of them; older ones are skipped
+        (integrated over without publishing). Every tick applies the command that had
+        arrived by its scheduled time.
+        """
+        late = actual - expected
         if self.t0_ns is None:
             self.t0_ns = expected
             if self.realtime is not None:
@@ -450,12 +486,19 @@ class PlantNode(C.BenchNode):
             self.waiting = False
 
     def _complete(self) -> None:
-        """The scenario is over: report, let the recorder finish (``linger``), then end."""
+        """The scenario is over: report, let the recorder finish (``linger``), then end.
+
+        From the tick thread this only asks the executor to do it (timers are made there).
+        """
         if self.finished:
+            return
+        if self._in_tick_thread():
+            self.end_request = 'done'
             return
         self.finished = True
         self.waiting = False
-        for timer in (self.tick_timer, self.check_timer):
+        self._join_tick_thread()
+        for timer in (self.check_timer,):
             if timer is not None:
                 timer.cancel()
         self._publish_diagnostics()
@@ -472,9 +515,13 @@ class PlantNode(C.BenchNode):
         self.request_stop(0, 'done')
 
     def _solver_failed(self, exc: Exception) -> None:
+        if self._in_tick_thread():
+            self.end_request = exc
+            return
         self.solver_error = str(exc)
         self.finished = True
-        for timer in (self.tick_timer, self.check_timer):
+        self._join_tick_thread()
+        for timer in (self.check_timer,):
             if timer is not None:
                 timer.cancel()
         self.get_logger().error(f'solver failed, plant stopped: {exc}')
@@ -487,7 +534,13 @@ class PlantNode(C.BenchNode):
         del executor
         if not self.finished:
             self.finished = True
+            self._join_tick_thread()
             C.flush_publishers(self.sensors.publishers, 1.0)
+
+    def _join_tick_thread(self) -> None:
+        """Wait (bounded) for the tick thread to see ``finished`` and leave its loop."""
+        if self.tick_thread is not None and not self._in_tick_thread():
+            self.tick_thread.join(timeout=1.0)
 
     # ---- diagnostics ----------------------------------------------------------------
 
@@ -497,7 +550,7 @@ class PlantNode(C.BenchNode):
         Done right after a tick's own work, the diagnostics use the slack before the next
         tick instead of landing, at an arbitrary phase, just before one and making it late.
         """
-        if self.tick_timer is not None and not self.finished:
+        if self.tick_thread is not None and not self.finished:
             self.diagnostics_due = True
         else:
             self._publish_diagnostics()
