@@ -498,9 +498,8 @@ class PlantNode(C.BenchNode):
         self.finished = True
         self.waiting = False
         self._join_tick_thread()
-        for timer in (self.check_timer,):
-            if timer is not None:
-                timer.cancel()
+        if self.check_timer is not None:
+            self.check_timer.cancel()
         self._publish_diagnostics()
         self.get_logger().info(f'scenario done at tick {self.k}')
         self.done_at_ns = time.monotonic_ns()
@@ -521,9 +520,8 @@ class PlantNode(C.BenchNode):
         self.solver_error = str(exc)
         self.finished = True
         self._join_tick_thread()
-        for timer in (self.check_timer,):
-            if timer is not None:
-                timer.cancel()
+        if self.check_timer is not None:
+            self.check_timer.cancel()
         self.get_logger().error(f'solver failed, plant stopped: {exc}')
         self._publish_diagnostics()
         C.flush_publishers([*self.sensors.publishers, self.diag_pub])
