@@ -52,7 +52,7 @@ setup(
     zip_safe=False,
     entry_points={
         'console_scripts': [
-            'hydrobench = hydrobench.cli:main',
+            'hydrobench = hydrobench.cli.main:main',
             'plant = hydrobench.nodes.plant:main',
             'signal = hydrobench.nodes.signal:main',
             'controller = hydrobench.nodes.controller:main',

@@ -83,7 +83,7 @@ def main() -> int:
     from hydrobench.io.samples import write_sample
     from hydrobench.model import layout as L
     from hydrobench.model.bench import bench_rhs
-    from hydrobench.simulation import make_plant, run
+    from hydrobench.simulation.offline import make_plant, run
     from hydrobench.solver.rosenbrock import reference_atol
 
     scenario = load_scenario(SCENARIO)

@@ -109,7 +109,7 @@ def write_inputs(folder: Path, minutes: float, rate: float) -> dict[str, float]:
 
 def _cli(argv: list[str]) -> int:
     """Run a data subcommand through its argparse entry point, output discarded."""
-    from hydrobench import cli_data
+    from hydrobench.cli import data as cli_data
 
     parser = argparse.ArgumentParser(prog='hydrobench')
     cli_data.register(parser.add_subparsers(dest='command', required=True))

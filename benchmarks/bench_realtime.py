@@ -119,7 +119,7 @@ def baseline(duration: float, rate: float, priority: int) -> dict[str, float]:
 
 def run(duration: float, rate: float, priority: int) -> dict[str, float]:
     """One benchmark run; the figures as a dict."""
-    from hydrobench.graph import node_command, node_env
+    from hydrobench.nodes.graph import node_command, node_env
 
     env = node_env()
     env.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 80 + 20))

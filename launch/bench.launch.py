@@ -6,7 +6,7 @@
 Arguments: ``scenario`` (default: the installed open_loop_step.yaml), ``output`` (bag
 directory, must not exist), ``mode`` ('lockstep' or 'realtime'), ``external_controller``
 ('true': start no controller, your own closes the loop), ``record`` ('false': no recorder).
-The node parameters come from ``hydrobench.graph.plan``, the same plan as ``hydrobench run``;
+The node parameters come from ``hydrobench.nodes.graph.plan``, the same plan as ``hydrobench run``;
 the launch shuts down when the plant has finished the scenario (the plant waits for the
 recorder to have the last tick first).
 """
@@ -35,7 +35,7 @@ def _default_scenario() -> str:
 
 def _nodes(context: LaunchContext) -> list:
     from hydrobench.config.scenario import load_scenario
-    from hydrobench.graph import plan
+    from hydrobench.nodes.graph import plan
 
     def arg(name: str) -> str:
         return LaunchConfiguration(name).perform(context)

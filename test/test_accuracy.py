@@ -15,7 +15,7 @@ from scipy.integrate import solve_ivp
 from hydrobench.config.scenario import load_scenario
 from hydrobench.model import layout as L
 from hydrobench.model.bench import bench_rhs
-from hydrobench.simulation import make_plant, run
+from hydrobench.simulation.offline import make_plant, run
 from hydrobench.solver.rosenbrock import reference_atol
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "config" / "scenarios"

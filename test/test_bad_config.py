@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from hydrobench.cli import main
+from hydrobench.cli.main import main
 
 REPO = Path(__file__).resolve().parents[1]
 GOOD_SCENARIO = """\

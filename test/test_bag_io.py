@@ -20,7 +20,6 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-from hydrobench.errors import HydrobenchError
 from hydrobench.io import TOPICS, BagError, topics
 from hydrobench.io.bag import (
     TYPESTORE,
@@ -30,6 +29,7 @@ from hydrobench.io.bag import (
     read_series_many,
     recover_bag,
 )
+from hydrobench.model.errors import HydrobenchError
 
 REPO = Path(__file__).resolve().parents[1]
 T0 = 1_700_000_000_123_456_789

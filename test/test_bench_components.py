@@ -20,7 +20,7 @@ from hydrobench.config.errors import ConfigError
 from hydrobench.config.schema import validate
 from hydrobench.model import layout as L
 from hydrobench.model.bench import bench_rhs
-from hydrobench.plant import Plant
+from hydrobench.simulation.plant import Plant
 from hydrobench.solver.rosenbrock import _is_active
 
 NEW_STATES = (L.X_PRV, L.V_ACC, L.PNA, L.XCA, L.PNB, L.XCB)

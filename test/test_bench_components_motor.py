@@ -20,7 +20,7 @@ from hydrobench.circuits.parameters import COMPONENTS_DIR
 from hydrobench.config.bench import component_values
 from hydrobench.config.loader import load_yaml
 from hydrobench.model import layout as L
-from hydrobench.plant import Plant
+from hydrobench.simulation.plant import Plant
 
 D_MOTOR = 10e-6 / (2.0 * math.pi)     # 10 cm^3/rev in m^3/rad
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hydrobench.compare import (
+from hydrobench.analysis.compare import (
     CompareError,
     align,
     common_grid,
@@ -20,8 +20,8 @@ from hydrobench.compare import (
     step_time,
     xcorr_offset,
 )
+from hydrobench.analysis.compare_report import _decimate, plot_comparison, table, write_report
 from hydrobench.io.measurements import MeasuredRun, Series, read_measurement, write_bag
-from hydrobench.report import _decimate, plot_comparison, table, write_report
 
 REPO = Path(__file__).resolve().parents[1]
 DT = 1e-3
@@ -29,8 +29,9 @@ DT = 1e-3
 
 @pytest.fixture()
 def hydrobench(monkeypatch: pytest.MonkeyPatch):  # noqa: ANN201
-    """``hydrobench.cli.main`` with the data subcommands registered."""
-    from hydrobench import cli, cli_data
+    """``hydrobench.cli.main.main`` with the data subcommands registered."""
+    from hydrobench.cli import data as cli_data
+    from hydrobench.cli import main as cli
 
     ext = cli._extensions
     if cli_data.register not in ext():
@@ -161,7 +162,7 @@ def _scaled_copy(run: MeasuredRun, factor: float) -> MeasuredRun:
 
 @pytest.fixture(scope='module')
 def sim_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from hydrobench.cli import main
+    from hydrobench.cli.main import main
 
     out = tmp_path_factory.mktemp('cmp') / 'sim'
     assert main(['simulate', str(REPO / 'config' / 'scenarios' / 'open_loop_step.yaml'), '-o',

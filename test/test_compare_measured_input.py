@@ -10,12 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hydrobench.compare import compare
+from hydrobench.analysis.compare import compare
 from hydrobench.config.scenario import load_scenario
+from hydrobench.control.stimuli import Sampled, Steps
 from hydrobench.io.bag import BagWriter
 from hydrobench.io.measurements import read_measurement
 from hydrobench.io.samples import write_sample
-from hydrobench.measured import (
+from hydrobench.simulation.measured_input import (
     InputError,
     apply_input,
     grid_hold,
@@ -23,8 +24,7 @@ from hydrobench.measured import (
     run_with_input,
     simulate_with_input,
 )
-from hydrobench.signals import Sampled, Steps
-from hydrobench.simulation import run
+from hydrobench.simulation.offline import run
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIOS = REPO / 'config' / 'scenarios'
@@ -33,8 +33,9 @@ FIELDS = ('p_a', 'p_b', 'position', 'velocity', 'spool', 'q_a')
 
 @pytest.fixture()
 def hydrobench(monkeypatch: pytest.MonkeyPatch):  # noqa: ANN201
-    """``hydrobench.cli.main`` with the data subcommands registered."""
-    from hydrobench import cli, cli_data
+    """``hydrobench.cli.main.main`` with the data subcommands registered."""
+    from hydrobench.cli import data as cli_data
+    from hydrobench.cli import main as cli
 
     ext = cli._extensions
     if cli_data.register not in ext():

@@ -10,7 +10,7 @@ import pytest
 from scipy.optimize import brentq, fsolve
 
 from hydrobench.model import layout as L
-from hydrobench.plant import Plant
+from hydrobench.simulation.plant import Plant
 from hydrobench.solver import SolverError
 
 P_ATM = 101325.0

@@ -14,7 +14,7 @@ from hydrobench.circuits.parameters import (
     load,
     quantity_to_si,
 )
-from hydrobench.cli_valves import _component_specs
+from hydrobench.cli.valves import _component_specs
 from hydrobench.config.errors import ConfigError
 
 

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from hydrobench import cli_valves
 from hydrobench.circuits import relief_valve, semi_empirical_relief
 from hydrobench.circuits.base import input_table
-from hydrobench.errors import HydrobenchError
+from hydrobench.cli import valves as cli_valves
 from hydrobench.model.components import semi_empirical as se
+from hydrobench.model.errors import HydrobenchError
 
 BAR = 1e5
 LPM = 1e-3 / 60.0

@@ -21,7 +21,7 @@ from hydrobench.config import (
     load_yaml,
     validate,
 )
-from hydrobench.errors import HydrobenchError
+from hydrobench.model.errors import HydrobenchError
 
 FILE = 'bench.yaml'
 

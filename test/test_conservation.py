@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hydrobench.model import layout as L
-from hydrobench.plant import Plant
+from hydrobench.simulation.plant import Plant
 
 
 def _volumes(state: np.ndarray, params: np.ndarray) -> tuple[float, float]:

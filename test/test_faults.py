@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hydrobench.faults import Fault, FaultError, FaultInjector
 from hydrobench.model import layout as L
-from hydrobench.plant import Plant
+from hydrobench.simulation.faults import Fault, FaultError, FaultInjector
+from hydrobench.simulation.plant import Plant
 
 TICK = 1e-3
 

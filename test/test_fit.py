@@ -36,7 +36,7 @@ def synthetic_bag(tmp_path: Path, scenario) -> Path:  # noqa: ANN001
     from hydrobench.analysis.sensitivity import with_parameters
     from hydrobench.io import BagWriter
     from hydrobench.io.samples import write_sample
-    from hydrobench.simulation import run
+    from hydrobench.simulation.offline import run
 
     truth = with_parameters(scenario, TRUE)
     rng = np.random.default_rng(7)
@@ -80,7 +80,7 @@ def test_fit_recovers_the_parameters(measured) -> None:  # noqa: ANN001
 
 def test_fit_command_writes_the_fitted_bench(measured, tmp_path: Path,  # noqa: ANN001
                                              capsys: pytest.CaptureFixture[str]) -> None:
-    from hydrobench import cli_control
+    from hydrobench.cli import control as cli_control
     from hydrobench.config.bench import BENCH
     from hydrobench.config.loader import load
 

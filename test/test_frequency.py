@@ -121,7 +121,7 @@ def test_closed_loop_sweep_matches_the_closed_loop_linear_model() -> None:
 
 
 def test_bode_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from hydrobench import cli_control
+    from hydrobench.cli import control as cli_control
 
     parser = argparse.ArgumentParser()
     cli_control.register(parser.add_subparsers(dest="command", required=True))

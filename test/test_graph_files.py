@@ -35,7 +35,7 @@ def test_launch_file_parses() -> None:
     tree = ast.parse(source)
     functions = {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
     assert 'generate_launch_description' in functions
-    assert 'launch_ros.actions' in source and 'hydrobench.graph' in source
+    assert 'launch_ros.actions' in source and 'hydrobench.nodes.graph' in source
 
 
 class _Recorded:
@@ -78,10 +78,10 @@ def test_launch_file_starts_what_hydrobench_run_starts(
     monkeypatch: pytest.MonkeyPatch, tmp_path: Path, mode: str, external: str
 ) -> None:
     """Run under stand-ins for launch/launch_ros: the nodes, their order and parameters
-    are hydrobench.graph.plan's for the same scenario (what `hydrobench run` starts), and
+    are hydrobench.nodes.graph.plan's for the same scenario (what `hydrobench run` starts), and
     the launch shuts down when the plant exits."""
     from hydrobench.config.scenario import load_scenario
-    from hydrobench.graph import plan
+    from hydrobench.nodes.graph import plan
 
     scenario = REPO / 'config' / 'scenarios' / 'position_servo.yaml'
     values = {'scenario': str(scenario), 'output': str(tmp_path / 'bag'), 'mode': mode,
@@ -138,7 +138,7 @@ def test_interface_lists_every_parameter() -> None:
 
 
 def test_nodes_default_to_localhost_discovery_unless_set(monkeypatch: pytest.MonkeyPatch) -> None:
-    from hydrobench.graph import node_env
+    from hydrobench.nodes.graph import node_env
 
     monkeypatch.delenv('ROS_AUTOMATIC_DISCOVERY_RANGE', raising=False)
     assert node_env()['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'

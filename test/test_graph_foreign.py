@@ -11,7 +11,7 @@ import pytest
 from test_graph_support import POSITION_SERVO, dump_logs, series, start_graph, write_scenario
 
 from hydrobench.config.scenario import load_scenario
-from hydrobench.graph import node_env
+from hydrobench.nodes.graph import node_env
 
 pytestmark = pytest.mark.ros
 

@@ -52,7 +52,7 @@ def test_interrupted_run_stops_every_node_and_closes_the_bag(
     marker = f'HYDROBENCH_TEST_RUN={tmp_path.name}'
     env = {**os.environ, 'HYDROBENCH_TEST_RUN': tmp_path.name}
     launcher = subprocess.Popen(
-        [sys.executable, '-m', 'hydrobench.cli', 'run', str(scenario), '-o', str(bag),
+        [sys.executable, '-m', 'hydrobench.cli.main', 'run', str(scenario), '-o', str(bag),
          f'--{mode}', '--log-dir', str(logs), '--json'],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         start_new_session=True)

@@ -22,8 +22,8 @@ from test_graph_support import (
 )
 
 from hydrobench.config.scenario import load_scenario
-from hydrobench.graph import node_env
 from hydrobench.io.bag import read_bag
+from hydrobench.nodes.graph import node_env
 
 pytestmark = pytest.mark.ros
 
@@ -69,7 +69,7 @@ def test_run_bad_scenario_is_one_line_and_exit_2(ros_env: dict[str, str],
     bad = tmp_path / 'bad.yaml'
     bad.write_text(f'bench: {REPO / "config" / "bench.yaml"}\ncircuit: nowhere\nduration: 1 s\n')
     proc = subprocess.run(
-        [sys.executable, '-m', 'hydrobench.cli', 'run', str(bad), '-o', str(tmp_path / 'b')],
+        [sys.executable, '-m', 'hydrobench.cli.main', 'run', str(bad), '-o', str(tmp_path / 'b')],
         capture_output=True, text=True, env=node_env(), timeout=60)
     assert proc.returncode == 2
     assert proc.stderr.startswith('hydrobench: error: ') and 'Traceback' not in proc.stderr
@@ -85,7 +85,7 @@ def test_run_bad_scenario_is_one_line_and_exit_2(ros_env: dict[str, str],
 ])
 def test_node_bad_parameters_exit_2(ros_env: dict[str, str], ros_args: list[str]) -> None:
     proc = subprocess.run(
-        [sys.executable, '-m', 'hydrobench.cli', 'node', 'plant', '--ros-args', *ros_args],
+        [sys.executable, '-m', 'hydrobench.cli.main', 'node', 'plant', '--ros-args', *ros_args],
         capture_output=True, text=True, env=node_env(), timeout=60)
     assert proc.returncode == 2, proc.stderr
     assert 'plant: error: ' in proc.stderr and 'Traceback' not in proc.stderr

@@ -30,7 +30,7 @@ from test_graph_support import (
 )
 
 from hydrobench.config.scenario import load_scenario
-from hydrobench.graph import node_env
+from hydrobench.nodes.graph import node_env
 
 pytestmark = pytest.mark.ros
 

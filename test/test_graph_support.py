@@ -9,9 +9,9 @@ from typing import Any
 import numpy as np
 
 from hydrobench.config.scenario import Scenario, load_scenario
-from hydrobench.graph import Graph, GraphResult
 from hydrobench.io.bag import read_bag, read_series
-from hydrobench.simulation import Recording, run
+from hydrobench.nodes.graph import Graph, GraphResult
+from hydrobench.simulation.offline import Recording, run
 
 REPO = Path(__file__).resolve().parents[1]
 BENCH = REPO / 'config' / 'bench.yaml'

@@ -32,7 +32,7 @@ cases:
 def _hil(tmp_path: Path, controller: str | None) -> tuple[int, dict, float]:
     spec = tmp_path / "test.yaml"
     spec.write_text(TEST_FILE)
-    cmd = [sys.executable, "-m", "hydrobench.cli", "hil", str(spec), "-o",
+    cmd = [sys.executable, "-m", "hydrobench.cli.main", "hil", str(spec), "-o",
            str(tmp_path / "report"), "--json", "--quiet"]
     if controller:
         cmd += ["--controller-cmd", controller]
@@ -94,7 +94,7 @@ def test_run_with_a_fault_file_shifts_the_measurement(ros_env: dict, tmp_path: P
         f"bench: {REPO / 'config/bench.yaml'}\ncircuit: open_loop\nduration: 1 s\n"
         "stimulus: {kind: steps, initial: 0 V}\n")
     for name, extra in (("plain", []), ("biased", ["--faults", str(faults)])):
-        done = subprocess.run([sys.executable, "-m", "hydrobench.cli", "run",
+        done = subprocess.run([sys.executable, "-m", "hydrobench.cli.main", "run",
                                str(tmp_path / "s.yaml"), "-o", str(tmp_path / name), *extra],
                               capture_output=True, text=True, timeout=120, cwd=REPO)
         assert done.returncode == 0, done.stderr

@@ -10,7 +10,7 @@ import pytest
 
 from hydrobench.circuits import semi_empirical_relief as ser
 from hydrobench.circuits.base import input_table
-from hydrobench.cli import main
+from hydrobench.cli.main import main
 from hydrobench.model.components import semi_empirical as se
 
 

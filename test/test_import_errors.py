@@ -12,16 +12,17 @@ import pytest
 import yaml
 
 from hydrobench.config.errors import ConfigError
-from hydrobench.errors import HydrobenchError
 from hydrobench.io.bag import BagWriter
 from hydrobench.io.mapping import parse_mapping
 from hydrobench.io.measurements import MeasurementError, bag_info, read_measurement
+from hydrobench.model.errors import HydrobenchError
 
 
 @pytest.fixture()
 def hydrobench(monkeypatch: pytest.MonkeyPatch):  # noqa: ANN201
-    """``hydrobench.cli.main`` with the data subcommands registered."""
-    from hydrobench import cli, cli_data
+    """``hydrobench.cli.main.main`` with the data subcommands registered."""
+    from hydrobench.cli import data as cli_data
+    from hydrobench.cli import main as cli
 
     ext = cli._extensions
     if cli_data.register not in ext():

@@ -22,7 +22,7 @@ from hydrobench.io import topics as T
 from hydrobench.io.bag import BagWriter, read_series_many
 from hydrobench.io.mapping import SIGNALS, parse_mapping
 from hydrobench.io.measurements import mapping_template, read_measurement, write_bag
-from hydrobench.simulation import run
+from hydrobench.simulation.offline import run
 
 REPO = Path(__file__).resolve().parents[1]
 P_ATM = 101325.0
@@ -39,8 +39,9 @@ COLUMNS = {  # file name: (Sample field, factor to the file's unit, offset, unit
 
 @pytest.fixture()
 def hydrobench(monkeypatch: pytest.MonkeyPatch):  # noqa: ANN201
-    """``hydrobench.cli.main`` with the data subcommands registered."""
-    from hydrobench import cli, cli_data
+    """``hydrobench.cli.main.main`` with the data subcommands registered."""
+    from hydrobench.cli import data as cli_data
+    from hydrobench.cli import main as cli
 
     ext = cli._extensions
     if cli_data.register not in ext():
@@ -52,7 +53,7 @@ def hydrobench(monkeypatch: pytest.MonkeyPatch):  # noqa: ANN201
 def known_run() -> dict[str, np.ndarray]:
     """1.5 s of the open-loop step scenario (step moved to 0.5 s), as file units."""
     scenario = load_scenario(REPO / 'config' / 'scenarios' / 'open_loop_step.yaml')
-    from hydrobench.signals import Steps
+    from hydrobench.control.stimuli import Steps
 
     scenario = dataclasses.replace(scenario, duration=1.5,
                                    stimulus=Steps(0.0, [(0.5, -2.0), (1.1, 0.0)]))

@@ -20,8 +20,9 @@ N = 400
 
 @pytest.fixture()
 def hydrobench(monkeypatch: pytest.MonkeyPatch):  # noqa: ANN201
-    """``hydrobench.cli.main`` with the data subcommands registered."""
-    from hydrobench import cli, cli_data
+    """``hydrobench.cli.main.main`` with the data subcommands registered."""
+    from hydrobench.cli import data as cli_data
+    from hydrobench.cli import main as cli
 
     ext = cli._extensions
     if cli_data.register not in ext():

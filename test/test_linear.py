@@ -124,7 +124,7 @@ def test_volume_orifice_exercise_matches_its_tau() -> None:
 
 
 def test_volume_orifice_command(tmp_path: Any, capsys: pytest.CaptureFixture[str]) -> None:
-    from hydrobench import cli_control
+    from hydrobench.cli import control as cli_control
 
     parser = argparse.ArgumentParser()
     cli_control.register(parser.add_subparsers(dest="command", required=True))
@@ -138,7 +138,7 @@ def test_volume_orifice_command(tmp_path: Any, capsys: pytest.CaptureFixture[str
 
 
 def test_natural_frequency_command(capsys: pytest.CaptureFixture[str]) -> None:
-    from hydrobench import cli_control
+    from hydrobench.cli import control as cli_control
     parser = argparse.ArgumentParser()
     cli_control.register(parser.add_subparsers(dest="command", required=True))
     args = parser.parse_args(["natural-frequency", str(SCENARIOS / "position_servo.yaml"),

@@ -80,7 +80,7 @@ def test_colcon_build_installs_ros_executables(
         assert not (prefix / 'bin' / exe).exists()
     site = prefix / 'lib' / f'python{sys.version_info.major}.{sys.version_info.minor}'
     assert list(site.glob('site-packages/hydrobench-0.1.0*-info'))
-    for module in ('io/bag.py', 'model/bench.py', 'solver/rosenbrock.py', 'cli.py'):
+    for module in ('io/bag.py', 'model/bench.py', 'solver/rosenbrock.py', 'cli/main.py'):
         assert (site / 'site-packages' / 'hydrobench' / module).is_file(), module
     _start_installed(tmp_path, prefix, {**env, **ros_env})
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hydrobench.control.pid import PID, PIDError, PIDGains
-from hydrobench.errors import HydrobenchError
+from hydrobench.model.errors import HydrobenchError
 
 H = 0.001  # s, the bench's 1 kHz loop
 

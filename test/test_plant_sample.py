@@ -10,7 +10,7 @@ import pytest
 
 from hydrobench.model import layout as L
 from hydrobench.model.valve import SPOOL_LIMIT_V
-from hydrobench.plant import Plant
+from hydrobench.simulation.plant import Plant
 
 
 def _row(plant: Plant) -> dict[str, float]:

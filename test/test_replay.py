@@ -1,6 +1,6 @@
 """``hydrobench replay``: timing, payloads, topic selection, remapping, /clock and errors.
 
-The replayer runs as a subprocess (``python -m hydrobench.replay``); a listener node in the
+The replayer runs as a subprocess (``python -m hydrobench.nodes.replay``); a listener node in the
 test process records what arrives and when.
 """
 
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from hydrobench.errors import HydrobenchError
+from hydrobench.model.errors import HydrobenchError
 
 REPO = Path(__file__).resolve().parents[1]
 COMMAND = '/bench/valve/command'
@@ -138,7 +138,7 @@ def listening(topics: Sequence[str], sim_time: bool = False) -> Iterator[Listene
 
 def replay_cmd(*args: str) -> list[str]:
     """Command line of the replayer subprocess."""
-    return [sys.executable, '-m', 'hydrobench.replay', *args]
+    return [sys.executable, '-m', 'hydrobench.nodes.replay', *args]
 
 
 def env() -> dict[str, str]:
@@ -274,8 +274,9 @@ def test_bad_input_is_one_line(ros_env: dict, tmp_path: Path, make, extra: list[
 
 
 def test_cli_registration_calls_the_same_command(tmp_path: Path) -> None:
-    """``cli_replay.register`` adds ``replay``, which runs hydrobench.replay.cmd_replay."""
-    from hydrobench import cli_replay, replay
+    """``cli_replay.register`` adds ``replay``, which runs hydrobench.nodes.replay.cmd_replay."""
+    from hydrobench.cli import replay as cli_replay
+    from hydrobench.nodes import replay
 
     parser = argparse.ArgumentParser(prog='hydrobench')
     cli_replay.register(parser.add_subparsers(dest='command'))
@@ -290,8 +291,9 @@ def test_cli_registration_calls_the_same_command(tmp_path: Path) -> None:
 
 def test_main_cli_error_line(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture,
                              tmp_path: Path) -> None:
-    """Through ``hydrobench.cli.main`` a missing bag is one line and exit 2."""
-    from hydrobench import cli, cli_replay
+    """Through ``hydrobench.cli.main.main`` a missing bag is one line and exit 2."""
+    from hydrobench.cli import main as cli
+    from hydrobench.cli import replay as cli_replay
 
     ext = cli._extensions
     if cli_replay.register not in ext():

@@ -98,7 +98,7 @@ def test_spool_rise_time_depends_on_tau_alone(tmp_path: Path) -> None:
 def test_sensitivity_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     # steady retraction speed: set by the valve flow, slowed by the Coulomb friction,
     # independent of the oil's compressibility
-    from hydrobench import cli_control
+    from hydrobench.cli import control as cli_control
 
     parser = argparse.ArgumentParser()
     cli_control.register(parser.add_subparsers(dest="command", required=True))

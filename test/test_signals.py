@@ -22,7 +22,7 @@ from test_graph_support import (
 
 from hydrobench.config.errors import ConfigError
 from hydrobench.config.scenario import load_scenario
-from hydrobench.signals import Chirp, Ramp, Sampled, Sine, Square, Steps, Table, event_times
+from hydrobench.control.stimuli import Chirp, Ramp, Sampled, Sine, Square, Steps, Table, event_times
 
 TWO_PI = 2.0 * math.pi
 

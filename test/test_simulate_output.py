@@ -10,7 +10,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-from hydrobench.cli import main
+from hydrobench.cli.main import main
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "config" / "scenarios"
 
@@ -101,7 +101,7 @@ def test_offline_run_lands_on_an_event_between_ticks(tmp_path: Path, method: str
     import math
 
     from hydrobench.config.scenario import load_scenario
-    from hydrobench.simulation import run
+    from hydrobench.simulation.offline import run
 
     (tmp_path / "s.yaml").write_text(
         f"bench: {SCENARIOS.parent / 'bench.yaml'}\ncircuit: valve_test\nduration: 0.3 s\n"

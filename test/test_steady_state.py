@@ -15,7 +15,7 @@ import pytest
 from scipy.optimize import fsolve
 
 from hydrobench.config.scenario import load_scenario
-from hydrobench.simulation import run
+from hydrobench.simulation.offline import run
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "config" / "scenarios"
 

@@ -164,7 +164,7 @@ def test_motor_position_servo_ultimate_gain_matches_its_linear_model() -> None:
 @pytest.mark.parametrize("name", ["position_servo", "motor_velocity_servo",
                                   "motor_position_servo"])
 def test_zn_pid_on_each_servo(name: str) -> None:
-    from hydrobench.cli_control import tune
+    from hydrobench.cli.control import tune
 
     sc = scenario(name)
     result = tune(sc, "ultimate", "PID", duration=1.5)
@@ -181,7 +181,7 @@ def test_zn_pid_on_each_servo(name: str) -> None:
 
 
 def test_velocity_servo_reaction_curve() -> None:
-    from hydrobench.cli_control import tune
+    from hydrobench.cli.control import tune
 
     result = tune(scenario("motor_velocity_servo"), "step", "PI", duration=0.6)
     assert not result["integrating"]
@@ -194,7 +194,7 @@ def test_velocity_servo_reaction_curve() -> None:
 
 
 def test_tune_writes_a_scenario_that_loads_with_the_gains(tmp_path: Path) -> None:
-    from hydrobench.cli_control import write_tuned
+    from hydrobench.cli.control import write_tuned
     from hydrobench.config.scenario import load_scenario
 
     sc = scenario("position_servo")
@@ -210,7 +210,7 @@ def test_tune_writes_a_scenario_that_loads_with_the_gains(tmp_path: Path) -> Non
 
 def test_thumb_rules_p_gain_trades_steady_state_error() -> None:
     # P-only velocity servo: e_ss = r/(1 + K Kp) shrinks as Kp grows
-    from hydrobench.cli_control import thumb_rules
+    from hydrobench.cli.control import thumb_rules
 
     result = thumb_rules(scenario("motor_velocity_servo"), scenario(
         "motor_velocity_servo").controller)
@@ -220,7 +220,7 @@ def test_thumb_rules_p_gain_trades_steady_state_error() -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from hydrobench import cli_control
+    from hydrobench.cli import control as cli_control
 
     parser = argparse.ArgumentParser(prog="hydrobench")
     cli_control.register(parser.add_subparsers(dest="command", required=True))
@@ -231,7 +231,7 @@ def test_step_metrics_command_reads_a_bag(tmp_path: Path, capsys: pytest.Capture
                                           ) -> None:
     from hydrobench.io import BagWriter
     from hydrobench.io.samples import write_sample
-    from hydrobench.simulation import run
+    from hydrobench.simulation.offline import run
 
     sc = scenario("position_servo")
     bag = tmp_path / "servo"
@@ -250,8 +250,8 @@ def test_step_metrics_command_reads_a_bag(tmp_path: Path, capsys: pytest.Capture
 
 
 def test_bad_input_raises_project_errors() -> None:
-    from hydrobench.cli_control import tune
-    from hydrobench.errors import HydrobenchError
+    from hydrobench.cli.control import tune
+    from hydrobench.model.errors import HydrobenchError
 
     with pytest.raises(HydrobenchError):
         tune(scenario("open_loop_step"), "ultimate", "PID")

@@ -11,7 +11,7 @@
 
 from __future__ import annotations
 
-from hydrobench.errors import HydrobenchError
+from hydrobench.model.errors import HydrobenchError
 
 
 class AnalysisError(HydrobenchError):

@@ -70,7 +70,7 @@ def replay(scenario: Any, measurement: Measurement) -> dict[str, np.ndarray]:
     parameters, which the finite-difference Jacobian of the fit needs (an adaptive step
     sequence changes with them).
     """
-    from hydrobench.plant import Plant
+    from hydrobench.simulation.plant import Plant
 
     plant = Plant(scenario.bench, initial_command=float(measurement.command[0]))
     plant.integrator.method = "fixed"

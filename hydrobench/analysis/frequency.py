@@ -200,7 +200,7 @@ def first_order(frequencies: np.ndarray, tau: float, gain: float = 1.0) -> np.nd
 def bench_experiment(bench: dict[str, Any], command0: float = 0.0) -> Experiment:
     """Open-loop experiment on the bench at rest (or steady motion) under ``command0``:
     the command schedule held step by step (compiled run), all signals recorded."""
-    from hydrobench.plant import Plant
+    from hydrobench.simulation.plant import Plant
 
     def experiment(times: np.ndarray, commands: np.ndarray) -> dict[str, np.ndarray]:
         plant = Plant(bench, initial_command=command0)
@@ -228,7 +228,7 @@ def setpoint_sweep(scenario: Any, frequencies: np.ndarray, amplitude: float, *,
     from hydrobench.analysis.tuning import servo_step
     from hydrobench.control.pid import PID
     from hydrobench.model import layout as L
-    from hydrobench.plant import Plant
+    from hydrobench.simulation.plant import Plant
 
     r_init, _ = servo_step(scenario)
     r0 = r_init if start is None else float(start)

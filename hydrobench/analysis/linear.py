@@ -2,7 +2,7 @@
 
 The nonlinear model dy/dt = f(y, u) (:func:`hydrobench.model.bench.bench_rhs`) is
 linearised at an operating point (the bench at rest, or in steady motion, under a constant
-valve command; :meth:`hydrobench.plant.Plant.settle`) by central differences, giving
+valve command; :meth:`hydrobench.simulation.plant.Plant.settle`) by central differences, giving
 dx/dt = A x + B u, z = C x + D u over the dynamic states that the configuration uses.
 Outputs are states (position, velocity, p_a, p_b, spool...) or algebraic outputs of
 bench_rhs (q_a, q_b, effort...), differentiated the same way.
@@ -120,7 +120,7 @@ def linearize(bench: dict[str, Any], command: float = 0.0, *,
     constant speed if the command opens the valve; its position stays where it starts).
     Central differences with steps ``relative_step`` times each state's typical magnitude.
     """
-    from hydrobench.plant import Plant
+    from hydrobench.simulation.plant import Plant
 
     for name in outputs:
         check_signal(name)
@@ -262,7 +262,7 @@ def free_oscillation(bench: dict[str, Any], *, pulse: float = 1.0, width: float 
     """Ring the nonlinear bench: a valve pulse of ``pulse`` V for ``width`` s from rest, then
     the valve centred; the frequency of the load pressure's (p_a - p_b) free oscillation."""
     from hydrobench.analysis.tuning import analyse_oscillation
-    from hydrobench.plant import Plant
+    from hydrobench.simulation.plant import Plant
 
     plant = Plant(bench, initial_command=0.0)
     n = int(round(duration * rate)) + 1

@@ -138,7 +138,7 @@ class MetricSpec:
 
 
 def _first_window(scenario: Any, t: np.ndarray) -> tuple[float, float]:
-    from hydrobench.signals import event_times
+    from hydrobench.control.stimuli import event_times
 
     events = [e for e in event_times(scenario.stimulus, scenario.duration) if 0.0 < e < t[-1]]
     if not events:
@@ -148,7 +148,7 @@ def _first_window(scenario: Any, t: np.ndarray) -> tuple[float, float]:
 
 
 def evaluate(recording: Any, scenario: Any, spec: MetricSpec) -> float:
-    """The metric ``spec`` of a run's recording (hydrobench.simulation.Recording)."""
+    """The metric ``spec`` of a run's recording (hydrobench.simulation.offline.Recording)."""
     t = recording["time"]
     y = recording["p_a"] - recording["p_b"] if spec.signal == "p_load" else recording[spec.signal]
     if spec.name in STATISTICS:
@@ -173,7 +173,7 @@ def evaluate(recording: Any, scenario: Any, spec: MetricSpec) -> float:
 def scenario_model(scenario: Any, keys: list[str], spec: MetricSpec, *,
                    method: str | None = None) -> Model:
     """The metric of a run of ``scenario`` as a function of the values of ``keys`` (SI)."""
-    from hydrobench.simulation import run
+    from hydrobench.simulation.offline import run
 
     def model(values: np.ndarray) -> float:
         changed = with_parameters(scenario, dict(zip(keys, map(float, values), strict=True)))

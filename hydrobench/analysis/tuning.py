@@ -568,7 +568,7 @@ def _output_index(scenario: Any) -> int:
 
 def servo_step(scenario: Any) -> tuple[float, float]:
     """(initial setpoint, size of its first step) of a servo scenario, SI."""
-    from hydrobench.signals import event_times
+    from hydrobench.control.stimuli import event_times
 
     _require_servo(scenario)
     r0 = scenario.stimulus.value(0.0)
@@ -586,7 +586,7 @@ def operating_command(scenario: Any, target: float) -> float:
     from scipy.optimize import brentq as root
 
     from hydrobench.model import layout as L
-    from hydrobench.plant import Plant
+    from hydrobench.simulation.plant import Plant
 
     if scenario.circuit != "motor_velocity_servo" or target == 0.0:
         return 0.0
@@ -608,11 +608,11 @@ def bench_loop(scenario: Any, *, start: float | None = None, step: float | None 
     :func:`operating_command`: the motor turning at the setpoint of a velocity servo); the
     setpoint is ``start`` (default: the scenario's initial setpoint), stepping by ``step``
     (default: the scenario's first step) at ``step_time``. The loop samples the controlled
-    variable each period 1/rate and holds the command, as :func:`hydrobench.simulation.run`
+    variable each period 1/rate and holds the command, as :func:`hydrobench.simulation.offline.run`
     does; a controller is expected to output ``bias`` at zero error (e.g. a PID whose
     integral starts at bias).
     """
-    from hydrobench.plant import Plant
+    from hydrobench.simulation.plant import Plant
 
     r_init, first = servo_step(scenario)
     r0 = r_init if start is None else float(start)
@@ -643,7 +643,7 @@ def bench_open_step(scenario: Any, *, bias: float = 0.0, step_time: float = 0.02
     The bench starts at rest under ``bias`` V; the command steps to bias + amplitude at
     ``step_time``; the controlled variable is recorded at ``output_rate`` (default: rate).
     """
-    from hydrobench.plant import Plant
+    from hydrobench.simulation.plant import Plant
 
     _require_servo(scenario)
     index = _output_index(scenario)

@@ -20,7 +20,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from hydrobench.circuits.stepper import REALTIME_STEP, integrate
-from hydrobench.errors import HydrobenchError
+from hydrobench.model.errors import HydrobenchError
 
 STEP_RISE = 1e-6
 """s: a step input is a ramp this short, so that the table stays a function of time."""

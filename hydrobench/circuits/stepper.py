@@ -29,8 +29,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from hydrobench.errors import HydrobenchError
 from hydrobench.model._jit import JIT_ENABLED
+from hydrobench.model.errors import HydrobenchError
 
 REALTIME_STEP = 2e-4
 """s: the bench's real-time integration step."""

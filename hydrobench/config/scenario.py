@@ -12,12 +12,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from hydrobench import signals
 from hydrobench.config.bench import BENCH
 from hydrobench.config.errors import ConfigError, Issue
 from hydrobench.config.loader import load_layered, load_yaml
 from hydrobench.config.schema import Field, Section, validate
 from hydrobench.config.units import UnitError, describe_value, to_si
+from hydrobench.control import stimuli as signals
 from hydrobench.control.pid import ANTI_WINDUP, PIDGains
 
 CIRCUITS = {

@@ -14,7 +14,7 @@ import re
 from dataclasses import dataclass
 from typing import Any
 
-from hydrobench.errors import HydrobenchError
+from hydrobench.model.errors import HydrobenchError
 
 __all__ = [
     "KINDS",

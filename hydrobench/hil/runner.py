@@ -23,13 +23,13 @@ from typing import IO
 import numpy as np
 
 from hydrobench.config.scenario import load_scenario
-from hydrobench.graph import Graph, GraphError
 from hydrobench.hil.report import CaseOutcome, plot_case, write_junit, write_markdown
 from hydrobench.hil.spec import Case, TestFile, faults_json
 from hydrobench.hil.verdict import CaseRecord, evaluate
 from hydrobench.io import BagError, read_series_many
 from hydrobench.io import topics as T
 from hydrobench.io.samples import joint_topic
+from hydrobench.nodes.graph import Graph, GraphError
 
 OUR_CONTROLLER = "hydrobench's controller node"
 

@@ -18,7 +18,7 @@ from hydrobench.config.loader import load_yaml
 from hydrobench.config.scenario import CIRCUITS, load_scenario, parse_stimulus
 from hydrobench.config.schema import validate
 from hydrobench.config.units import UnitError, describe_value, to_si
-from hydrobench.faults import KINDS, SENSOR_SIGNALS, Fault, FaultError
+from hydrobench.simulation.faults import KINDS, SENSOR_SIGNALS, Fault, FaultError
 
 CRITERIA = {
     # name: (unit kind, default unit, description)

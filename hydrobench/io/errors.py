@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from hydrobench.errors import HydrobenchError
+from hydrobench.model.errors import HydrobenchError
 
 
 class BagError(HydrobenchError):

@@ -31,7 +31,6 @@ from typing import Any
 import numpy as np
 
 from hydrobench.config.units import UnitError, kind_of
-from hydrobench.errors import HydrobenchError
 from hydrobench.io import topics as T
 from hydrobench.io.mapping import (
     SIGNALS,
@@ -43,6 +42,7 @@ from hydrobench.io.mapping import (
     load_mapping,
     template,
 )
+from hydrobench.model.errors import HydrobenchError
 
 __all__ = [
     'BagInfo',

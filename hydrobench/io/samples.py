@@ -12,7 +12,7 @@ from hydrobench.io import topics as T
 
 if TYPE_CHECKING:
     from hydrobench.io.bag import BagWriter
-    from hydrobench.plant import Sample
+    from hydrobench.simulation.plant import Sample
 
 JOINT_NAMES = {'cylinder': 'piston', 'motor': 'shaft'}
 

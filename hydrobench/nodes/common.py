@@ -33,9 +33,9 @@ from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import Float64
 
-from hydrobench.errors import HydrobenchError
 from hydrobench.io import samples as S
 from hydrobench.io import topics as T
+from hydrobench.model.errors import HydrobenchError
 
 NS = 1_000_000_000
 REALTIME = 'realtime'

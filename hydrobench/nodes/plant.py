@@ -107,7 +107,7 @@ class PlantNode(C.BenchNode):
         self.plant = _make_plant(scenario, bench_file)
         self.faults = _make_faults(
             C.declare(self, 'faults', '', 'faults to inject: a JSON list of SI fault mappings '
-                      '(hydrobench.faults.Fault fields), e.g. [{"kind": "sensor_noise", '
+                      '(hydrobench.simulation.faults.Fault fields), e.g. [{"kind": "sensor_noise", '
                       '"signal": "position", "std": 1e-4}]'),
             C.declare(self, 'fault_seed', 0, 'seed of the faults\' random numbers'))
         if self.faults is not None and self.mode == C.LOCKSTEP and any(
@@ -634,7 +634,7 @@ def _make_faults(text: str, seed: int) -> Any:
         return None
     import json
 
-    from hydrobench.faults import FaultError, FaultInjector, faults_from_config
+    from hydrobench.simulation.faults import FaultError, FaultInjector, faults_from_config
 
     try:
         items = json.loads(text)
@@ -647,8 +647,8 @@ def _make_faults(text: str, seed: int) -> Any:
 
 def _make_plant(scenario: Any, bench_file: str) -> Any:
     """The scenario's plant (as the offline run builds it), or an open-loop bench plant."""
-    from hydrobench.plant import Plant
-    from hydrobench.simulation import make_plant
+    from hydrobench.simulation.offline import make_plant
+    from hydrobench.simulation.plant import Plant
 
     if scenario is not None:
         return make_plant(scenario)

@@ -10,8 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hydrobench.errors import HydrobenchError
 from hydrobench.model import layout as L
+from hydrobench.model.errors import HydrobenchError
 from hydrobench.solver import rosenbrock as ros
 
 FIXED = "fixed"

@@ -55,8 +55,8 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from hydrobench.errors import HydrobenchError
 from hydrobench.model._jit import kernel
+from hydrobench.model.errors import HydrobenchError
 from hydrobench.model.orifice import smooth_step, turbulent_flow
 
 

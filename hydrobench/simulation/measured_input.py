@@ -22,12 +22,12 @@ from typing import Any
 
 import numpy as np
 
-from hydrobench import signals
 from hydrobench.config.scenario import Scenario
-from hydrobench.errors import HydrobenchError
+from hydrobench.control import stimuli as signals
 from hydrobench.io.measurements import MeasuredRun, read_measurement
-from hydrobench.plant import Sample
-from hydrobench.simulation import NS, Progress, Recording, SampleSink, make_plant, run
+from hydrobench.model.errors import HydrobenchError
+from hydrobench.simulation.offline import NS, Progress, Recording, SampleSink, make_plant, run
+from hydrobench.simulation.plant import Sample
 
 __all__ = [
     'InputError',
@@ -180,7 +180,7 @@ def prepare_input(scenario: Scenario, input_path: str | os.PathLike[str],
     """For ``hydrobench simulate --input``: the driven scenario and a drop-in for ``run``.
 
     The measurement is read once; the returned function takes the same arguments as
-    ``hydrobench.simulation.run`` (scenario, sink=, method=, progress=).
+    ``hydrobench.simulation.offline.run`` (scenario, sink=, method=, progress=).
     """
     measured = read_measurement(input_path, map_path, actuator=scenario.actuator)
     source = os.fspath(input_path)

@@ -12,9 +12,9 @@ from typing import Any
 import numpy as np
 from scipy.optimize import root
 
-from hydrobench.errors import HydrobenchError
 from hydrobench.model import layout as L
 from hydrobench.model.bench import bench_rhs
+from hydrobench.model.errors import HydrobenchError
 from hydrobench.model.params import pack
 from hydrobench.model.valve import SPOOL_LIMIT_V
 from hydrobench.solver import Integrator

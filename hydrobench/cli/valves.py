@@ -19,7 +19,7 @@ import math
 from pathlib import Path
 
 from hydrobench.config.units import format_quantity, to_si
-from hydrobench.errors import HydrobenchError
+from hydrobench.model.errors import HydrobenchError
 
 
 class ValveCommandError(HydrobenchError):

@@ -18,9 +18,9 @@ import numpy as np
 
 from hydrobench.config.scenario import Scenario
 from hydrobench.control.pid import PID
+from hydrobench.control.stimuli import event_times
 from hydrobench.model import layout as L
-from hydrobench.plant import Plant, Sample
-from hydrobench.signals import event_times
+from hydrobench.simulation.plant import Plant, Sample
 
 NS = 1_000_000_000
 SAMPLE_FIELDS = tuple(f.name for f in fields(Sample))

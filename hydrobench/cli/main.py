@@ -14,7 +14,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from hydrobench.errors import HydrobenchError
+from hydrobench.model.errors import HydrobenchError
 
 
 def prepare_output(path: Path, overwrite: bool) -> None:
@@ -33,11 +33,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from hydrobench.config.scenario import load_scenario
     from hydrobench.io import BagWriter
     from hydrobench.io.samples import write_sample
-    from hydrobench.simulation import run
+    from hydrobench.simulation.offline import run
 
     scenario = load_scenario(args.scenario)
     if args.input:
-        from hydrobench.measured import prepare_input
+        from hydrobench.simulation.measured_input import prepare_input
 
         scenario, run = prepare_input(scenario, args.input, args.map, supply=args.input_supply)
     out = Path(args.output)
@@ -50,7 +50,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         recording = run(scenario, sink=sink, method=args.method,
                         progress=False if args.quiet else None)
     if args.plot:
-        from hydrobench.plot import plot_bag
+        from hydrobench.analysis.run_plot import plot_bag
 
         plot_bag(out, args.plot, title=f"{scenario.name}: {scenario.description}".strip(": "),
                  p_atm=scenario.bench["fluid"]["atmospheric_pressure"])
@@ -92,7 +92,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _extensions():  # noqa: ANN202
     """``register(subparsers)`` functions of the command groups kept in their own modules."""
-    from hydrobench import cli_control, cli_data, cli_graph, cli_hil, cli_replay, cli_valves
+    from hydrobench.cli import control as cli_control
+    from hydrobench.cli import data as cli_data
+    from hydrobench.cli import graph as cli_graph
+    from hydrobench.cli import hil as cli_hil
+    from hydrobench.cli import replay as cli_replay
+    from hydrobench.cli import valves as cli_valves
 
     return [cli_graph.register, cli_data.register, cli_replay.register, cli_control.register,
             cli_valves.register, cli_hil.register]

@@ -160,7 +160,7 @@ def _metric_row(m: Any) -> list[Any]:
 def scaled_steps(scenario: Any, fraction: float | None) -> Any:
     """The scenario with its setpoint steps scaled by ``fraction`` about the initial value
     (small steps keep a servo out of valve saturation); unchanged for None."""
-    from hydrobench import signals
+    from hydrobench.control import stimuli as signals
 
     if fraction is None:
         return scenario
@@ -181,7 +181,7 @@ def _ylabel(scenario: Any) -> str:
 def _run_metrics(scenario: Any, gains: Any) -> tuple[Any, Any]:
     """Step metrics of the scenario's first step with ``gains``, and the recording."""
     from hydrobench.analysis.metrics import all_step_metrics
-    from hydrobench.simulation import run
+    from hydrobench.simulation.offline import run
 
     rec = run(replace(scenario, controller=gains), progress=False)
     y = rec["velocity"] if scenario.circuit == "motor_velocity_servo" else rec["position"]

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from hydrobench.errors import HydrobenchError
+from hydrobench.model.errors import HydrobenchError
 
 LOCKSTEP = 'lockstep'
 REALTIME = 'realtime'
@@ -44,7 +44,7 @@ def node_env(base: Mapping[str, str] | None = None) -> dict[str, str]:
     """Environment of the node processes: hydrobench importable, DDS on localhost unless set."""
     env = dict(os.environ if base is None else base)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    root = str(Path(__file__).resolve().parents[1])
+    root = str(Path(__file__).resolve().parents[2])
     paths = [p for p in env.get('PYTHONPATH', '').split(os.pathsep) if p]
     if root not in paths:
         env['PYTHONPATH'] = os.pathsep.join([root, *paths])

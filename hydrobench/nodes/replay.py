@@ -26,8 +26,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from hydrobench.errors import HydrobenchError
 from hydrobench.io.errors import BagError
+from hydrobench.model.errors import HydrobenchError
 
 if TYPE_CHECKING:
     from rclpy.node import Node
@@ -482,7 +482,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The parser of ``python -m hydrobench.replay``."""
+    """The parser of ``python -m hydrobench.nodes.replay``."""
     parser = argparse.ArgumentParser(prog='hydrobench replay', description=DESCRIPTION)
     add_arguments(parser)
     return parser
@@ -493,7 +493,7 @@ DESCRIPTION = ('Republish a bag on its topics with the recorded timing, like ros
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``python -m hydrobench.replay``: errors as one line, exit 2."""
+    """Entry point of ``python -m hydrobench.nodes.replay``: errors as one line, exit 2."""
     args = build_parser().parse_args(argv)
     try:
         return cmd_replay(args)

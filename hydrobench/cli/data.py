@@ -1,7 +1,8 @@
 """Subcommands on recorded data: ``hydrobench import``, ``compare`` and ``info``.
 
-Thin: file formats live in ``hydrobench.io``, the analysis in ``hydrobench.compare`` and
-the output in ``hydrobench.report``. Errors are HydrobenchError (exit 2 via the main CLI);
+Thin: file formats live in ``hydrobench.io``, the analysis in
+``hydrobench.analysis.compare`` and the output in ``hydrobench.analysis.compare_report``.
+Errors are HydrobenchError (exit 2 via the main CLI);
 ``compare`` exits 1 when a signal's NRMSE is above ``--max-nrmse``.
 """
 
@@ -14,7 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from hydrobench.errors import HydrobenchError
+from hydrobench.model.errors import HydrobenchError
 
 
 class CliError(HydrobenchError):
@@ -85,7 +86,7 @@ def cmd_import(args: argparse.Namespace) -> int:
         raise CliError('import needs -o/--output (the bag to write), or --print-map')
     run = read_measurement(args.file, args.map, actuator=args.actuator)
     out = Path(args.output)
-    from hydrobench.cli import prepare_output
+    from hydrobench.cli.main import prepare_output
 
     prepare_output(out, args.overwrite)
     custom = {'hydrobench.import.source': str(args.file)}
@@ -145,9 +146,14 @@ def _fraction(text: str | None) -> float | None:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """``hydrobench compare``: metrics table or JSON, optional plot and report."""
-    from hydrobench.compare import compare
+    from hydrobench.analysis.compare import compare
+    from hydrobench.analysis.compare_report import (
+        PLOT_SUFFIXES,
+        plot_comparison,
+        table,
+        write_report,
+    )
     from hydrobench.io.measurements import read_measurement
-    from hydrobench.report import PLOT_SUFFIXES, plot_comparison, table, write_report
 
     max_nrmse = _fraction(args.max_nrmse)
     dt = _quantity(args.dt, '--dt')

@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from hydrobench.errors import HydrobenchError
-from hydrobench.plant import Plant, Sample
+from hydrobench.model.errors import HydrobenchError
+from hydrobench.simulation.plant import Plant, Sample
 
 SENSOR_SIGNALS = ("position", "velocity", "effort", "p_a", "p_b", "p_supply", "p_tank", "spool")
 SENSOR_KINDS = ("sensor_noise", "sensor_bias", "quantization", "sensor_delay", "dropout",

@@ -50,7 +50,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def cmd_run(args: argparse.Namespace) -> int:
     """``hydrobench run``: the scenario through the node graph; Ctrl-C stops it cleanly."""
     from hydrobench.config.scenario import load_scenario
-    from hydrobench.graph import run_graph
+    from hydrobench.nodes.graph import run_graph
 
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     scenario = load_scenario(args.scenario)

@@ -23,7 +23,7 @@ import numpy as np
 from scipy import signal as sps
 from scipy.optimize import minimize_scalar
 
-from hydrobench.errors import HydrobenchError
+from hydrobench.model.errors import HydrobenchError
 
 __all__ = [
     'ALIGN_METHODS',

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from hydrobench.compare import Comparison, Metrics
-from hydrobench.errors import HydrobenchError
+from hydrobench.analysis.compare import Comparison, Metrics
 from hydrobench.io.mapping import SIGNALS, display_unit
+from hydrobench.model.errors import HydrobenchError
 
 __all__ = ['ReportError', 'metrics_rows', 'plot_comparison', 'table', 'write_report']
 
