@@ -122,7 +122,8 @@ def step(name: str, folder: Path, minutes: float, rate: float) -> dict[str, obje
     """One benchmark step in this process; returns wall time and memory figures."""
     if name == 'write inputs':
         return write_inputs(folder, minutes, rate)
-    from hydrobench import cli_data, compare  # noqa: F401 - imports before the baseline
+    from hydrobench.analysis import compare  # noqa: F401 - imports before the baseline
+    from hydrobench.cli import data as cli_data  # noqa: F401
     from hydrobench.io import bag, measurements  # noqa: F401
 
     base_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss

@@ -18,7 +18,7 @@ from hydrobench.config.errors import ConfigError
 from hydrobench.config.schema import Section, validate
 from hydrobench.config.units import describe_value
 
-__all__ = ["deep_merge", "load", "load_yaml"]
+__all__ = ["deep_merge", "dump_yaml", "load", "load_yaml", "parse_yaml"]
 
 PathLike = str | os.PathLike[str]
 
@@ -133,6 +133,19 @@ def load_yaml(path: PathLike) -> dict[str, Any]:
             file, "", f"top level must be a mapping of keys, got {describe_value(data)}"
         )
     return data
+
+
+def parse_yaml(text: str, origin: str = "<text>") -> Any:
+    """The value of YAML ``text`` (safe loader); ConfigError naming ``origin`` if it is bad."""
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(origin, "", _yaml_problem(exc)) from None
+
+
+def dump_yaml(value: Any, *, flow: bool = False, width: int = 80) -> str:
+    """``value`` as YAML text (safe dumper); ``flow`` writes it on one line where it can."""
+    return yaml.safe_dump(value, default_flow_style=flow, width=width)
 
 
 def _merge_into(

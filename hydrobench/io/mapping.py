@@ -17,13 +17,10 @@ from __future__ import annotations
 
 import difflib
 import os
-import re
 from collections.abc import Mapping as MappingABC
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
-
-import yaml
 
 from hydrobench.config.errors import ConfigError, Issue
 from hydrobench.config.loader import load_yaml
@@ -41,16 +38,13 @@ from hydrobench.io import topics as T
 __all__ = [
     'SIGNALS',
     'BenchSignal',
-    'ColumnInfo',
     'Mapping',
     'SignalMap',
     'TimeMap',
     'bench_mapping',
     'display_unit',
-    'guess_signal',
     'load_mapping',
     'parse_mapping',
-    'template',
 ]
 
 DEFAULT_P_ATM = 101325.0
@@ -473,166 +467,3 @@ def bench_mapping(actuator: str = 'cylinder', topics: Sequence[str] | None = Non
         signals[sig.name] = SignalMap(name=sig.name, topic=topic, field=sig.field,
                                       unit=sig.si_unit(actuator))
     return Mapping(file=file, format='bag', actuator=actuator, signals=signals)
-
-
-# ---- templates -------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class ColumnInfo:
-    """One column, variable or topic field found in a file, for templates and listings."""
-
-    name: str
-    index: int | None = None
-    unit: str | None = None
-    is_time: bool = False
-    topic: str | None = None
-    field: str | None = None
-    msgtype: str | None = None
-    first: float | None = None
-
-
-_NAME_HINTS = {
-    'command': ('u', 'uv', 'command', 'cmd', 'valvecommand', 'uvalve', 'valve', 'ucmd', 'uref',
-                'voltage', 'input', 'control', 'ctrl'),
-    'spool': ('spool', 'lvdt', 'xv', 'spoolposition', 'uspool'),
-    'p_a': ('pa', 'p1', 'pressurea', 'pchambera', 'pa1'),
-    'p_b': ('pb', 'p2', 'pressureb', 'pchamberb'),
-    'p_supply': ('ps', 'psupply', 'pp', 'ppump', 'supply', 'pressuresupply', 'pressurep'),
-    'p_tank': ('pt', 'ptank', 'tank', 'pr', 'preturn', 'pressuretank'),
-    'position': ('x', 'pos', 'position', 'xp', 'stroke', 'xcyl', 'rodposition', 'angle',
-                 'theta', 'phi'),
-    'velocity': ('v', 'vel', 'velocity', 'xdot', 'speed', 'omega', 'w', 'n', 'vp'),
-    'effort': ('f', 'force', 'load', 'torque', 'fload', 'effort'),
-    'q_a': ('qa', 'flowa'),
-    'q_b': ('qb', 'flowb'),
-    'q_supply': ('qp', 'qs', 'qsupply', 'qpump', 'flowsupply', 'flow'),
-    'q_tank': ('qt', 'qtank', 'flowtank'),
-    'setpoint': ('setpoint', 'ref', 'r', 'xref', 'xr', 'sp', 'xset', 'target'),
-}
-_HINT_TABLE = {alias: name for name, aliases in _NAME_HINTS.items() for alias in aliases}
-_TIME_NAMES = ('t', 'time', 'zeit', 'times', 'tout', 'timestamp', 'sec', 'seconds', 's', 'x')
-
-
-def _norm(name: str) -> str:
-    """Column name without unit, punctuation and case: 'p_A [bar]' -> 'pa'."""
-    name = re.sub(r'[\[(].*?[\])]', '', name)
-    name = name.rstrip('/').rsplit('/', 1)[-1].rsplit('.', 1)[-1]
-    return re.sub(r'[^0-9a-z]', '', name.lower())
-
-
-def guess_signal(name: str) -> str | None:
-    """The bench signal a column name suggests ('p_A [bar]' -> 'p_a'), or None."""
-    return _HINT_TABLE.get(_norm(name))
-
-
-def is_time_name(name: str) -> bool:
-    """Whether a column name reads as a time axis."""
-    return _norm(name) in _TIME_NAMES[:-2]
-
-
-def _unit_ok(unit: str | None, kinds: Sequence[str]) -> bool:
-    if not unit:
-        return False
-    try:
-        return kind_of(unit) in kinds
-    except UnitError:
-        return False
-
-
-def template(file: str, fmt: str, columns: Sequence[ColumnInfo], *,
-             time: ColumnInfo | None = None, layout: str = 'shared',
-             dialect: MappingABC[str, Any] | None = None, actuator: str = 'cylinder',
-             notes: Sequence[str] = ()) -> str:
-    """A starting mapping (YAML text) for ``file`` from the columns found in it.
-
-    Columns whose names suggest a bench signal are mapped (with a '?' where the unit is
-    unknown, so the mapping fails loudly until it is filled in); the rest are listed as
-    comments, to be mapped or ignored.
-    """
-    out = [f'# hydrobench mapping for {os.path.basename(file)} (generated; check every line)',
-           f'format: {fmt}', f'actuator: {actuator}',
-           'atmospheric_pressure: 1.01325 bar   # added to gauge pressures']
-    out += [f'# {n}' for n in notes]
-    if fmt != 'bag':
-        out.append('time:')
-        if layout == 'pairs':
-            out.append('  layout: pairs        # each value column follows its own time column')
-        elif time is not None:
-            out.append(f'  column: {_yaml_str(time.name)}')
-        else:
-            out.append('  rate: 1 kHz          # no time column found: give the sample rate')
-        unit = time.unit if time is not None and _unit_ok(time.unit, ('time',)) else 's'
-        out.append(f'  unit: {unit}')
-        first = time.first if time is not None else None
-        if first is not None and first < 0:
-            shift = -first * to_si(1.0, 'time', unit)
-            out.append(f'  offset: {shift:.9g} s    # the file starts at {first:g} {unit}; '
-                       'bag times must not be negative')
-        else:
-            out.append('  offset: 0 s')
-        if dialect:
-            out.append('csv:')
-            for key, value in dialect.items():
-                out.append(f'  {key}: {_yaml_str(value)}')
-    out.append('signals:')
-    entries: dict[str, list[str]] = {}
-    unmapped: list[ColumnInfo] = []
-    for col in columns:
-        if col.is_time:
-            continue
-        name = _bench_name_of(col, actuator)
-        if name is None or name in entries:
-            unmapped.append(col)
-            continue
-        sig = SIGNALS[name]
-        kinds = sig.kinds(actuator)
-        lines = entries[name] = [f'  {name}:']
-        if col.topic is not None:
-            lines.append(f'    topic: {col.topic}')
-            if col.field:
-                lines.append(f'    field: {_yaml_str(col.field)}')
-            if col.msgtype == T.FLUID_PRESSURE or not sig.is_pressure:
-                if sig.is_pressure:
-                    lines.append('    pressure: absolute   # FluidPressure is absolute Pa')
-                continue
-        else:
-            lines.append(f'    column: {_yaml_str(col.name)}')
-            if col.index is not None and layout == 'pairs':
-                lines.append(f'    # column {col.index} of the file')
-        unit = col.unit if _unit_ok(col.unit, kinds) else '?'
-        lines.append(f'    unit: {_yaml_str(unit)}' + ('' if unit != '?' else
-                     f'               # fill in, e.g. {_DISPLAY[kinds[0]][0]}'))
-        if sig.is_pressure:
-            lines.append('    pressure: gauge      # or absolute')
-    for name in SIGNALS:
-        out += entries.get(name, [])
-    used = entries
-    if not used:
-        out.append('  {}                     # nothing recognised: map columns by hand')
-    if unmapped:
-        out.append('# Found but not mapped (import lists them): map them under signals, or')
-        out.append('# uncomment ignore and the lines of those to leave out.')
-        out.append('# ignore:')
-        for col in unmapped:
-            label = col.topic or col.name
-            what = ' '.join(x for x in (col.msgtype, f'[{col.unit}]' if col.unit else '') if x)
-            out.append(f'#   - {_yaml_str(label)}' + (f'    # {what}' if what else ''))
-    text = '\n'.join(out) + '\n'
-    yaml.safe_load(text)
-    return text
-
-
-def _bench_name_of(col: ColumnInfo, actuator: str) -> str | None:
-    """The bench signal of a column: by bench topic, else by its name."""
-    if col.topic is not None:
-        for sig in SIGNALS.values():
-            if sig.topic_for(actuator) == col.topic and (sig.field or None) == (
-                    col.field if sig.field else None):
-                return sig.name
-    return guess_signal(col.name)
-
-
-def _yaml_str(value: Any) -> str:
-    """A scalar as YAML flow text (quoted when needed)."""
-    return yaml.safe_dump(value, default_flow_style=True, width=1000).strip().removesuffix(
-        '\n...').removesuffix(' ...')

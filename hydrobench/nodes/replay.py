@@ -133,7 +133,7 @@ class BagSource:
     """An opened, checked bag: the selected connections and their (re)startable stream."""
 
     def __init__(self, path: str, topics: Sequence[str] | None, start_offset: float) -> None:
-        from hydrobench.io.bag import _bag_dir, _open_reader
+        from hydrobench.io.bag_reader import _bag_dir, _open_reader
 
         self.path = _bag_dir(path)
         try:
@@ -180,7 +180,7 @@ class BagSource:
 
     def messages(self) -> Iterator[tuple[str, int, bytes]]:
         """Stream ``(topic, t_ns, cdr)`` from the start offset in log-time order."""
-        from hydrobench.io.bag import _READ_ERRORS
+        from hydrobench.io.bag_reader import _READ_ERRORS
 
         try:
             for conn, t_ns, raw in self.reader.messages(self.connections, start=self.start):
