@@ -32,7 +32,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     """Run a scenario offline into an MCAP bag (and optionally a plot)."""
     from hydrobench.config.scenario import load_scenario
     from hydrobench.io import BagWriter
-    from hydrobench.io.samples import write_sample
+    from hydrobench.io.samples import BagSink
     from hydrobench.simulation.offline import run
 
     scenario = load_scenario(args.scenario)
@@ -43,10 +43,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     out = Path(args.output)
     prepare_output(out, args.overwrite)
     actuator = scenario.actuator
-    with BagWriter(out, custom_data={"hydrobench.scenario": scenario.name}) as writer:
-        def sink(t_ns: int, sample, setpoint) -> None:  # noqa: ANN001
-            write_sample(writer, t_ns, sample, actuator, setpoint)
-
+    with (BagWriter(out, custom_data={"hydrobench.scenario": scenario.name}) as writer,
+          BagSink(writer, actuator) as sink):
         recording = run(scenario, sink=sink, method=args.method,
                         progress=False if args.quiet else None)
     if args.plot:

@@ -19,13 +19,7 @@ from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import TypesysError
 
 from hydrobench.io.bag_reader import _open_reader
-from hydrobench.io.bag_writer import (
-    DEFAULT_CHUNK_SIZE,
-    MSG_HEAD,
-    MSG_OVERHEAD,
-    _McapStorage,
-    _Rosbag2Writer,
-)
+from hydrobench.io.bag_writer import DEFAULT_CHUNK_SIZE, _Rosbag2Writer
 from hydrobench.io.errors import BagError
 from hydrobench.io.mcap_records import (
     MCAP_MAGIC,
@@ -40,6 +34,7 @@ from hydrobench.io.mcap_records import (
     chunk_records,
     has_footer,
 )
+from hydrobench.io.mcap_storage import MSG_HEAD, MSG_OVERHEAD, McapStorage
 from hydrobench.io.typestore import schema_store
 
 
@@ -130,7 +125,7 @@ def _schema_hash(msgtype: str, encoding: str, text: str) -> str:
 def _copy_mcap(src: BinaryIO, writer: _Rosbag2Writer) -> int:
     """Copy the readable messages of MCAP file ``src`` into ``writer``; return their number."""
     storage = writer.storage
-    assert isinstance(storage, _McapStorage)
+    assert isinstance(storage, McapStorage)
     schemas: dict[int, tuple[str, str, str]] = {}
     channels: dict[int, tuple[int, str, str, dict[str, str]]] = {}
     new_ids: dict[int, int] = {}

@@ -21,17 +21,28 @@ from __future__ import annotations
 import os
 import struct
 from collections.abc import Callable, Mapping, Sequence
-from functools import lru_cache, partial
+from functools import partial
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.rosbag2.metadata import parse_qos
-from rosbags.rosbag2.storage_mcap import McapWriter
 
+from hydrobench.io.cdr_records import (
+    CDR_LE,
+    CLOCK_REC,
+    FLOAT64_REC,
+    NS,
+    Column,
+    floats,
+    fluid_pressure_struct,
+    joint_state_layout,
+    normalised,
+    pack_block,
+)
 from hydrobench.io.errors import BagError
 from hydrobench.io.mcap_records import OP_MESSAGE
+from hydrobench.io.mcap_storage import MSG_HEAD, MSG_OVERHEAD, McapStorage
 from hydrobench.io.topics import (
     CLOCK,
     CLOCK_TOPIC,
@@ -43,84 +54,25 @@ from hydrobench.io.topics import (
 )
 from hydrobench.io.typestore import TYPESTORE, msgdef
 
-if TYPE_CHECKING:
-    from rosbags.interfaces import Connection
-    from rosbags.rosbag2.enums import CompressionMode
-
-
 DEFAULT_CHUNK_SIZE = 1 << 20
 """Uncompressed MCAP chunk size after which a chunk is closed and flushed (bytes)."""
 
 
 _BENCH_QOS = parse_qos(OFFERED_QOS_PROFILES_YAML)
-_CDR_LE = b'\x00\x01\x00\x00'
-_NS_PER_S = 1_000_000_000
-
-# MCAP message record: opcode, record length, channel id, sequence, log time, publish time.
-MSG_HEAD = struct.Struct('<BQHIQQ')
-MSG_OVERHEAD = MSG_HEAD.size - 9
-_FLOAT64_REC = struct.Struct('<BQHIQQ4sd')
-_CLOCK_REC = struct.Struct('<BQHIQQ4siI')
-
-
-class _McapStorage(McapWriter):
-    """rosbags' MCAP storage with a chosen chunk size, a fast append and a flush per chunk."""
-
-    def __init__(self, path: Path, compression: CompressionMode, *, chunk_size: int) -> None:
-        super().__init__(path, compression)
-        self.chunk_size = chunk_size
-        self.bio.flush()
-
-    def append(self, cid: int, timestamp: int, record: bytes) -> None:
-        """Add one complete MCAP message record to the open chunk (timestamp in ns)."""
-        chunk = self.chunk
-        bio = chunk.bio
-        chunk.msgs[cid].append((timestamp, bio.tell()))
-        bio.write(record)
-        self.channel_stats[cid] += 1
-        if timestamp < chunk.message_start_time:
-            chunk.message_start_time = timestamp
-        if timestamp > chunk.message_end_time:
-            chunk.message_end_time = timestamp
-        if bio.tell() >= self.chunk_size:
-            self.close_chunk()
-
-    def write(self, connection: Connection, timestamp: int, data: bytes | memoryview) -> None:
-        """Write serialised message ``data`` (rosbags' storage interface)."""
-        head = MSG_HEAD.pack(
-            OP_MESSAGE, MSG_OVERHEAD + len(data), connection.id, 0, timestamp, timestamp
-        )
-        self.append(connection.id, timestamp, head + bytes(data))
-
-    def close_chunk(self) -> None:
-        """Write the open chunk and its message indexes, then hand them to the OS."""
-        chunk = self.chunk
-        if chunk.msgs:
-            self.message_start_time = min(self.message_start_time, chunk.message_start_time)
-            self.message_end_time = max(self.message_end_time, chunk.message_end_time)
-        super().close_chunk()
-        self.bio.flush()
-
-    def flush(self) -> None:
-        """Close the open chunk early if it holds messages; flush the file buffer."""
-        if self.chunk.msgs:
-            self.close_chunk()
-        else:
-            self.bio.flush()
 
 
 class _Rosbag2Writer(Writer):
-    """rosbags' rosbag2 writer on ``_McapStorage``; the storage keeps the message counts."""
+    """rosbags' rosbag2 writer on ``McapStorage``; the storage keeps the message counts."""
 
     def __init__(self, path: Path, chunk_size: int) -> None:
         super().__init__(path, version=Writer.VERSION_LATEST, storage_plugin=StoragePlugin.MCAP)
-        self.STORAGE_PLUGINS = {StoragePlugin.MCAP: partial(_McapStorage, chunk_size=chunk_size)}
+        self.STORAGE_PLUGINS = {StoragePlugin.MCAP: partial(McapStorage, chunk_size=chunk_size)}
 
     def close(self) -> None:
         """Take counts and time range from the storage, then write summary and metadata."""
         storage = self.storage
-        assert isinstance(storage, _McapStorage)
-        if storage.chunk.msgs:
+        assert isinstance(storage, McapStorage)
+        if storage.has_messages:
             storage.close_chunk()
         self.counts = {cid: storage.channel_stats[cid] for cid in self.counts}
         self.min_timestamp = storage.message_start_time
@@ -128,64 +80,15 @@ class _Rosbag2Writer(Writer):
         super().close()
 
 
-@lru_cache(maxsize=256)
-def _fluid_pressure_struct(frame_id: str) -> tuple[struct.Struct, bytes, int]:
-    """Record layout of a FluidPressure with this frame_id: struct, frame bytes, length."""
-    frame = frame_id.encode() + b'\x00'
-    pad = -(12 + len(frame)) % 8
-    rec = struct.Struct(f'<BQHIQQ4siII{len(frame)}s{pad}xdd')
-    return rec, frame, rec.size - 9
+_BLOCK_ROWS = 1 << 14
+"""Instants (or messages) serialised at once by ``write_block``: bounds its memory."""
 
 
-def _floats(x: float | Sequence[float] | np.ndarray) -> tuple[float, ...]:
-    """Joint values as a flat tuple; a scalar is one joint."""
-    if isinstance(x, float | int):
-        return (x,)
-    if np.ndim(x) == 0:
-        return (float(x),)  # type: ignore[arg-type]
-    if np.ndim(x) > 1:
-        raise ValueError('expected a scalar or a 1-D sequence')
-    return tuple(np.asarray(x, dtype=np.float64).tolist())
-
-
-@lru_cache(maxsize=256)
-def _joint_state_layout(
-    frame_id: str, names: tuple[str, ...], counts: tuple[int, int, int]
-) -> tuple[struct.Struct, tuple[object, ...]]:
-    """Record layout of a JointState: struct and the packed values between stamp and arrays.
-
-    CDR aligns each primitive to its size, counted from the end of the encapsulation header.
-    """
-    fmt = ['<BQHIQQ4siI']
-    pos = 8
-    middle: list[object] = []
-
-    def align(size: int) -> None:
-        nonlocal pos
-        if pad := -pos % size:
-            fmt.append(f'{pad}x')
-            pos += pad
-
-    for text in (frame_id, None, *names):
-        align(4)
-        if text is None:
-            fmt.append('I')
-            middle.append(len(names))
-            pos += 4
-            continue
-        raw = text.encode() + b'\x00'
-        fmt.append(f'I{len(raw)}s')
-        middle += [len(raw), raw]
-        pos += 4 + len(raw)
-    for count in counts:
-        align(4)
-        fmt.append('I')
-        pos += 4
-        if count:
-            align(8)
-            fmt.append(f'{count}d')
-            pos += 8 * count
-    return struct.Struct(''.join(fmt)), tuple(middle)
+def _rows(column: Column, rows: slice | np.ndarray) -> Column:
+    """The messages ``rows`` of a column."""
+    return Column(column.topic, column.msgtype, column.t_ns[rows],
+                  tuple(None if v is None else v[rows] for v in column.values), column.names,
+                  column.frame_id)
 
 
 def _bad_write(topic: str, t_ns: object, err: Exception) -> ValueError:
@@ -219,7 +122,7 @@ class BagWriter:
         except (WriterError, OSError) as err:
             raise BagError(f'cannot create bag {self.path}: {err}') from err
         storage = self._writer.storage
-        assert isinstance(storage, _McapStorage)
+        assert isinstance(storage, McapStorage)
         self._storage = storage
         self._append: Callable[[int, int, bytes], None] = storage.append
         self._slots: dict[str, tuple[str, int]] = {}
@@ -273,7 +176,7 @@ class BagWriter:
         slot = self._slots.get(topic)
         cid = slot[1] if slot is not None and slot[0] == FLOAT64 else self._cid(topic, FLOAT64)
         try:
-            rec = _FLOAT64_REC.pack(OP_MESSAGE, 34, cid, 0, t_ns, t_ns, _CDR_LE, value)
+            rec = FLOAT64_REC.pack(OP_MESSAGE, 34, cid, 0, t_ns, t_ns, CDR_LE, value)
         except struct.error as err:
             raise _bad_write(topic, t_ns, err) from err
         self._append(cid, t_ns, rec)
@@ -287,11 +190,11 @@ class BagWriter:
             cid = slot[1]
         else:
             cid = self._cid(topic, FLUID_PRESSURE)
-        rec, frame, length = _fluid_pressure_struct(frame_id)
+        rec, frame, length = fluid_pressure_struct(frame_id)
         try:
-            sec, nsec = divmod(t_ns, _NS_PER_S)
+            sec, nsec = divmod(t_ns, NS)
             data = rec.pack(
-                OP_MESSAGE, length, cid, 0, t_ns, t_ns, _CDR_LE,
+                OP_MESSAGE, length, cid, 0, t_ns, t_ns, CDR_LE,
                 sec, nsec, len(frame), frame, pressure_pa, 0.0,
             )  # fmt: skip
         except (struct.error, TypeError) as err:
@@ -315,7 +218,7 @@ class BagWriter:
         """
         names = (name,) if isinstance(name, str) else tuple(name)
         try:
-            values = (_floats(position), _floats(velocity), _floats(effort))
+            values = (floats(position), floats(velocity), floats(effort))
         except (TypeError, ValueError) as err:
             raise ValueError(f'{topic}: joint values must be numbers: {err}') from err
         counts = (len(values[0]), len(values[1]), len(values[2]))
@@ -326,11 +229,11 @@ class BagWriter:
             cid = slot[1]
         else:
             cid = self._cid(topic, JOINT_STATE)
-        rec, middle = _joint_state_layout(frame_id, names, counts)
+        rec, middle, _ = joint_state_layout(frame_id, names, counts)
         try:
-            sec, nsec = divmod(t_ns, _NS_PER_S)
+            sec, nsec = divmod(t_ns, NS)
             data = rec.pack(
-                OP_MESSAGE, rec.size - 9, cid, 0, t_ns, t_ns, _CDR_LE, sec, nsec, *middle,
+                OP_MESSAGE, rec.size - 9, cid, 0, t_ns, t_ns, CDR_LE, sec, nsec, *middle,
                 counts[0], *values[0], counts[1], *values[1], counts[2], *values[2],
             )  # fmt: skip
         except (struct.error, TypeError) as err:
@@ -345,8 +248,8 @@ class BagWriter:
         else:
             cid = self._cid(CLOCK_TOPIC.name, CLOCK)
         try:
-            sec, nsec = divmod(t_ns, _NS_PER_S)
-            rec = _CLOCK_REC.pack(OP_MESSAGE, 34, cid, 0, t_ns, t_ns, _CDR_LE, sec, nsec)
+            sec, nsec = divmod(t_ns, NS)
+            rec = CLOCK_REC.pack(OP_MESSAGE, 34, cid, 0, t_ns, t_ns, CDR_LE, sec, nsec)
         except (struct.error, TypeError) as err:
             raise _bad_write(CLOCK_TOPIC.name, t_ns, err) from err
         self._append(cid, t_ns, rec)
@@ -368,6 +271,90 @@ class BagWriter:
         except struct.error as err:
             raise _bad_write(topic, t_ns, err) from err
         self._append(cid, t_ns, head + data)
+
+    def write_block(self, columns: Sequence[Column]) -> int:
+        """Write the messages of several columns in log-time order; return their number.
+
+        Messages at the same time go in the order of ``columns``, and a new topic is
+        registered just before its first message, so the file is the same as from writing
+        the messages one by one. Serialised with numpy (``cdr_records.pack_block``).
+        """
+        if self._closed:
+            raise BagError(f'bag {self.path} is closed')
+        cols = [c for c in (normalised(c) for c in columns) if len(c.t_ns)]
+        if not cols:
+            return 0
+        cids: list[int | None] = [self._known_cid(c.topic, c.msgtype) for c in cols]
+        first = cols[0].t_ns
+        if all(c.t_ns is first or np.array_equal(c.t_ns, first) for c in cols[1:]):
+            start = 0
+            if None in cids:
+                for k, c in enumerate(cols):
+                    cids[k] = cid = self._cid(c.topic, c.msgtype)
+                    self._append_rows([pack_block(_rows(c, slice(0, 1)), cid)], [cid],
+                                      first[:1])
+                start = 1
+            for lo in range(start, len(first), _BLOCK_ROWS):
+                part = slice(lo, lo + _BLOCK_ROWS)
+                self._append_rows([pack_block(_rows(c, part), cid) for c, cid in zip(
+                    cols, cids, strict=True)], cids, first[part])
+        else:
+            self._write_merged(cols, cids)
+        return sum(len(c.t_ns) for c in cols)
+
+    def _known_cid(self, topic: str, msgtype: str) -> int | None:
+        """Channel id of a registered ``topic`` (checked against ``msgtype``), else None."""
+        return self._cid(topic, msgtype) if topic in self._slots else None
+
+    def _append_rows(self, rows: list[np.ndarray], cids: Sequence[int | None],
+                     t_ns: np.ndarray) -> None:
+        """Records of one instant per row, interleaved instant by instant."""
+        sizes = np.array([r.shape[1] for r in rows], dtype=np.int64)
+        data = np.concatenate(rows, axis=1).ravel()
+        n = len(t_ns)
+        ends = (np.arange(n, dtype=np.int64)[:, None] * int(sizes.sum())
+                + np.cumsum(sizes)[None, :]).ravel()
+        self._storage.append_block(data, ends, np.tile(np.array(cids, dtype=np.uint16), n),
+                                   np.repeat(t_ns, len(rows)))
+
+    def _write_merged(self, cols: list[Column], cids: list[int | None]) -> None:
+        """Columns on different time bases, merged by (time, column); new topics are
+        registered at their first message."""
+        t_all = np.concatenate([c.t_ns for c in cols])
+        which = np.concatenate([np.full(len(c.t_ns), k, dtype=np.int64)
+                                for k, c in enumerate(cols)])
+        order = np.lexsort((which, t_all))
+        position = np.empty_like(order)
+        position[order] = np.arange(len(order))
+        bases = np.cumsum([0] + [len(c.t_ns) for c in cols])
+        news = sorted((int(position[bases[k]:bases[k + 1]].min()), k)
+                      for k, cid in enumerate(cids) if cid is None)
+        start = 0
+        for at, k in [*news, (len(order), -1)]:
+            for lo in range(start, at, _BLOCK_ROWS):
+                part = order[lo:min(lo + _BLOCK_ROWS, at)]
+                self._append_merged(cols, cids, bases, which[part], part - bases[which[part]],
+                                    t_all[part])
+            if k >= 0:
+                cids[k] = self._cid(cols[k].topic, cols[k].msgtype)
+            start = at
+
+    def _append_merged(self, cols: list[Column], cids: list[int | None], bases: np.ndarray,
+                       which: np.ndarray, index: np.ndarray, t_ns: np.ndarray) -> None:
+        """Messages given by column (``which``) and row (``index``), in that order."""
+        records = [pack_block(_rows(c, index[which == k]), cid) if cid is not None and (
+            which == k).any() else None for k, (c, cid) in enumerate(zip(cols, cids,
+                                                                          strict=True))]
+        sizes = np.array([0 if r is None else r.shape[1] for r in records], dtype=np.int64)
+        size_of = sizes[which]
+        ends = np.cumsum(size_of)
+        data = np.empty(int(ends[-1]), dtype=np.uint8)
+        starts = ends - size_of
+        for k, rec in enumerate(records):
+            if rec is not None:
+                data[starts[which == k][:, None] + np.arange(rec.shape[1])] = rec
+        ids = np.array([0 if c is None else c for c in cids], dtype=np.uint16)
+        self._storage.append_block(data, ends, ids[which], t_ns)
 
     def flush(self) -> None:
         """Close the open chunk now and hand it to the OS, e.g. before a risky step."""

@@ -6,12 +6,16 @@ topics, types and units.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from hydrobench.io import topics as T
 
 if TYPE_CHECKING:
-    from hydrobench.io.bag import BagWriter
+    from hydrobench.io.bag_writer import BagWriter
+    from hydrobench.io.cdr_records import Column
     from hydrobench.simulation.plant import Sample
 
 JOINT_NAMES = {'cylinder': 'piston', 'motor': 'shaft'}
@@ -58,3 +62,94 @@ def write_sample(
     )
     if setpoint is not None:
         writer.write_float64(T.SETPOINT.name, t_ns, setpoint)
+
+
+SINK_FIELDS = ('command', *(f for _, f in FLOAT_FIELDS), *(f for _, f in PRESSURE_FIELDS),
+               'position', 'velocity', 'effort')
+"""The Sample fields a bag of samples holds."""
+
+
+def sample_columns(t_ns: np.ndarray, columns: Mapping[str, np.ndarray], actuator: str,
+                   setpoints: np.ndarray | None = None) -> list[Column]:
+    """The messages ``write_sample`` writes, for a block of samples: one column per topic,
+    in the same order (``columns`` by Sample field, SI; ``setpoints`` or None)."""
+    from hydrobench.io.cdr_records import Column
+
+    out = [Column.float64(T.VALVE_COMMAND.name, t_ns, columns['command'])]
+    out += [Column.float64(topic, t_ns, columns[field]) for topic, field in FLOAT_FIELDS]
+    out += [Column.fluid_pressure(topic, t_ns, columns[field])
+            for topic, field in PRESSURE_FIELDS]
+    out.append(Column.joint_state(joint_topic(actuator), t_ns, [JOINT_NAMES[actuator]],
+                                  columns['position'], columns['velocity'], columns['effort']))
+    if setpoints is not None:
+        out.append(Column.float64(T.SETPOINT.name, t_ns, setpoints))
+    return out
+
+
+def write_samples(writer: BagWriter, t_ns: np.ndarray, columns: Mapping[str, np.ndarray],
+                  actuator: str, setpoints: np.ndarray | None = None) -> int:
+    """``write_sample`` for a block of samples at ``t_ns``, serialised in bulk; NaN in
+    ``setpoints`` means no setpoint at that instant. Returns the messages written."""
+    t_ns = np.asarray(t_ns, dtype=np.int64)
+    if setpoints is None:
+        return writer.write_block(sample_columns(t_ns, columns, actuator))
+    setpoints = np.asarray(setpoints, dtype=np.float64)
+    has = ~np.isnan(setpoints)
+    edges = np.flatnonzero(np.diff(has)) + 1
+    written = 0
+    for lo, hi in zip([0, *edges.tolist()], [*edges.tolist(), len(t_ns)], strict=True):
+        part = {name: np.asarray(columns[name])[lo:hi] for name in SINK_FIELDS}
+        written += writer.write_block(sample_columns(
+            t_ns[lo:hi], part, actuator, setpoints[lo:hi] if has[lo] else None))
+    return written
+
+
+class BagSink:
+    """The offline run's sink into a bag: a block of samples at once, or one at a time.
+
+    Single samples are buffered (``buffer`` of them) and written as a block, so both ways
+    give the same file as ``write_sample`` per sample; ``flush`` (or leaving the ``with``
+    block) writes what is buffered.
+    """
+
+    def __init__(self, writer: BagWriter, actuator: str, buffer: int = 4096) -> None:
+        """Write to ``writer`` for ``actuator`` ('cylinder' or 'motor')."""
+        self.writer = writer
+        self.actuator = actuator
+        self.buffer = max(1, buffer)
+        self._t: list[int] = []
+        self._rows: list[tuple[float, ...]] = []
+        self._setpoints: list[float] = []
+
+    def __enter__(self) -> BagSink:
+        """Return the sink."""
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        """Write what is buffered."""
+        self.flush()
+
+    def __call__(self, t_ns: int, sample: Sample, setpoint: float | None = None) -> None:
+        """One sample at ``t_ns`` (and the setpoint, if any)."""
+        self._t.append(t_ns)
+        self._rows.append(tuple(getattr(sample, name) for name in SINK_FIELDS))
+        self._setpoints.append(np.nan if setpoint is None else setpoint)
+        if len(self._t) >= self.buffer:
+            self.flush()
+
+    def write_block(self, t_ns: np.ndarray, columns: Mapping[str, Any],
+                    setpoints: np.ndarray | None = None) -> None:
+        """Samples at ``t_ns`` as columns by Sample field (NaN setpoint: none)."""
+        self.flush()
+        write_samples(self.writer, t_ns, columns, self.actuator, setpoints)
+
+    def flush(self) -> None:
+        """Write the buffered single samples."""
+        if not self._t:
+            return
+        table = np.array(self._rows, dtype=np.float64)
+        columns = {name: table[:, k] for k, name in enumerate(SINK_FIELDS)}
+        t_ns = np.array(self._t, dtype=np.int64)
+        setpoints = np.array(self._setpoints, dtype=np.float64)
+        self._t, self._rows, self._setpoints = [], [], []
+        write_samples(self.writer, t_ns, columns, self.actuator, setpoints)

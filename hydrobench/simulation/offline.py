@@ -11,8 +11,9 @@ integer nanoseconds so that 2.923 s is 2 923 000 000 ns, not a float near it.
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, fields
+from typing import Protocol
 
 import numpy as np
 
@@ -24,6 +25,8 @@ from hydrobench.simulation.plant import Plant, Sample
 
 NS = 1_000_000_000
 SAMPLE_FIELDS = tuple(f.name for f in fields(Sample))
+SINK_BLOCK = 1 << 14
+"""Samples handed to a block sink at once."""
 
 
 @dataclass
@@ -44,14 +47,20 @@ class Recording:
 
     def samples(self) -> list[tuple[int, Sample, float | None]]:
         """(t_ns, sample, setpoint) rows, as a sink receives them."""
+        return list(self.iter_samples())
+
+    def iter_samples(self) -> Iterator[tuple[int, Sample, float | None]]:
+        """The rows of ``samples`` one by one."""
         cols = {name: self[name] for name in SAMPLE_FIELDS}
         setpoints = self["setpoint"]
-        rows = []
         for i in range(len(cols["time"])):
             sample = Sample(**{name: float(cols[name][i]) for name in SAMPLE_FIELDS})
             sp = float(setpoints[i])
-            rows.append((round(sample.time * NS), sample, None if np.isnan(sp) else sp))
-        return rows
+            yield round(sample.time * NS), sample, None if np.isnan(sp) else sp
+
+    def stamps_ns(self) -> np.ndarray:
+        """Sample times in integer ns, as ``samples`` gives them."""
+        return np.round(self["time"] * NS).astype(np.int64)
 
 
 def open_loop_schedule(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -80,14 +89,22 @@ def open_loop_schedule(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.n
     return times, commands, record
 
 
-def _run_open_loop(scenario: Scenario, plant: Plant, sink: SampleSink | None) -> Recording:
+def _run_open_loop(scenario: Scenario, plant: Plant, sink: SampleSink | BlockSink | None
+                   ) -> Recording:
     """The open-loop run in one compiled call; the samples then go to ``sink``."""
     times, commands, record = open_loop_schedule(scenario)
     columns = plant.run_schedule(times, commands, record)
     columns["setpoint"] = np.full(len(columns["time"]), np.nan)
     recording = Recording(plant.actuator, columns)
-    if sink is not None:
-        for t_ns, sample, setpoint in recording.samples():
+    write_block = getattr(sink, "write_block", None)
+    if write_block is not None:
+        t_ns = recording.stamps_ns()
+        for lo in range(0, len(t_ns), SINK_BLOCK):
+            part = slice(lo, lo + SINK_BLOCK)
+            write_block(t_ns[part], {name: columns[name][part] for name in SAMPLE_FIELDS},
+                        columns["setpoint"][part])
+    elif sink is not None:
+        for t_ns, sample, setpoint in recording.iter_samples():
             sink(t_ns, sample, setpoint)
     return recording
 
@@ -141,10 +158,24 @@ class Progress:
 
 
 SampleSink = Callable[[int, Sample, float | None], None]
+"""Receives each output sample: (t_ns, sample, setpoint or None)."""
 
 
-def run(scenario: Scenario, *, sink: SampleSink | None = None, method: str | None = None,
-        progress: bool | None = None, plant: Plant | None = None) -> Recording:
+class BlockSink(Protocol):
+    """A sink that also takes a block of samples at once (``io.samples.BagSink``): the
+    open-loop run hands it ``SINK_BLOCK`` samples a call instead of one."""
+
+    def __call__(self, t_ns: int, sample: Sample, setpoint: float | None) -> None:
+        """One sample."""
+
+    def write_block(self, t_ns: np.ndarray, columns: Mapping[str, np.ndarray],
+                    setpoints: np.ndarray) -> None:
+        """Samples at ``t_ns`` (ns) as columns by Sample field; NaN setpoint: none."""
+
+
+def run(scenario: Scenario, *, sink: SampleSink | BlockSink | None = None,
+        method: str | None = None, progress: bool | None = None, plant: Plant | None = None
+        ) -> Recording:
     """Run ``scenario`` as fast as possible; every output sample goes to ``sink`` too.
 
     ``method`` overrides the bench's solver method ('fixed' or 'adaptive').
