@@ -259,3 +259,16 @@ def test_report_functions_directly(tmp_path: Path) -> None:
     md = write_report(result, tmp_path / 'r.md', reference='a', candidate='b', plots=[png],
                       max_nrmse=0.01)
     assert 'FAIL: p_a' in md.read_text()
+
+
+def test_fft_correlation_is_scipy_signal_correlate() -> None:
+    from scipy import fft, signal
+
+    from hydrobench.analysis.compare import _correlate, _fast_len
+
+    assert [_fast_len(n) for n in range(1, 3000)] == [
+        fft.next_fast_len(n, real=True) for n in range(1, 3000)]
+    rng = np.random.default_rng(4)
+    for na, nb in ((1000, 800), (37, 1001), (6001, 6001)):
+        a, b = rng.normal(size=na), rng.normal(size=nb)
+        assert np.array_equal(_correlate(a, b), signal.correlate(a, b, 'full', method='fft'))

@@ -20,8 +20,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-from scipy import signal as sps
-from scipy.optimize import minimize_scalar
 
 from hydrobench.model.errors import HydrobenchError
 
@@ -155,8 +153,8 @@ def _peak_lag(a: np.ndarray, b: np.ndarray, max_lag: int | None) -> float:
     b = b - b.mean()
     if not a.any() or not b.any():
         raise CompareError('a constant signal cannot be cross-correlated')
-    corr = sps.correlate(a, b, mode='full', method='fft')
-    lags = sps.correlation_lags(len(a), len(b), mode='full')
+    corr = _correlate(a, b)
+    lags = np.arange(1 - len(b), len(a))
     allowed = np.ones(len(lags), dtype=bool)
     if max_lag is not None:
         allowed &= np.abs(lags) <= max_lag
@@ -166,11 +164,39 @@ def _peak_lag(a: np.ndarray, b: np.ndarray, max_lag: int | None) -> float:
         raise CompareError('the records overlap too little to cross-correlate')
     corr = np.where(allowed, corr / np.maximum(overlap, 1), -np.inf)
     lag = int(lags[int(np.argmax(corr))])
+    from scipy.optimize import minimize_scalar
+
     best = minimize_scalar(lambda x: _mismatch(a, b, x), bounds=(lag - 1.0, lag + 1.0),
                            method='bounded', options={'xatol': 1e-3})
     if best.success and math.isfinite(best.fun) and best.fun < _mismatch(a, b, lag):
         return float(best.x)
     return float(lag)
+
+
+def _fast_len(n: int) -> int:
+    """The smallest 2^i 3^j 5^k >= n: the transform length scipy.fft.next_fast_len(n,
+    real=True) picks."""
+    best = 1 << max(0, (n - 1).bit_length())
+    p5 = 1
+    while p5 < best:
+        p35 = p5
+        while p35 < best:
+            size = p35 << max(0, (-(-n // p35) - 1).bit_length())
+            best = min(best, size)
+            p35 *= 3
+        p5 *= 5
+    return best
+
+
+def _correlate(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """sum_n a[n + L] b[n] for every lag L = 1 - len(b) .. len(a) - 1, through the FFT.
+
+    The numbers of scipy.signal.correlate(a, b, 'full', method='fft') (same transform
+    length, same pocketfft), without importing scipy.signal (seconds on a cold start).
+    """
+    n = len(a) + len(b) - 1
+    size = _fast_len(n)
+    return np.fft.irfft(np.fft.rfft(a, size) * np.fft.rfft(b[::-1], size), size)[:n]
 
 
 def _mismatch(a: np.ndarray, b: np.ndarray, lag: float) -> float:

@@ -22,6 +22,7 @@ import os
 import struct
 from collections.abc import Callable, Mapping, Sequence
 from functools import partial
+from operator import itemgetter
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +39,7 @@ from hydrobench.io.cdr_records import (
     fluid_pressure_struct,
     joint_state_layout,
     normalised,
-    pack_block,
+    pack_rows,
 )
 from hydrobench.io.errors import BagError
 from hydrobench.io.mcap_records import OP_MESSAGE
@@ -80,6 +81,10 @@ class _Rosbag2Writer(Writer):
         super().close()
 
 
+RawMessage = tuple[str, str, int, bytes | bytearray | memoryview]
+"""(topic, message type, log time ns, CDR bytes with the encapsulation header)."""
+_RAW_HEAD = np.dtype([('op', 'u1'), ('length', '<u8'), ('cid', '<u2'), ('seq', '<u4'),
+                      ('log', '<u8'), ('pub', '<u8')])
 _BLOCK_ROWS = 1 << 14
 """Instants (or messages) serialised at once by ``write_block``: bounds its memory."""
 
@@ -272,12 +277,71 @@ class BagWriter:
             raise _bad_write(topic, t_ns, err) from err
         self._append(cid, t_ns, head + data)
 
+    def write_raw_many(self, messages: Sequence[RawMessage]) -> None:
+        """``write_raw`` for many ``(topic, msgtype, t_ns, cdr_bytes)``, in their order.
+
+        The MCAP records are built with numpy, several times faster than one call a
+        message from a few hundred messages on; the file is the same. A bad message raises
+        ValueError after the ones before it are written.
+        """
+        if self._closed:
+            raise BagError(f'bag {self.path} is closed')
+        known = {(name, slot[0]) for name, slot in self._slots.items()}
+        pairs = zip(map(itemgetter(0), messages), map(itemgetter(1), messages), strict=True)
+        if set(pairs) <= known:
+            self._append_raw(messages)
+            return
+        for k, (topic, msgtype, _, _) in enumerate(messages):
+            if (topic, msgtype) not in known:
+                if k:
+                    self._append_raw(messages[:k])
+                self.write_raw(*messages[k])
+                self.write_raw_many(messages[k + 1:])
+                return
+
+    def _append_raw(self, messages: Sequence[RawMessage]) -> None:
+        """Messages of registered topics: MCAP records built in bulk, then appended."""
+        n = len(messages)
+        datas = list(map(itemgetter(3), messages))
+        if set(map(type, datas)) != {bytes}:
+            datas = [bytes(d) for d in datas]
+        lengths = np.fromiter(map(len, datas), dtype=np.int64, count=n)
+        try:
+            stamps = np.fromiter(map(itemgetter(2), messages), dtype=np.int64, count=n)
+        except (OverflowError, TypeError, ValueError):
+            stamps = None
+        payload = np.frombuffer(b''.join(datas), dtype=np.uint8)
+        at = np.cumsum(lengths) - lengths
+        if stamps is None or n == 0 or (lengths < 4).any() or (stamps < 0).any() or (
+                payload[at] != 0).any() or (payload[at + 1] > 1).any():
+            for m in messages:
+                self.write_raw(*m)
+            return
+        cid_of = {name: slot[1] for name, slot in self._slots.items()}
+        cids = np.fromiter(map(cid_of.__getitem__, map(itemgetter(0), messages)),
+                           dtype=np.uint16, count=n)
+        heads = np.zeros(n, dtype=_RAW_HEAD)
+        heads['op'] = OP_MESSAGE
+        heads['length'] = MSG_OVERHEAD + lengths
+        heads['cid'] = cids
+        heads['log'] = stamps
+        heads['pub'] = stamps
+        sizes = MSG_HEAD.size + lengths
+        ends = np.cumsum(sizes)
+        data = np.empty(int(ends[-1]), dtype=np.uint8)
+        where = ((ends - sizes)[:, None] + np.arange(MSG_HEAD.size)).ravel()
+        body = np.ones(len(data), dtype=bool)
+        body[where] = False
+        data[where] = heads.view(np.uint8)
+        data[body] = payload
+        self._storage.append_block(data, ends, cids, stamps)
+
     def write_block(self, columns: Sequence[Column]) -> int:
         """Write the messages of several columns in log-time order; return their number.
 
         Messages at the same time go in the order of ``columns``, and a new topic is
         registered just before its first message, so the file is the same as from writing
-        the messages one by one. Serialised with numpy (``cdr_records.pack_block``).
+        the messages one by one. Serialised with numpy (``cdr_records.pack_rows``).
         """
         if self._closed:
             raise BagError(f'bag {self.path} is closed')
@@ -286,18 +350,21 @@ class BagWriter:
             return 0
         cids: list[int | None] = [self._known_cid(c.topic, c.msgtype) for c in cols]
         first = cols[0].t_ns
-        if all(c.t_ns is first or np.array_equal(c.t_ns, first) for c in cols[1:]):
+        distinct = len({c.topic for c in cols}) == len(cols)
+        if distinct and all(c.t_ns is first or np.array_equal(c.t_ns, first)
+                            for c in cols[1:]):
             start = 0
             if None in cids:
                 for k, c in enumerate(cols):
                     cids[k] = cid = self._cid(c.topic, c.msgtype)
-                    self._append_rows([pack_block(_rows(c, slice(0, 1)), cid)], [cid],
-                                      first[:1])
+                    self._storage.append_rows(*pack_rows([_rows(c, slice(0, 1))], [cid]),
+                                              [cid], first[:1])
                 start = 1
+            ids = [int(c) for c in cids if c is not None]
             for lo in range(start, len(first), _BLOCK_ROWS):
                 part = slice(lo, lo + _BLOCK_ROWS)
-                self._append_rows([pack_block(_rows(c, part), cid) for c, cid in zip(
-                    cols, cids, strict=True)], cids, first[part])
+                rows, ends = pack_rows([_rows(c, part) for c in cols], ids)
+                self._storage.append_rows(rows, ends, ids, first[part])
         else:
             self._write_merged(cols, cids)
         return sum(len(c.t_ns) for c in cols)
@@ -305,17 +372,6 @@ class BagWriter:
     def _known_cid(self, topic: str, msgtype: str) -> int | None:
         """Channel id of a registered ``topic`` (checked against ``msgtype``), else None."""
         return self._cid(topic, msgtype) if topic in self._slots else None
-
-    def _append_rows(self, rows: list[np.ndarray], cids: Sequence[int | None],
-                     t_ns: np.ndarray) -> None:
-        """Records of one instant per row, interleaved instant by instant."""
-        sizes = np.array([r.shape[1] for r in rows], dtype=np.int64)
-        data = np.concatenate(rows, axis=1).ravel()
-        n = len(t_ns)
-        ends = (np.arange(n, dtype=np.int64)[:, None] * int(sizes.sum())
-                + np.cumsum(sizes)[None, :]).ravel()
-        self._storage.append_block(data, ends, np.tile(np.array(cids, dtype=np.uint16), n),
-                                   np.repeat(t_ns, len(rows)))
 
     def _write_merged(self, cols: list[Column], cids: list[int | None]) -> None:
         """Columns on different time bases, merged by (time, column); new topics are
@@ -342,7 +398,7 @@ class BagWriter:
     def _append_merged(self, cols: list[Column], cids: list[int | None], bases: np.ndarray,
                        which: np.ndarray, index: np.ndarray, t_ns: np.ndarray) -> None:
         """Messages given by column (``which``) and row (``index``), in that order."""
-        records = [pack_block(_rows(c, index[which == k]), cid) if cid is not None and (
+        records = [pack_rows([_rows(c, index[which == k])], [cid])[0] if cid is not None and (
             which == k).any() else None for k, (c, cid) in enumerate(zip(cols, cids,
                                                                           strict=True))]
         sizes = np.array([0 if r is None else r.shape[1] for r in records], dtype=np.int64)

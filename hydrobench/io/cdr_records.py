@@ -3,7 +3,7 @@
 A record is the MCAP message head (opcode, length, channel, sequence 0, log and publish
 time) followed by the CDR message (little-endian, 4-byte encapsulation header), byte for
 byte what rosbags' serialiser gives (the tests compare them). ``struct`` packs one record;
-``pack_block`` lays out many with numpy: a template record per topic, tiled, with the log
+``pack_rows`` lays out many with numpy: a template record per topic, tiled, with the log
 times, header stamps and values written into their columns.
 """
 
@@ -191,26 +191,43 @@ def normalised(column: Column) -> Column:
                   column.frame_id)
 
 
-def pack_block(column: Column, cid: int) -> np.ndarray:
-    """The records of a normalised ``column`` on channel ``cid``: uint8, one row each."""
-    raw, fields = _template(column, cid)
-    n = len(column.t_ns)
-    rows = np.empty((n, len(raw)), dtype=np.uint8)
-    rows[:] = np.frombuffer(raw, dtype=np.uint8)
-    names = ['log', 'pub'] + [f[0] for f in fields]
-    layout = np.dtype({'names': names, 'formats': ['<u8', '<u8'] + [f[1] for f in fields],
-                       'offsets': [_LOG_AT, _PUB_AT] + [f[2] for f in fields],
-                       'itemsize': len(raw)})
-    view = rows.view(layout).reshape(n)
-    t_ns = column.t_ns
-    view['log'] = t_ns
-    view['pub'] = t_ns
-    if column.msgtype != FLOAT64:
-        sec, nsec = np.divmod(t_ns, NS)
-        view['sec'] = sec
-        view['nsec'] = nsec
-    present = [v for v in column.values if v is not None]
-    for name, values in zip([f[0] for f in fields if f[0].startswith('v')], present,
-                            strict=True):
+def pack_rows(columns: Sequence[Column], cids: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+    """The records of normalised ``columns`` sharing their times, on channels ``cids``:
+    uint8 rows of one instant each (the columns' records end to end, in column order),
+    and the end offset of each record within a row."""
+    t_ns = columns[0].t_ns
+    n = len(t_ns)
+    raws: list[bytes] = []
+    names: list[str] = []
+    formats: list[str] = []
+    offsets: list[int] = []
+    fills: list[tuple[str, np.ndarray]] = []
+    stamped = False
+    at = 0
+    for k, (column, cid) in enumerate(zip(columns, cids, strict=True)):
+        raw, fields = _template(column, cid)
+        stamped |= column.msgtype != FLOAT64
+        present = iter(v for v in column.values if v is not None)
+        for name, fmt, offset in [('log', '<u8', _LOG_AT), ('pub', '<u8', _PUB_AT), *fields]:
+            names.append(f'{name}{k}')
+            formats.append(fmt)
+            offsets.append(at + offset)
+            if name.startswith('v'):
+                fills.append((f'{name}{k}', next(present)))
+        raws.append(raw)
+        at += len(raw)
+    rows = np.empty((n, at), dtype=np.uint8)
+    rows[:] = np.frombuffer(b''.join(raws), dtype=np.uint8)
+    view = rows.view(np.dtype({'names': names, 'formats': formats, 'offsets': offsets,
+                               'itemsize': at})).reshape(n)
+    sec, nsec = np.divmod(t_ns, NS) if stamped else (None, None)
+    for name in names:
+        if name.startswith(('log', 'pub')):
+            view[name] = t_ns
+        elif name.startswith('nsec'):
+            view[name] = nsec
+        elif name.startswith('sec'):
+            view[name] = sec
+    for name, values in fills:
         view[name] = values
-    return rows
+    return rows, np.cumsum([len(r) for r in raws])

@@ -109,10 +109,41 @@ _HEAD_CID = struct.Struct('<BQH')
 FLOAT32 = 'std_msgs/msg/Float32'
 
 
+def _stride(pos: np.ndarray, size: int) -> int:
+    """The spacing of evenly spaced positions at least ``size`` apart, else 0."""
+    n = len(pos)
+    if n > 2:
+        step = int(pos[1] - pos[0])
+        if step >= size and int(pos[-1] - pos[0]) == step * (n - 1) and (
+                np.diff(pos) == step).all():
+            return step
+    return 0
+
+
+def _bytes_at(buf: np.ndarray, pos: np.ndarray, size: int) -> np.ndarray:
+    """The ``size`` bytes at each of the positions ``pos`` of ``buf``: (len(pos), size).
+
+    Evenly spaced positions (a channel of fixed-size messages written tick by tick) are
+    read as one strided view; others byte column by byte column.
+    """
+    step = _stride(pos, size)
+    if step:
+        return np.lib.stride_tricks.as_strided(buf[int(pos[0]):], shape=(len(pos), size),
+                                               strides=(step, 1), writeable=False)
+    out = np.empty((len(pos), size), dtype=np.uint8)
+    for k in range(size):
+        out[:, k] = buf[pos + k]
+    return out
+
+
 def _gather(buf: np.ndarray, pos: np.ndarray, dtype: str) -> np.ndarray:
     """Values of ``dtype`` at byte positions ``pos`` of ``buf`` (unaligned reads)."""
     size = np.dtype(dtype).itemsize
-    return buf[pos[:, None] + np.arange(size)].view(dtype).ravel()
+    step = _stride(pos, size)
+    if step:
+        return np.ndarray((len(pos),), dtype=dtype, buffer=buf, offset=int(pos[0]),
+                          strides=(step,)).copy()
+    return _bytes_at(buf, pos, size).view(dtype).ravel()
 
 
 class _Channel:
@@ -518,7 +549,7 @@ def _joint_values(spec: FieldSpec, buf: np.ndarray, start: np.ndarray, plen: np.
     rows = np.flatnonzero(little & (plen == n0))
     ref = buf[p0 + 12:p0 + names_end]
     if len(ref):
-        same = (buf[start[rows][:, None] + 12 + np.arange(len(ref))] == ref).all(axis=1)
+        same = (_bytes_at(buf, start[rows] + 12, len(ref)) == ref).all(axis=1)
         rows = rows[same]
     for count_pos, _, k in arrays.values():
         rows = rows[_gather(buf, start[rows] + count_pos, '<u4') == k]

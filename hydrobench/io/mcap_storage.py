@@ -20,6 +20,7 @@ from __future__ import annotations
 import struct
 from array import array
 from collections import defaultdict
+from collections.abc import Sequence
 from io import BytesIO
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -58,58 +59,53 @@ def _record(op: int, body: bytes) -> bytes:
 
 
 class _ChunkIndex:
-    """Channel id, log time and offset of each message of the open chunk, in write order."""
+    """Log time and offset of each message of the open chunk, by channel, in write order;
+    the channels in the order of their first message in the chunk."""
 
     def __init__(self) -> None:
-        self.cids = array('H')
-        self.stamps = array('q')
-        self.offsets = array('q')
-        self.blocks: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self.runs: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
+        self.loose: dict[int, tuple[array[int], array[int]]] = {}
         self.count = 0
 
     def add(self, cid: int, stamp: int, offset: int) -> None:
         """One message."""
-        self.cids.append(cid)
-        self.stamps.append(stamp)
-        self.offsets.append(offset)
+        loose = self.loose.get(cid)
+        if loose is None:
+            self.runs.setdefault(cid, [])
+            loose = self.loose[cid] = (array('q'), array('q'))
+        loose[0].append(stamp)
+        loose[1].append(offset)
         self.count += 1
 
-    def add_block(self, cids: np.ndarray, stamps: np.ndarray, offsets: np.ndarray) -> None:
-        """Many messages (arrays of equal length), after those added so far."""
-        self._seal()
-        self.blocks.append((cids, stamps, offsets))
-        self.count += len(cids)
+    def add_run(self, cid: int, stamps: np.ndarray, offsets: np.ndarray) -> None:
+        """Messages of one channel (arrays of equal length), after those added so far."""
+        self._seal(cid)
+        self.runs.setdefault(cid, []).append((stamps, offsets))
+        self.count += len(stamps)
 
-    def _seal(self) -> None:
-        if self.cids:
-            self.blocks.append((np.frombuffer(self.cids, dtype=np.uint16),
-                                np.frombuffer(self.stamps, dtype=np.int64),
-                                np.frombuffer(self.offsets, dtype=np.int64)))
-            self.cids, self.stamps, self.offsets = array('H'), array('q'), array('q')
+    def _seal(self, cid: int) -> None:
+        loose = self.loose.pop(cid, None)
+        if loose is not None:
+            self.runs[cid].append((np.frombuffer(loose[0], dtype=np.int64),
+                                   np.frombuffer(loose[1], dtype=np.int64)))
 
     def records(self, first_offset: int) -> tuple[bytes, list[tuple[int, int]]]:
         """The chunk's message index records, and (channel, file offset) of each.
 
         ``first_offset`` is the file offset at which the first of them will be written.
         """
-        self._seal()
-        if not self.blocks:
-            return b'', []
-        cids = np.concatenate([b[0] for b in self.blocks])
-        stamps = np.concatenate([b[1] for b in self.blocks])
-        offsets = np.concatenate([b[2] for b in self.blocks])
-        present, first = np.unique(cids, return_index=True)
         parts: list[bytes] = []
         where: list[tuple[int, int]] = []
         pos = first_offset
-        for cid in present[np.argsort(first)].tolist():
-            mine = cids == cid
-            entries = np.empty(int(mine.sum()), dtype=_INDEX_ENTRY)
-            entries['t'] = stamps[mine]
-            entries['offset'] = offsets[mine]
-            body = _INDEX_HEAD.pack(cid, entries.nbytes) + entries.tobytes()
+        for cid in list(self.runs):
+            self._seal(cid)
+            runs = self.runs[cid]
+            entries = np.empty(sum(len(s) for s, _ in runs), dtype=_INDEX_ENTRY)
+            entries['t'] = np.concatenate([s for s, _ in runs])
+            entries['offset'] = np.concatenate([o for _, o in runs])
+            rec = _record(OP_MESSAGE_INDEX, _INDEX_HEAD.pack(cid, entries.nbytes)
+                          + entries.tobytes())
             where.append((cid, pos))
-            rec = _record(OP_MESSAGE_INDEX, body)
             parts.append(rec)
             pos += len(rec)
         return b''.join(parts), where
@@ -143,31 +139,72 @@ class McapStorage(McapWriter):
         if bio.tell() >= self.chunk_size:
             self.close_chunk()
 
+    def _took(self, stamps: np.ndarray) -> None:
+        """Widen the open chunk's time range to ``stamps`` (not empty)."""
+        chunk = self.chunk
+        chunk.message_start_time = min(chunk.message_start_time, int(stamps.min()))
+        chunk.message_end_time = max(chunk.message_end_time, int(stamps.max()))
+
+    def append_rows(self, rows: np.ndarray, ends: np.ndarray, cids: Sequence[int],
+                    t_ns: np.ndarray) -> None:
+        """Add a block of instants: ``rows`` (uint8, one instant each) holds one record per
+        channel ``cids`` (distinct), ending at ``ends`` within the row, all logged at the
+        row's ``t_ns``. Written row by row, record by record."""
+        n_rows, width = rows.shape
+        per_row = len(ends)
+        starts = np.concatenate(([0], ends[:-1]))
+        flat = rows.reshape(-1)
+        total = n_rows * per_row
+        m = 0
+        while m < total:
+            used = self.chunk.bio.tell()
+            k0, j0 = divmod(m, per_row)
+            base = k0 * width + int(starts[j0])
+            x = base + self.chunk_size - used
+            k = (x - 1) // width
+            f = max(m, k * per_row + int(np.searchsorted(ends, x - k * width, side='left')))
+            last = min(f, total - 1)
+            k1, j1 = divmod(last, per_row)
+            stop = k1 * width + int(ends[j1])
+            self.chunk.bio.write(memoryview(flat[base:stop]))
+            self._took(t_ns[k0:k1 + 1])
+            order = [*range(j0, per_row), *range(j0)]
+            for j in order:
+                lo = k0 if j >= j0 else k0 + 1
+                hi = k1 if j <= j1 else k1 - 1
+                if hi < lo:
+                    continue
+                cid = cids[j]
+                at = np.arange(lo, hi + 1, dtype=np.int64) * width + (int(starts[j]) + used
+                                                                       - base)
+                self.index.add_run(cid, t_ns[lo:hi + 1], at)
+                self.channel_stats[cid] += hi + 1 - lo
+            if f < total:
+                self.close_chunk()
+            m = last + 1
+
     def append_block(self, data: np.ndarray, ends: np.ndarray, cids: np.ndarray,
                      stamps: np.ndarray) -> None:
         """Add message records laid end to end: ``data`` (uint8), the end offset of each
         record in it (increasing), its channel id and its log time (ns)."""
         n = len(ends)
-        starts = np.empty(n, dtype=np.int64)
-        starts[0:1] = 0
-        starts[1:] = ends[:-1]
+        starts = np.concatenate(([0], ends[:-1]))
         i = 0
         while i < n:
-            chunk = self.chunk
-            used = chunk.bio.tell()
+            used = self.chunk.bio.tell()
             base = int(starts[i])
-            j = int(np.searchsorted(ends, base + self.chunk_size - used, side='left'))
+            j = max(i, int(np.searchsorted(ends, base + self.chunk_size - used, side='left')))
             last = min(j, n - 1)
-            stop = int(ends[last])
-            chunk.bio.write(memoryview(data[base:stop]))
+            self.chunk.bio.write(memoryview(data[base:int(ends[last])]))
             mine = slice(i, last + 1)
-            self.index.add_block(cids[mine], stamps[mine], starts[mine] + (used - base))
-            t = stamps[mine]
-            chunk.message_start_time = min(chunk.message_start_time, int(t.min()))
-            chunk.message_end_time = max(chunk.message_end_time, int(t.max()))
-            counts = np.bincount(cids[mine])
-            for cid in np.flatnonzero(counts).tolist():
-                self.channel_stats[cid] += int(counts[cid])
+            ids, at, when = cids[mine], starts[mine] + (used - base), stamps[mine]
+            self._took(when)
+            order = np.argsort(ids, kind='stable')
+            groups = np.split(order, np.flatnonzero(np.diff(ids[order])) + 1)
+            for g in sorted(groups, key=lambda g: int(g[0])):
+                cid = int(ids[g[0]])
+                self.index.add_run(cid, when[g], at[g])
+                self.channel_stats[cid] += len(g)
             if j < n:
                 self.close_chunk()
             i = last + 1

@@ -1,6 +1,7 @@
 """The recorder node: bench topics into an MCAP bag (rosbag2 directory), as CDR straight through.
 
-Subscriptions are raw (no deserialisation) and written with ``BagWriter.write_raw``. Every
+Subscriptions are raw (no deserialisation) and written, buffered ``WRITE_BATCH`` at a time,
+with ``BagWriter.write_raw_many`` (the same file as one ``write_raw`` each). Every
 message is logged at the plant's output time it belongs to:
 
 * stamped messages (pressures, joint state): their header stamp;
@@ -38,6 +39,8 @@ from hydrobench.nodes import common as C
 STAMPED = (T.FLUID_PRESSURE, T.JOINT_STATE, T.DIAGNOSTIC_ARRAY)
 PLANT_FLOATS = frozenset(topic for topic, _ in S.FLOAT_FIELDS)
 TICK_FLOATS = frozenset((T.VALVE_COMMAND.name, T.SETPOINT.name))
+WRITE_BATCH = 1024
+"""Messages buffered before they go to the bag writer in one call (and at every flush)."""
 MAX_REFERENCES = 100_000
 """Joint-state stamps kept for pairing; older ones are dropped once every topic used them."""
 
@@ -138,6 +141,7 @@ class RecorderNode(C.BenchNode):
         self.paired: set[str] = set()
         self.tick_topics: set[str] = set()
         self.written = 0
+        self.batch: list[tuple[str, str, int, bytes]] = []
         self.last_message = time.monotonic()
         self.closed = False
         qos = C.bench_qos(C.LOCKSTEP_DEPTH if self.lockstep else 1000)
@@ -178,8 +182,16 @@ class RecorderNode(C.BenchNode):
 
     def _write(self, name: str, msgtype: str, t_ns: int, raw: bytes) -> None:
         if not self.closed:
-            self.writer.write_raw(name, msgtype, t_ns, raw)
+            self.batch.append((name, msgtype, t_ns, raw))
             self.written += 1
+            if len(self.batch) >= WRITE_BATCH:
+                self._write_batch()
+
+    def _write_batch(self) -> None:
+        """Hand the buffered messages to the writer at once (before any flush or close)."""
+        if self.batch:
+            batch, self.batch = self.batch, []
+            self.writer.write_raw_many(batch)
 
     def _write_tick(self, index: int, name: str, msgtype: str, t_ns: int, raw: bytes) -> None:
         """Write a message of tick ``index``; lockstep: in a fixed order within the tick.
@@ -204,6 +216,7 @@ class RecorderNode(C.BenchNode):
             self._write(name, msgtype, t_ns, raw)
         self.released = index + 1
         if self.released % self.flush_ticks == 0 and not self.closed:
+            self._write_batch()
             self.writer.flush()
 
     def _on_reference(self, name: str, msgtype: str, raw: bytes) -> None:
@@ -277,6 +290,7 @@ class RecorderNode(C.BenchNode):
         if self.closed:
             return
         if not self.lockstep:
+            self._write_batch()
             self.writer.flush()
         used = [self.counts[t] for t in self.paired if self.counts[t] > 0]
         keep_from = min(used) if used else self.ref_base
@@ -298,6 +312,7 @@ class RecorderNode(C.BenchNode):
                 executor.spin_once(timeout_sec=0.05)
         for index in sorted(self.staged):
             self._release(index)
+        self._write_batch()
         self.closed = True
         self.flush_timer.cancel()
         self.writer.close()

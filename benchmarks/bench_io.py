@@ -1,0 +1,220 @@
+"""Benchmark of bag writing: the bulk writer against the per-message one, in one process.
+
+In this process, the same plant samples (default 120 s at 1 kHz: 11 messages a tick,
+Float64, FluidPressure and JointState) are written three ways, each into a fresh bag:
+
+* baseline: ``write_sample`` once a tick (the per-message writer, struct-packed records),
+* reference: the mcap library's ``Writer.add_message`` fed the very same CDR payloads,
+  already serialised (what the container alone costs in mcap's own writer),
+* candidate: ``io.samples.write_samples`` (numpy-serialised blocks, ``BagWriter.write_block``).
+
+The two bags of the baseline and the candidate are compared byte for byte. Then, each in a
+fresh interpreter (wall time and peak RSS of that process, from ``os.wait4``):
+``hydrobench simulate`` of open_loop_step, of a 120 s and a 10-min open-loop square wave at
+1 kHz output, and the 120 s run once more through the per-message sink as its baseline.
+
+Run: PYTHONPATH=. python benchmarks/bench_io.py [--seconds 120] [--long-minutes 10]
+     [--no-process] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+STEP = REPO / 'config' / 'scenarios' / 'open_loop_step.yaml'
+SQUARE = """\
+description: open-loop square wave, {seconds:g} s
+bench: {bench}
+circuit: open_loop
+duration: {seconds:g} s
+rate: 1000 Hz
+output_rate: 1000 Hz
+stimulus: {{kind: square, amplitude: 2 V, frequency: 0.5 Hz}}
+"""
+PER_MESSAGE_SINK = """\
+import sys
+from hydrobench.config.scenario import load_scenario
+from hydrobench.io import BagWriter
+from hydrobench.io.samples import write_sample
+from hydrobench.simulation.offline import run
+scenario = load_scenario(sys.argv[1])
+with BagWriter(sys.argv[2]) as writer:
+    def sink(t_ns, sample, setpoint):
+        write_sample(writer, t_ns, sample, scenario.actuator, setpoint)
+    run(scenario, sink=sink, progress=False)
+"""
+
+
+def synthetic(ticks: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Times (ns) and plausible plant columns (SI) for ``ticks`` samples at 1 kHz."""
+    from hydrobench.io.samples import SINK_FIELDS
+
+    rng = np.random.default_rng(3)
+    t_ns = np.arange(ticks, dtype=np.int64) * 1_000_000
+    cols = {name: rng.normal(1e5 if name.startswith('p_') else 0.0, 1.0, ticks)
+            for name in SINK_FIELDS}
+    return t_ns, cols
+
+
+def per_message(path: Path, t_ns: np.ndarray, cols: dict[str, np.ndarray]) -> int:
+    """The baseline: one ``write_sample`` call a tick."""
+    from hydrobench.io import BagWriter
+    from hydrobench.io.samples import SINK_FIELDS, write_sample
+    from hydrobench.simulation.plant import Sample
+
+    zero = dict.fromkeys(Sample.__dataclass_fields__, 0.0)
+    rows = [Sample(**{**zero, **dict(zip(SINK_FIELDS, r, strict=True))})
+            for r in np.column_stack([cols[n] for n in SINK_FIELDS]).tolist()]
+    start = time.perf_counter()
+    with BagWriter(path) as writer:
+        for t, sample in zip(t_ns.tolist(), rows, strict=True):
+            write_sample(writer, t, sample, 'cylinder')
+    return time.perf_counter() - start
+
+
+def bulk(path: Path, t_ns: np.ndarray, cols: dict[str, np.ndarray]) -> float:
+    """The candidate: ``write_samples`` in blocks of 16384 ticks, as the offline run does."""
+    from hydrobench.io import BagWriter
+    from hydrobench.io.samples import write_samples
+
+    start = time.perf_counter()
+    with BagWriter(path) as writer:
+        for lo in range(0, len(t_ns), 1 << 14):
+            part = slice(lo, lo + (1 << 14))
+            write_samples(writer, t_ns[part], {k: v[part] for k, v in cols.items()},
+                          'cylinder')
+    return time.perf_counter() - start
+
+
+def mcap_library(path: Path, bag: Path) -> tuple[float, int]:
+    """The reference: mcap's Writer.add_message with the payloads read from ``bag``."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    with (bag / f'{bag.name}.mcap').open('rb') as fobj:
+        reader = make_reader(fobj)
+        summary = reader.get_summary()
+        assert summary is not None
+        messages = [(m.channel_id, m.log_time, m.data)
+                    for _, _, m in reader.iter_messages(log_time_order=False)]
+    start = time.perf_counter()
+    with path.open('wb') as out:
+        writer = Writer(out, chunk_size=1 << 20, compression='none')
+        writer.start(profile='ros2', library='bench')
+        for sid, schema in summary.schemas.items():
+            writer.register_schema(schema.name, schema.encoding, schema.data)
+            del sid
+        for cid, ch in summary.channels.items():
+            writer.register_channel(ch.topic, ch.message_encoding, ch.schema_id, ch.metadata)
+            del cid
+        add = writer.add_message
+        for cid, t, data in messages:
+            add(cid, t, data, t)
+        writer.finish()
+    return time.perf_counter() - start, len(messages)
+
+
+def in_process(seconds: float) -> dict[str, object]:
+    """The three writers on the same samples; rates and ratios."""
+    ticks = int(seconds * 1000)
+    t_ns, cols = synthetic(ticks)
+    with tempfile.TemporaryDirectory(prefix='bench_io_') as tmp:
+        base_bag, bulk_bag = Path(tmp) / 'a' / 'bag', Path(tmp) / 'b' / 'bag'
+        base_bag.parent.mkdir()
+        bulk_bag.parent.mkdir()
+        bulk(Path(tmp) / 'warm', t_ns[:2000], {k: v[:2000] for k, v in cols.items()})
+        base_s = per_message(base_bag, t_ns, cols)
+        bulk_s = bulk(bulk_bag, t_ns, cols)
+        ref_s, count = mcap_library(Path(tmp) / 'ref.mcap', base_bag)
+        same = all((base_bag / f).read_bytes() == (bulk_bag / f).read_bytes()
+                   for f in ('bag.mcap', 'metadata.yaml'))
+    return {'messages': count, 'identical_bytes': same,
+            'per_message_s': base_s, 'mcap_library_s': ref_s, 'bulk_s': bulk_s,
+            'per_message_rate': count / base_s, 'mcap_library_rate': count / ref_s,
+            'bulk_rate': count / bulk_s}
+
+
+def _child(argv: list[str]) -> tuple[float, float]:
+    """Wall time (s) and peak RSS (MiB) of one fresh process."""
+    env = {**os.environ, 'PYTHONPATH': os.pathsep.join(
+        [str(REPO), os.environ.get('PYTHONPATH', '')])}
+    start = time.perf_counter()
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - start
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise SystemExit(f'{argv} failed: {proc.stderr.read().decode() if proc.stderr else ""}')
+    return wall, usage.ru_maxrss / 1024
+
+
+def whole_process(seconds: float, minutes: float) -> dict[str, dict[str, float]]:
+    """``hydrobench simulate`` runs, each in its own process."""
+    cli = [sys.executable, '-m', 'hydrobench']
+    out: dict[str, dict[str, float]] = {}
+    with tempfile.TemporaryDirectory(prefix='bench_io_') as tmp:
+        folder = Path(tmp)
+        runs = [('open_loop_step (6 s)', STEP)]
+        for label, dur in ((f'square wave {seconds:g} s', seconds),
+                           (f'square wave {minutes:g} min', 60 * minutes)):
+            path = folder / f'square_{dur:g}.yaml'
+            path.write_text(SQUARE.format(seconds=dur, bench=REPO / 'config' / 'bench.yaml'))
+            runs.append((label, path))
+        for k, (label, path) in enumerate(runs):
+            wall, rss = _child([*cli, 'simulate', str(path), '-o', str(folder / f'b{k}'),
+                                '--quiet'])
+            out[label] = {'wall_s': wall, 'peak_rss_mib': rss}
+        script = folder / 'per_message.py'
+        script.write_text(PER_MESSAGE_SINK)
+        wall, rss = _child([sys.executable, str(script), str(runs[1][1]), str(folder / 'old')])
+        out[f'square wave {seconds:g} s, per-message sink (baseline)'] = {
+            'wall_s': wall, 'peak_rss_mib': rss}
+    return out
+
+
+def main() -> int:
+    """Run the benchmark, print the tables, optionally write JSON."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--seconds', type=float, default=120.0, help='recorded seconds')
+    parser.add_argument('--long-minutes', type=float, default=10.0)
+    parser.add_argument('--no-process', action='store_true', help='skip the simulate runs')
+    parser.add_argument('--json', help='write the figures here')
+    args = parser.parse_args()
+    figures: dict[str, object] = {'writers': in_process(args.seconds)}
+    w = figures['writers']
+    assert isinstance(w, dict)
+    print(f'bag writing, {w["messages"]} messages ({args.seconds:g} s of plant samples at '
+          f'1 kHz); bulk and per-message bags identical: {w["identical_bytes"]}')
+    print(f'{"writer":44s} {"s":>7s} {"msg/s":>11s} {"us/msg":>7s} {"x baseline":>10s}')
+    for label, key in (('per-message write_sample (baseline)', 'per_message'),
+                       ('mcap library add_message, bytes prebuilt', 'mcap_library'),
+                       ('bulk write_samples (numpy)', 'bulk')):
+        s = w[f'{key}_s']
+        print(f'{label:44s} {s:7.3f} {w[f"{key}_rate"]:11,.0f} {1e6 * s / w["messages"]:7.2f} '
+              f'{w["per_message_s"] / s:10.1f}')
+    if not args.no_process:
+        runs = whole_process(args.seconds, args.long_minutes)
+        figures['simulate'] = runs
+        base = runs[f'square wave {args.seconds:g} s, per-message sink (baseline)']
+        print('\nhydrobench simulate, whole process (fresh interpreter each)')
+        print(f'{"run":50s} {"wall s":>7s} {"peak RSS MiB":>13s} {"x baseline":>10s}')
+        for label, r in runs.items():
+            ratio = (f'{base["wall_s"] / r["wall_s"]:10.1f}' if f'{args.seconds:g} s' in label
+                     else f'{"":10s}')
+            print(f'{label:50s} {r["wall_s"]:7.2f} {r["peak_rss_mib"]:13.0f} {ratio}')
+    if args.json:
+        Path(args.json).write_text(json.dumps(figures, indent=2))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
