@@ -164,7 +164,7 @@ def test_motor_position_servo_ultimate_gain_matches_its_linear_model() -> None:
 @pytest.mark.parametrize("name", ["position_servo", "motor_velocity_servo",
                                   "motor_position_servo"])
 def test_zn_pid_on_each_servo(name: str) -> None:
-    from hydrobench.cli.control import tune
+    from hydrobench.analysis.design import tune
 
     sc = scenario(name)
     result = tune(sc, "ultimate", "PID", duration=1.5)
@@ -181,7 +181,7 @@ def test_zn_pid_on_each_servo(name: str) -> None:
 
 
 def test_velocity_servo_reaction_curve() -> None:
-    from hydrobench.cli.control import tune
+    from hydrobench.analysis.design import tune
 
     result = tune(scenario("motor_velocity_servo"), "step", "PI", duration=0.6)
     assert not result["integrating"]
@@ -194,8 +194,8 @@ def test_velocity_servo_reaction_curve() -> None:
 
 
 def test_tune_writes_a_scenario_that_loads_with_the_gains(tmp_path: Path) -> None:
-    from hydrobench.cli.control import write_tuned
     from hydrobench.config.scenario import load_scenario
+    from hydrobench.config.scenario_file import write_tuned_scenario as write_tuned
 
     sc = scenario("position_servo")
     gains = T.parallel_gains(1234.5, 0.02, 0.005, sc.controller)
@@ -210,7 +210,7 @@ def test_tune_writes_a_scenario_that_loads_with_the_gains(tmp_path: Path) -> Non
 
 def test_thumb_rules_p_gain_trades_steady_state_error() -> None:
     # P-only velocity servo: e_ss = r/(1 + K Kp) shrinks as Kp grows
-    from hydrobench.cli.control import thumb_rules
+    from hydrobench.analysis.design import thumb_rules
 
     result = thumb_rules(scenario("motor_velocity_servo"), scenario(
         "motor_velocity_servo").controller)
@@ -250,7 +250,7 @@ def test_step_metrics_command_reads_a_bag(tmp_path: Path, capsys: pytest.Capture
 
 
 def test_bad_input_raises_project_errors() -> None:
-    from hydrobench.cli.control import tune
+    from hydrobench.analysis.design import tune
     from hydrobench.model.errors import HydrobenchError
 
     with pytest.raises(HydrobenchError):

@@ -254,7 +254,7 @@ def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
 
 def _write_case_scenario(path: Path, base: Any, base_raw: dict[str, Any], base_path: Path,
                          overrides: dict[str, Any], setpoint: Any, duration: float) -> None:
-    import yaml
+    from hydrobench.config.scenario_file import write_yaml
 
     data = {k: v for k, v in base_raw.items() if k not in ("bench_overrides", "stimulus",
                                                             "bench", "duration")}
@@ -264,5 +264,5 @@ def _write_case_scenario(path: Path, base: Any, base_raw: dict[str, Any], base_p
     if overrides:
         data["bench_overrides"] = overrides
     data["description"] = f"HIL case of {base.name}"
-    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    write_yaml(path, data)
     load_scenario(path)
