@@ -13,7 +13,7 @@ ifeq ($(origin ROS_DOMAIN_ID),undefined)
 ROS_DOMAIN_ID := $(shell echo $$(( $$$$ % 80 + 20 )))
 endif
 
-.PHONY: venv demo test lint bench figures clean
+.PHONY: venv demo test lint bench figures architecture bag-identity clean
 
 venv: $(STAMP)
 
@@ -37,6 +37,15 @@ lint: $(STAMP)
 
 figures: $(STAMP)
 	$(BIN)/python -m hydrobench.circuits.figures -o docs/figures
+
+# The dependency graph in docs/architecture.md, drawn from the code.
+architecture: $(STAMP)
+	$(BIN)/python tools/dependency_graph.py --write
+
+# open_loop_step's bag from BASE (a commit) and from the work tree: the same bytes?
+BASE ?= HEAD
+bag-identity: $(STAMP)
+	$(BIN)/python tools/bag_identity.py $(BASE)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py

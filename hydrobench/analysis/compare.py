@@ -16,8 +16,10 @@ sides are resampled linearly on one uniform grid over their overlap, and per sig
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy import signal as sps
@@ -339,3 +341,24 @@ def compare(ref: SeriesMap, cand: SeriesMap, signals: Sequence[str] | None = Non
         result[n] = metrics(grid, y, yhat, steady_fraction=steady_fraction,
                             max_lag=delay_max_lag)
     return Comparison(alignment, grid, out_ref, out_cand, result, step, notes)
+
+
+def compare_runs(reference: Any, candidate: Any, signals: Sequence[str] | None = None, *,
+                 reference_map: Any = None, candidate_map: Any = None,
+                 align_method: str = 'auto', align_signal: str | None = None,
+                 dt: float | None = None, max_lag: float | None = None) -> Comparison:
+    """Compare two runs: each a bag, CSV or .mat path (read with its mapping), a
+    :class:`~hydrobench.io.measurements.MeasuredRun` or a simulated ``Run``.
+
+    Their absolute start times set the first guess of the alignment offset (s), as
+    ``hydrobench compare`` does; ``dt`` and ``max_lag`` are in s.
+    """
+    from hydrobench.io.measurements import read_measurement
+
+    if isinstance(reference, (str, os.PathLike)):
+        reference = read_measurement(reference, reference_map)
+    if isinstance(candidate, (str, os.PathLike)):
+        candidate = read_measurement(candidate, candidate_map, actuator=reference.actuator)
+    return compare(reference.series(), candidate.series(), signals, align_method=align_method,
+                   align_signal=align_signal, dt=dt, max_lag=max_lag,
+                   base_offset=(candidate.origin_ns - reference.origin_ns) / 1e9)

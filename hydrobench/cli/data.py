@@ -86,9 +86,9 @@ def cmd_import(args: argparse.Namespace) -> int:
         raise CliError('import needs -o/--output (the bag to write), or --print-map')
     run = read_measurement(args.file, args.map, actuator=args.actuator)
     out = Path(args.output)
-    from hydrobench.cli.main import prepare_output
+    from hydrobench.io.bag_dir import prepare_bag_dir
 
-    prepare_output(out, args.overwrite)
+    prepare_bag_dir(out, args.overwrite)
     custom = {'hydrobench.import.source': str(args.file)}
     if args.map:
         custom['hydrobench.import.mapping'] = str(args.map)
@@ -146,7 +146,7 @@ def _fraction(text: str | None) -> float | None:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """``hydrobench compare``: metrics table or JSON, optional plot and report."""
-    from hydrobench.analysis.compare import compare
+    from hydrobench.analysis.compare import compare_runs
     from hydrobench.analysis.compare_report import (
         PLOT_SUFFIXES,
         plot_comparison,
@@ -165,9 +165,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
         signals = [s.strip() for s in args.signals.split(',') if s.strip()]
     ref = read_measurement(args.reference, args.map_ref)
     cand = read_measurement(args.candidate, args.map_cand, actuator=ref.actuator)
-    result = compare(ref.series(), cand.series(), signals, align_method=args.align,
-                     align_signal=args.align_signal, dt=dt, max_lag=max_lag,
-                     base_offset=(cand.origin_ns - ref.origin_ns) / 1e9)
+    result = compare_runs(ref, cand, signals, align_method=args.align,
+                          align_signal=args.align_signal, dt=dt, max_lag=max_lag)
     plots: list[Path] = []
     title = f'{Path(args.reference).name} vs {Path(args.candidate).name}'
     labels = {'reference_label': Path(args.reference).name,

@@ -9,59 +9,33 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 
 from hydrobench.model.errors import HydrobenchError
 
 
-def prepare_output(path: Path, overwrite: bool) -> None:
-    """Make room for a bag directory at ``path``."""
-    if path.exists():
-        if not overwrite:
-            raise HydrobenchError(f"{path} exists; remove it or pass --overwrite")
-        if not (path / "metadata.yaml").exists() and any(path.iterdir()):
-            raise HydrobenchError(f"{path} exists and is not a bag; not overwriting it")
-        shutil.rmtree(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-
-
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Run a scenario offline into an MCAP bag (and optionally a plot)."""
-    from hydrobench.config.scenario import load_scenario
-    from hydrobench.io import BagWriter
-    from hydrobench.io.samples import write_sample
-    from hydrobench.simulation.offline import run
+    from hydrobench.simulation.runs import simulate
 
-    scenario = load_scenario(args.scenario)
-    if args.input:
-        from hydrobench.simulation.measured_input import prepare_input
-
-        scenario, run = prepare_input(scenario, args.input, args.map, supply=args.input_supply)
-    out = Path(args.output)
-    prepare_output(out, args.overwrite)
-    actuator = scenario.actuator
-    with BagWriter(out, custom_data={"hydrobench.scenario": scenario.name}) as writer:
-        def sink(t_ns: int, sample, setpoint) -> None:  # noqa: ANN001
-            write_sample(writer, t_ns, sample, actuator, setpoint)
-
-        recording = run(scenario, sink=sink, method=args.method,
-                        progress=False if args.quiet else None)
+    run = simulate(args.scenario, method=args.method, input=args.input, input_map=args.map,
+                   input_supply=args.input_supply, bag=args.output, overwrite=args.overwrite,
+                   progress=False if args.quiet else None)
+    scenario = run.scenario
     if args.plot:
         from hydrobench.analysis.run_plot import plot_bag
 
-        plot_bag(out, args.plot, title=f"{scenario.name}: {scenario.description}".strip(": "),
-                 p_atm=scenario.bench["fluid"]["atmospheric_pressure"])
+        plot_bag(run.bag, args.plot, title=f"{scenario.name}: {scenario.description}".strip(": "),
+                 p_atm=run.p_atm)
     summary = {
-        "scenario": scenario.file, "bag": str(out), "plot": args.plot,
-        "duration_s": scenario.duration, "samples": len(recording["time"]),
+        "scenario": scenario.file, "bag": str(run.bag), "plot": args.plot,
+        "duration_s": scenario.duration, "samples": len(run.time),
     }
     if args.json:
         print(json.dumps(summary))
     elif not args.quiet:
-        print(f"wrote {out} ({summary['samples']} samples of {scenario.duration:g} s)"
+        print(f"wrote {run.bag} ({summary['samples']} samples of {scenario.duration:g} s)"
               + (f" and {args.plot}" if args.plot else ""))
     return 0
 

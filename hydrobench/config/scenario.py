@@ -8,6 +8,7 @@ each problem named against the file that wrote it.
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -204,25 +205,45 @@ def parse_stimulus(raw: Any, kind: str, unit: str, file: str) -> signals.Stimulu
     return stimulus
 
 
-def load_scenario(path: str | os.PathLike[str]) -> Scenario:
-    """Load and validate a scenario file and the bench it names (ConfigError on problems)."""
+def nest_dotted(values: Mapping[str, Any]) -> dict[str, Any]:
+    """``{"cylinder.mass": v}`` as ``{"cylinder": {"mass": v}}`` (nested keys kept)."""
+    out: dict[str, Any] = {}
+    for key, value in values.items():
+        section = out
+        *parents, leaf = str(key).split(".")
+        for part in parents:
+            section = section.setdefault(part, {})
+        section[leaf] = value
+    return out
+
+
+def load_scenario(path: str | os.PathLike[str],
+                  overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """Load and validate a scenario file and the bench it names (ConfigError on problems).
+
+    ``overrides`` are bench keys, dotted or nested, in the units a file accepts; they apply
+    after the file's ``bench_overrides`` and their issues are reported as 'overrides'.
+    """
     file = os.fspath(path)
     raw = load_yaml(file)
     stimulus_raw = raw.pop("stimulus", {"kind": "steps"})
-    overrides = raw.pop("bench_overrides", None) or {}
-    if not isinstance(overrides, dict):
+    inline = raw.pop("bench_overrides", None) or {}
+    if not isinstance(inline, dict):
         raise ConfigError(file, "bench_overrides", "must be a mapping of bench keys")
     top = validate(raw, SCENARIO, file)
     if top["output_rate"] > top["rate"]:
         raise ConfigError(file, "output_rate", "must not exceed rate")
     actuator, closed, kind, unit = CIRCUITS[top["circuit"]]
     bench_file = str(Path(file).parent / top["bench"])
-    layer = dict(overrides)
+    layer = dict(inline)
     layer.setdefault("actuator", actuator)
     if layer["actuator"] != actuator:
         raise ConfigError(file, "bench_overrides.actuator",
                           f"circuit {top['circuit']} needs actuator {actuator}")
-    bench = load_layered(bench_file, BENCH, [(file, layer)])
+    layers: list[tuple[str, Mapping[str, Any]]] = [(file, layer)]
+    if overrides:
+        layers.append(("overrides", nest_dotted(overrides)))
+    bench = load_layered(bench_file, BENCH, layers)
     stimulus = parse_stimulus(stimulus_raw, kind, unit, file)
     gains = None
     if closed:

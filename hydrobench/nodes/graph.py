@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -27,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+from hydrobench.io.bag_dir import prepare_bag_dir
 from hydrobench.model.errors import HydrobenchError
 
 LOCKSTEP = 'lockstep'
@@ -112,18 +112,6 @@ def write_params(nodes: Mapping[str, Mapping[str, Any]], path: Path) -> Path:
     return path
 
 
-def prepare_output(path: Path, overwrite: bool) -> None:
-    """Make room for a bag directory at ``path`` (only a bag is ever removed)."""
-    if path.exists():
-        if not overwrite:
-            raise GraphError(f'{path} exists; remove it or pass --overwrite')
-        if not (path / 'metadata.yaml').exists() and not any(path.glob('*.mcap')) and any(
-                path.iterdir()):
-            raise GraphError(f'{path} exists and is not a bag; not overwriting it')
-        shutil.rmtree(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-
-
 @dataclass
 class GraphResult:
     """Exit codes of the nodes and how long the run took (s)."""
@@ -162,7 +150,7 @@ class Graph:
     def start(self) -> None:
         """Prepare the output and start every node process."""
         if 'recorder' in self.nodes:
-            prepare_output(self.output, self.overwrite)
+            prepare_bag_dir(self.output, self.overwrite)
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
         self.started_at = time.monotonic()

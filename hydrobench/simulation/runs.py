@@ -1,0 +1,159 @@
+"""A finished run as arrays, and :func:`simulate`, the one entry point of an offline run.
+
+``hydrobench simulate`` and ``hydrobench.simulate`` (the Python API) both call
+:func:`simulate`: the same plant, the same loop and, with ``bag=``, the same bag writer as
+the plant node. A :class:`Run` holds every recorded signal as an SI array (pressures
+absolute Pa), gives a pandas DataFrame, and writes the bag afterwards if it was not
+streamed.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hydrobench.config.scenario import Scenario, load_scenario
+from hydrobench.io.bag_dir import prepare_bag_dir
+from hydrobench.model.errors import HydrobenchError
+from hydrobench.simulation.offline import Recording, SampleSink, run
+
+__all__ = ['Run', 'simulate']
+
+
+@dataclass
+class Run:
+    """The recorded output of one offline run.
+
+    ``signals`` maps each name (``time`` s, ``command`` V, ``spool`` V, ``p_a``, ``p_b``,
+    ``p_supply``, ``p_tank`` Pa absolute, ``q_a`` ... m^3/s, ``position`` m or rad,
+    ``velocity`` m/s or rad/s, ``effort`` N or N m, ``setpoint`` SI or NaN) to an array.
+    ``bag`` is the bag directory the run was streamed to, if any.
+    """
+
+    scenario: Scenario
+    recording: Recording
+    bag: Path | None = None
+
+    @property
+    def signals(self) -> dict[str, np.ndarray]:
+        """Every recorded signal as an SI array, ``time`` first."""
+        names = ['time', *(n for n in self.recording.columns if n != 'time')]
+        return {name: self.recording[name] for name in names}
+
+    @property
+    def time(self) -> np.ndarray:
+        """Sample times, s from the start of the run."""
+        return self.recording['time']
+
+    @property
+    def actuator(self) -> str:
+        """'cylinder' or 'motor'."""
+        return self.recording.actuator
+
+    @property
+    def origin_ns(self) -> int:
+        """Absolute time (ns) of ``time == 0``: 0, as in the bag a run writes."""
+        return 0
+
+    @property
+    def p_atm(self) -> float:
+        """Atmospheric pressure of the bench, Pa (to show gauge pressures)."""
+        return float(self.scenario.bench['fluid']['atmospheric_pressure'])
+
+    @property
+    def notes(self) -> list[str]:
+        """Remarks of a read (none for a run)."""
+        return []
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.recording[name]
+
+    def series(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """(times s, values SI) of every signal that was recorded, for :func:`compare`."""
+        t = self.time
+        return {name: (t, values) for name, values in self.signals.items()
+                if name != 'time' and not np.all(np.isnan(values))}
+
+    def to_dataframe(self) -> Any:
+        """The signals as a pandas DataFrame indexed by ``time`` (s)."""
+        import pandas as pd
+
+        signals = self.signals
+        return pd.DataFrame(signals).set_index('time')
+
+    def write_bag(self, path: str | os.PathLike[str], *, overwrite: bool = False) -> Path:
+        """Write the run as a rosbag2 MCAP directory at ``path`` (the topics of
+        ``hydrobench simulate``); the same bytes as streaming it during the run."""
+        out = prepare_bag_dir(path, overwrite)
+        with _bag_writer(out, self.scenario) as writer:
+            for t_ns, sample, setpoint in self.recording.samples():
+                _write(writer, t_ns, sample, self.actuator, setpoint)
+        self.bag = out
+        return out
+
+
+def _bag_writer(out: Path, scenario: Scenario) -> Any:
+    from hydrobench.io import BagWriter
+
+    return BagWriter(out, custom_data={'hydrobench.scenario': scenario.name})
+
+
+def _write(writer: Any, t_ns: int, sample: Any, actuator: str, setpoint: float | None) -> None:
+    from hydrobench.io.samples import write_sample
+
+    write_sample(writer, t_ns, sample, actuator, setpoint)
+
+
+def simulate(scenario: Scenario | str | os.PathLike[str], *,
+             overrides: Mapping[str, Any] | None = None, method: str | None = None,
+             input: str | os.PathLike[str] | None = None,  # noqa: A002
+             input_map: str | os.PathLike[str] | None = None, input_supply: bool = False,
+             bag: str | os.PathLike[str] | None = None, overwrite: bool = False,
+             progress: bool | None = False) -> Run:
+    """Run a scenario offline as fast as possible and return its :class:`Run`.
+
+    Parameters
+    ----------
+    scenario:
+        A scenario YAML file or a loaded :class:`~hydrobench.config.scenario.Scenario`.
+    overrides:
+        Bench keys to change, dotted, in the units a file accepts
+        (``{"cylinder.mass": "50 kg", "valve.tau": "5 ms"}``; plain numbers in the key's
+        datasheet unit); only with a file.
+    method:
+        'fixed' or 'adaptive' integrator (default: the bench's ``solver.method``).
+    input, input_map, input_supply:
+        Drive the valve command (and with ``input_supply`` the supply pressure) from a
+        measurement (bag, CSV or .mat with its mapping), as ``simulate --input``.
+    bag:
+        Stream every sample into this bag directory while running (``overwrite`` to
+        replace one).
+    progress:
+        Show a progress bar on stderr (None: when it is a terminal).
+    """
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario, overrides=overrides)
+    elif overrides:
+        raise HydrobenchError('overrides need a scenario file; pass its path')
+    runner = run
+    if input is not None:
+        from hydrobench.simulation.measured_input import prepare_input
+
+        scenario, runner = prepare_input(scenario, input, input_map, supply=input_supply)
+    if bag is None:
+        return Run(scenario, runner(scenario, method=method, progress=progress))
+    out = prepare_bag_dir(bag, overwrite)
+    actuator = scenario.actuator
+    with _bag_writer(out, scenario) as writer:
+        def sink(t_ns: int, sample: Any, setpoint: float | None) -> None:
+            _write(writer, t_ns, sample, actuator, setpoint)
+
+        stream: SampleSink = sink
+        recording = runner(scenario, sink=stream, method=method, progress=progress)
+    return Run(scenario, recording, out)
+
