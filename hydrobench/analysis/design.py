@@ -321,14 +321,17 @@ def volume_orifice_study(volume: float, bulk_modulus: float, resistance: float,
 
 def sensitivity_study(scenario: Any, params: str, metric: str, *, delta: float, method: str,
                       spread: float, trajectories: int, samples: int,
-                      progress: Callable[[str], Callable[[int, int], None] | None]
+                      progress: Callable[[str], Callable[[int, int], None] | None],
+                      workers: Any = None
                       ) -> tuple[dict[str, Any], list[str], np.ndarray, Any, Any]:
     """One-at-a-time and (Morris or Sobol, or ``method='none'``) global sensitivity of a
     run's ``metric`` ('signal:name') to the comma-separated bench ``params``.
 
     Returns the JSON-ready summary, the dotted keys, their nominal SI values, the
     one-at-a-time result and the global result (None for 'none'). ``progress(what)`` gives
-    a ``(done, total)`` callback per phase, or None.
+    a ``(done, total)`` callback per phase, or None. ``workers``
+    (:class:`~hydrobench.analysis.parallel.Workers`) spreads the runs over processes or a
+    Dask cluster; the result is the same as in one process.
     """
     from hydrobench.analysis import sensitivity as S
 
@@ -340,14 +343,14 @@ def sensitivity_study(scenario: Any, params: str, metric: str, *, delta: float, 
         raise AnalysisError(f"parameters at 0 have no relative change: {', '.join(zero)}")
     model = S.scenario_model(scenario, keys, spec)
     oat = S.one_at_a_time(model, keys, nominal, delta=delta,
-                          progress=progress("one-at-a-time runs"))
+                          progress=progress("one-at-a-time runs"), workers=workers)
     glob = None
     if method == "morris":
         glob = S.morris(model, keys, nominal, spread=spread, trajectories=trajectories,
-                        progress=progress("Morris runs"))
+                        progress=progress("Morris runs"), workers=workers)
     elif method == "sobol":
         glob = S.sobol(model, keys, nominal, spread=spread, samples=samples,
-                       progress=progress("Sobol runs"))
+                       progress=progress("Sobol runs"), workers=workers)
     data: dict[str, Any] = {
         "scenario": scenario.name, "metric": str(spec), "nominal_metric": oat.metric_nominal,
         "delta": delta, "parameters": [
@@ -359,6 +362,7 @@ def sensitivity_study(scenario: Any, params: str, metric: str, *, delta: float, 
     data["ranking_oat"] = [keys[i] for i in order]
     if glob is not None:
         data["global"] = {"method": glob.method, "backend": glob.backend, "runs": glob.runs,
+                          "workers": getattr(workers, "label", "serial"),
                           "range": spread, "ranking": glob.ranking(),
                           "measures": {k: v.tolist() for k, v in glob.measures.items()}}
     return data, keys, nominal, oat, glob

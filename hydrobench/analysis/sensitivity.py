@@ -27,6 +27,7 @@ import numpy as np
 
 from hydrobench.analysis import AnalysisError
 from hydrobench.analysis.metrics import METRIC_NAMES, step_metrics
+from hydrobench.analysis.parallel import Workers, evaluate_many
 from hydrobench.config.bench import BENCH
 from hydrobench.config.schema import Field, Section
 
@@ -170,16 +171,28 @@ def evaluate(recording: Any, scenario: Any, spec: MetricSpec) -> float:
     return float(getattr(m, spec.name))
 
 
+@dataclass(frozen=True)
+class ScenarioModel:
+    """The metric of a run of ``scenario`` as a function of the values of ``keys`` (SI);
+    picklable, so that its runs can go to a process pool or a Dask cluster."""
+
+    scenario: Any
+    keys: tuple[str, ...]
+    spec: MetricSpec
+    method: str | None = None
+
+    def __call__(self, values: np.ndarray) -> float:
+        from hydrobench.simulation.offline import run
+
+        changed = with_parameters(self.scenario,
+                                  dict(zip(self.keys, map(float, values), strict=True)))
+        return evaluate(run(changed, method=self.method, progress=False), changed, self.spec)
+
+
 def scenario_model(scenario: Any, keys: list[str], spec: MetricSpec, *,
                    method: str | None = None) -> Model:
     """The metric of a run of ``scenario`` as a function of the values of ``keys`` (SI)."""
-    from hydrobench.simulation.offline import run
-
-    def model(values: np.ndarray) -> float:
-        changed = with_parameters(scenario, dict(zip(keys, map(float, values), strict=True)))
-        return evaluate(run(changed, method=method, progress=False), changed, spec)
-
-    return model
+    return ScenarioModel(scenario, tuple(keys), spec, method)
 
 
 @dataclass(frozen=True)
@@ -209,26 +222,20 @@ class OATResult:
 
 
 def one_at_a_time(model: Model, names: list[str], nominal: np.ndarray, *, delta: float = 0.05,
-                  progress: Progress | None = None) -> OATResult:
+                  progress: Progress | None = None, workers: Workers | None = None
+                  ) -> OATResult:
     """Metric at the nominal point and with each parameter alone at (1 +- delta) times."""
     if not 0.0 < delta < 1.0:
         raise AnalysisError("delta must lie in (0, 1)")
     nominal = np.asarray(nominal, dtype=float)
-    total = 1 + 2 * len(names)
-    m0 = model(nominal)
-    done = 1
-    if progress:
-        progress(done, total)
-    low, high = np.empty(len(names)), np.empty(len(names))
+    points = [nominal.copy()]
     for i in range(len(names)):
-        for sign, store in ((-1.0, low), (1.0, high)):
+        for sign in (-1.0, 1.0):
             x = nominal.copy()
             x[i] *= 1.0 + sign * delta
-            store[i] = model(x)
-            done += 1
-            if progress:
-                progress(done, total)
-    return OATResult(list(names), nominal, m0, delta, low, high)
+            points.append(x)
+    y = np.array(evaluate_many(model, points, workers, progress), dtype=float)
+    return OATResult(list(names), nominal, float(y[0]), delta, y[1::2].copy(), y[2::2].copy())
 
 
 @dataclass(frozen=True)
@@ -255,13 +262,9 @@ def _bounds(nominal: np.ndarray, spread: float) -> np.ndarray:
     return np.column_stack([np.minimum(lo, hi), np.maximum(lo, hi)])
 
 
-def _evaluate_all(model: Model, x: np.ndarray, progress: Progress | None) -> np.ndarray:
-    y = np.empty(len(x))
-    for i, row in enumerate(x):
-        y[i] = model(row)
-        if progress:
-            progress(i + 1, len(x))
-    return y
+def _evaluate_all(model: Model, x: np.ndarray, progress: Progress | None,
+                  workers: Workers | None) -> np.ndarray:
+    return np.array(evaluate_many(model, list(x), workers, progress), dtype=float)
 
 
 def _morris_design(k: int, trajectories: int, levels: int,
@@ -286,7 +289,7 @@ def _morris_design(k: int, trajectories: int, levels: int,
 
 def morris(model: Model, names: list[str], nominal: np.ndarray, *, spread: float = 0.2,
            trajectories: int = 10, levels: int = 4, seed: int = 1,
-           progress: Progress | None = None) -> GlobalResult:
+           progress: Progress | None = None, workers: Workers | None = None) -> GlobalResult:
     """Morris elementary effects over nominal (1 +- spread): mu*, mu and sigma per parameter,
     in metric units per full range of the parameter. SALib when installed, else built in."""
     if trajectories < 2 or levels < 2 or levels % 2:
@@ -301,7 +304,7 @@ def morris(model: Model, names: list[str], nominal: np.ndarray, *, spread: float
         rng = np.random.default_rng(seed)
         unit, order = _morris_design(k, trajectories, levels, rng)
         x = bounds[:, 0] + unit.reshape(-1, k) * (bounds[:, 1] - bounds[:, 0])
-        y = _evaluate_all(model, x, progress).reshape(trajectories, k + 1)
+        y = _evaluate_all(model, x, progress, workers).reshape(trajectories, k + 1)
         effects = np.empty((trajectories, k))
         for r in range(trajectories):
             for step, j in enumerate(order[r]):
@@ -312,7 +315,7 @@ def morris(model: Model, names: list[str], nominal: np.ndarray, *, spread: float
         return GlobalResult("morris", list(names), measures, len(x), "built-in")
     problem = {"num_vars": k, "names": list(names), "bounds": bounds.tolist()}
     x = morris_sample.sample(problem, trajectories, num_levels=levels, seed=seed)
-    y = _evaluate_all(model, x, progress)
+    y = _evaluate_all(model, x, progress, workers)
     si = morris_analyze.analyze(problem, x, y, num_levels=levels, seed=seed)
     measures = {name: np.asarray(si[name]) for name in ("mu_star", "mu", "sigma",
                                                          "mu_star_conf")}
@@ -320,7 +323,8 @@ def morris(model: Model, names: list[str], nominal: np.ndarray, *, spread: float
 
 
 def sobol(model: Model, names: list[str], nominal: np.ndarray, *, spread: float = 0.2,
-          samples: int = 64, seed: int = 1, progress: Progress | None = None) -> GlobalResult:
+          samples: int = 64, seed: int = 1, progress: Progress | None = None,
+          workers: Workers | None = None) -> GlobalResult:
     """Sobol first-order (S1) and total (ST) indices over nominal (1 +- spread), SALib's
     Saltelli design with ``samples`` base points (samples (2k + 2) runs)."""
     try:
@@ -335,7 +339,7 @@ def sobol(model: Model, names: list[str], nominal: np.ndarray, *, spread: float 
     if samples < 2 or samples & (samples - 1):
         raise AnalysisError("Sobol base samples must be a power of 2")
     x = sobol_sample.sample(problem, samples, calc_second_order=True, seed=seed)
-    y = _evaluate_all(model, x, progress)
+    y = _evaluate_all(model, x, progress, workers)
     si = sobol_analyze.analyze(problem, y, calc_second_order=True, seed=seed)
     measures = {"S1": np.asarray(si["S1"]), "ST": np.asarray(si["ST"]),
                 "S1_conf": np.asarray(si["S1_conf"]), "ST_conf": np.asarray(si["ST_conf"])}

@@ -12,12 +12,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from hydrobench.analysis import AnalysisError
-from hydrobench.analysis import design as D
 from hydrobench.cli import output as out
-from hydrobench.config.scenario_file import write_tuned_scenario
 
 
 def _common(p: argparse.ArgumentParser, plot: bool = True) -> None:
@@ -33,8 +28,23 @@ def _bench_options(p: argparse.ArgumentParser) -> None:
                         "valve.tau='5 ms' (plain numbers are SI)")
 
 
+def _worker_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--jobs", type=int, default=1, metavar="N",
+                   help="run the study's simulations in N local processes")
+    p.add_argument("--dask", metavar="ADDRESS",
+                   help="run them on the Dask cluster whose scheduler is at ADDRESS "
+                        "(e.g. tcp://127.0.0.1:8786)")
+
+
+def _workers(args: argparse.Namespace) -> Any:
+    from hydrobench.analysis.parallel import Workers
+
+    return Workers(jobs=args.jobs, dask=args.dask)
+
+
 def _load(args: argparse.Namespace) -> Any:
     """The scenario of ``args.scenario`` with the ``--set`` bench overrides applied."""
+    from hydrobench.analysis import design as D
     from hydrobench.config.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
@@ -58,7 +68,9 @@ def _metric_row(m: Any) -> list[Any]:
 
 def cmd_tune(args: argparse.Namespace) -> int:
     """``hydrobench tune``."""
+    from hydrobench.analysis import design as D
     from hydrobench.analysis import plots
+    from hydrobench.config.scenario_file import write_tuned_scenario
 
     scenario = _load(args)
     result = D.tune(scenario, args.method, args.rule, start=args.start, step=args.step,
@@ -139,6 +151,7 @@ def cmd_step_metrics(args: argparse.Namespace) -> int:
 
 def cmd_thumb_rules(args: argparse.Namespace) -> int:
     """``hydrobench thumb-rules``."""
+    from hydrobench.analysis import design as D
     from hydrobench.analysis import plots
 
     scenario = _load(args)
@@ -182,6 +195,8 @@ def cmd_thumb_rules(args: argparse.Namespace) -> int:
 
 
 def _datasheet_point(text: str) -> tuple[float, float | None, float | None]:
+    from hydrobench.analysis import AnalysisError
+    from hydrobench.analysis import design as D
     f_text, sep, value = text.partition(":")
     if not sep:
         raise AnalysisError("--datasheet-point must read FREQ_HZ:PHASE_DEG or FREQ_HZ:GAIN dB")
@@ -194,6 +209,7 @@ def _datasheet_point(text: str) -> tuple[float, float | None, float | None]:
 
 def cmd_bode(args: argparse.Namespace) -> int:
     """``hydrobench bode``."""
+    from hydrobench.analysis import design as D
     from hydrobench.analysis import frequency as F
     from hydrobench.analysis import plots
 
@@ -242,6 +258,7 @@ def cmd_bode(args: argparse.Namespace) -> int:
 
 def cmd_natural_frequency(args: argparse.Namespace) -> int:
     """``hydrobench natural-frequency``."""
+    from hydrobench.analysis import design as D
     from hydrobench.analysis import plots
 
     scenario = _load(args)
@@ -269,6 +286,7 @@ def cmd_natural_frequency(args: argparse.Namespace) -> int:
 
 def cmd_volume_orifice(args: argparse.Namespace) -> int:
     """``hydrobench volume-orifice``: the slides' first-order exercise."""
+    from hydrobench.analysis import design as D
     from hydrobench.analysis import plots
 
     data = D.volume_orifice_study(args.volume, args.bulk_modulus, args.resistance, args.flow)
@@ -292,13 +310,16 @@ def cmd_volume_orifice(args: argparse.Namespace) -> int:
 
 def cmd_sensitivity(args: argparse.Namespace) -> int:
     """``hydrobench sensitivity``."""
+    import numpy as np
+
+    from hydrobench.analysis import design as D
     from hydrobench.analysis import plots
 
     scenario = _load(args)
     data, keys, nominal, oat, glob = D.sensitivity_study(
         scenario, args.params, args.metric, delta=args.delta, method=args.method,
         spread=args.range, trajectories=args.trajectories, samples=args.samples,
-        progress=lambda what: out.counter(args, what))
+        progress=lambda what: out.counter(args, what), workers=_workers(args))
     spec = data["metric"]
     order = np.argsort(-np.abs(oat.log_derivative))
     if args.plot:
@@ -459,6 +480,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--range", type=float, default=0.2, help="global sampling +- fraction")
     p.add_argument("--trajectories", type=int, default=10, help="Morris trajectories")
     p.add_argument("--samples", type=int, default=64, help="Sobol base samples (power of 2)")
+    _worker_options(p)
     _bench_options(p)
     _common(p)
     p.set_defaults(func=cmd_sensitivity)

@@ -10,8 +10,6 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-
 
 def tty(args: argparse.Namespace) -> bool:
     """Progress goes to stderr only when it is a terminal and not ``--quiet``."""
@@ -53,6 +51,8 @@ def end_status(args: argparse.Namespace) -> None:
 
 def clean(value: Any) -> Any:
     """JSON-ready: numpy to Python, NaN/inf to None."""
+    import numpy as np
+
     if isinstance(value, dict):
         return {str(k): clean(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):

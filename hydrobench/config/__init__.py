@@ -4,30 +4,36 @@ Errors are ConfigError instances whose ``str()`` is one ``"{file}: {key}: {probl
 per issue, meant to be printed to the user as-is (no traceback).
 """
 
-from hydrobench.config.errors import ConfigError, Issue
-from hydrobench.config.loader import deep_merge, load, load_yaml
-from hydrobench.config.schema import (
-    MISSING,
-    PLAIN_KINDS,
-    Check,
-    Field,
-    ListField,
-    Section,
-    greater_than,
-    less_than,
-    validate,
-)
-from hydrobench.config.units import (
-    KINDS,
-    UnitError,
-    describe_kind,
-    format_quantity,
-    from_si,
-    kind_of,
-    si_unit,
-    to_si,
-    units_of,
-)
+from __future__ import annotations
+
+from importlib import import_module
+from typing import Any
+
+_EXPORTS = {
+    "Check": "hydrobench.config.schema",
+    "ConfigError": "hydrobench.config.errors",
+    "Field": "hydrobench.config.schema",
+    "Issue": "hydrobench.config.errors",
+    "KINDS": "hydrobench.config.units",
+    "ListField": "hydrobench.config.schema",
+    "MISSING": "hydrobench.config.schema",
+    "PLAIN_KINDS": "hydrobench.config.schema",
+    "Section": "hydrobench.config.schema",
+    "UnitError": "hydrobench.config.units",
+    "deep_merge": "hydrobench.config.loader",
+    "describe_kind": "hydrobench.config.units",
+    "format_quantity": "hydrobench.config.units",
+    "from_si": "hydrobench.config.units",
+    "greater_than": "hydrobench.config.schema",
+    "kind_of": "hydrobench.config.units",
+    "less_than": "hydrobench.config.schema",
+    "load": "hydrobench.config.loader",
+    "load_yaml": "hydrobench.config.loader",
+    "si_unit": "hydrobench.config.units",
+    "to_si": "hydrobench.config.units",
+    "units_of": "hydrobench.config.units",
+    "validate": "hydrobench.config.schema",
+}
 
 __all__ = [
     "KINDS",
@@ -54,3 +60,14 @@ __all__ = [
     "units_of",
     "validate",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Import an exported name on first use, so that ``hydrobench.config.units`` alone does
+    not load the YAML parser (PEP 562)."""
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'hydrobench.config' has no attribute {name!r}")
+    value = getattr(import_module(module), name)
+    globals()[name] = value
+    return value
