@@ -21,12 +21,8 @@ from hydrobench.model.errors import HydrobenchError
 @pytest.fixture()
 def hydrobench(monkeypatch: pytest.MonkeyPatch):  # noqa: ANN201
     """``hydrobench.cli.main.main`` with the data subcommands registered."""
-    from hydrobench.cli import data as cli_data
     from hydrobench.cli import main as cli
 
-    ext = cli._extensions
-    if cli_data.register not in ext():
-        monkeypatch.setattr(cli, '_extensions', lambda: [*ext(), cli_data.register])
     return cli.main
 
 

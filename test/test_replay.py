@@ -293,11 +293,7 @@ def test_main_cli_error_line(monkeypatch: pytest.MonkeyPatch, capsys: pytest.Cap
                              tmp_path: Path) -> None:
     """Through ``hydrobench.cli.main.main`` a missing bag is one line and exit 2."""
     from hydrobench.cli import main as cli
-    from hydrobench.cli import replay as cli_replay
 
-    ext = cli._extensions
-    if cli_replay.register not in ext():
-        monkeypatch.setattr(cli, '_extensions', lambda: [*ext(), cli_replay.register])
     assert cli.main(['replay', str(tmp_path / 'missing'), '--rate', '2']) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f'hydrobench: error: bag {tmp_path / "missing"} does not exist']

@@ -11,6 +11,7 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from importlib import import_module
 
 from hydrobench.model.errors import HydrobenchError
 
@@ -40,8 +41,32 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of every subcommand."""
+VERB_GROUPS = {
+    "graph": ("run", "node"),
+    "data": ("import", "compare", "info"),
+    "replay": ("replay",),
+    "control": ("tune", "step-metrics", "thumb-rules", "bode", "natural-frequency",
+                "volume-orifice", "sensitivity", "fit"),
+    "valves": ("identify-relief", "valve-params"),
+    "hil": ("hil",),
+}
+"""The verbs each module of ``hydrobench.cli`` registers, in the order of ``--help``: a
+verb's run imports only its own module (test_cli_startup checks the table)."""
+
+
+def _groups_for(argv: Sequence[str] | None) -> list[str]:
+    """The command groups to register: the verb's own, or all of them (``--help``)."""
+    words = [a for a in (sys.argv[1:] if argv is None else argv) if not a.startswith("-")]
+    if words and words[0] == "simulate":
+        return []
+    for group, verbs in VERB_GROUPS.items():
+        if words and words[0] in verbs:
+            return [group]
+    return list(VERB_GROUPS)
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The argument parser of ``argv``'s subcommand (of every one without a verb)."""
     parser = argparse.ArgumentParser(prog="hydrobench",
                                      description="Emulated fluid-power test bench.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -59,27 +84,14 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--input-supply", action="store_true",
                      help="also impose the measurement's supply pressure")
     sim.set_defaults(func=cmd_simulate)
-    for register in _extensions():
-        register(sub)
+    for group in _groups_for(argv):
+        import_module(f"hydrobench.cli.{group}").register(sub)
     return parser
-
-
-def _extensions():  # noqa: ANN202
-    """``register(subparsers)`` functions of the command groups kept in their own modules."""
-    from hydrobench.cli import control as cli_control
-    from hydrobench.cli import data as cli_data
-    from hydrobench.cli import graph as cli_graph
-    from hydrobench.cli import hil as cli_hil
-    from hydrobench.cli import replay as cli_replay
-    from hydrobench.cli import valves as cli_valves
-
-    return [cli_graph.register, cli_data.register, cli_replay.register, cli_control.register,
-            cli_valves.register, cli_hil.register]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hydrobench`` command."""
-    parser = build_parser()
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))

@@ -18,7 +18,6 @@ import json
 import math
 from pathlib import Path
 
-from hydrobench.config.units import format_quantity, to_si
 from hydrobench.model.errors import HydrobenchError
 
 
@@ -59,6 +58,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def parse_point(text: str) -> tuple[float, float]:
     """(p1 in Pa, Q1 in m^3/s) from 'PRESSURE,FLOW', e.g. '90bar,10l/min'."""
+    from hydrobench.config.units import to_si
+
     parts = text.split(",")
     if len(parts) != 2 or not all(part.strip() for part in parts):
         raise ValveCommandError(f"--point '{text}': expected PRESSURE,FLOW, e.g. 90bar,10l/min")
@@ -69,6 +70,7 @@ def parse_point(text: str) -> tuple[float, float]:
 
 def cmd_identify_relief(args: argparse.Namespace) -> int:
     """``hydrobench identify-relief``: print C1 and C2 (and a check of the fit)."""
+    from hydrobench.config.units import format_quantity, to_si
     from hydrobench.model.components import semi_empirical as se
 
     points = [parse_point(text) for text in args.point]
@@ -107,6 +109,7 @@ def _identify_cdyna(args: argparse.Namespace, pref: float, c1: float,
 
     from hydrobench.circuits import semi_empirical_relief as ser
     from hydrobench.circuits.base import input_table
+    from hydrobench.config.units import to_si
     from hydrobench.model.components import semi_empirical as se
 
     if not args.flow_after:

@@ -1,0 +1,52 @@
+"""The command line imports only what a verb uses: its own group's module, and nothing
+heavy for ``--help``."""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+from importlib import import_module
+
+import pytest
+
+from hydrobench.cli.main import VERB_GROUPS
+
+
+@pytest.mark.parametrize('group', sorted(VERB_GROUPS))
+def test_verb_table_matches_what_each_group_registers(group: str) -> None:
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers()
+    import_module(f'hydrobench.cli.{group}').register(sub)
+    assert tuple(sub.choices) == VERB_GROUPS[group]
+
+
+def _loaded_after(code: str) -> set[str]:
+    probe = (f'import sys\n{code}\n'
+             'print(" ".join(sorted(m for m in sys.modules)))')
+    out = subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True,
+                         check=True).stdout
+    return set(out.split())
+
+
+def test_help_lists_every_verb_without_heavy_imports() -> None:
+    done = subprocess.run([sys.executable, '-m', 'hydrobench', '--help'], capture_output=True,
+                          text=True, check=True)
+    for verbs in VERB_GROUPS.values():
+        for verb in verbs:
+            assert verb in done.stdout
+    loaded = _loaded_after('from hydrobench.cli.main import build_parser; build_parser([])')
+    for heavy in ('numpy', 'scipy', 'numba', 'yaml', 'rclpy', 'matplotlib', 'rosbags'):
+        assert heavy not in loaded
+
+
+def test_a_verb_imports_only_its_group() -> None:
+    loaded = _loaded_after("from hydrobench.cli.main import build_parser\n"
+                           "build_parser(['info', 'some.bag'])")
+    groups = {m.removeprefix('hydrobench.cli.') for m in loaded
+              if m.startswith('hydrobench.cli.')}
+    assert groups <= {'main', 'data', 'output'}
+    assert 'data' in groups
+    loaded = _loaded_after("from hydrobench.cli.main import build_parser\n"
+                           "build_parser(['simulate', 'x.yaml', '-o', 'b'])")
+    assert not {m for m in loaded if m.startswith('hydrobench.cli.') and m != 'hydrobench.cli.main'}
