@@ -42,6 +42,24 @@ class Workers:
         return "serial" if self.jobs == 1 else f"{self.jobs} processes"
 
 
+_FUNCTION: Callable[[Any], Any] | None = None
+"""The study's function in a pool worker, sent once when the worker starts."""
+
+
+def _install(function: Callable[[Any], Any]) -> None:
+    global _FUNCTION
+    _FUNCTION = function
+
+
+def _call_installed(item: Any) -> Any:
+    assert _FUNCTION is not None
+    return _FUNCTION(item)
+
+
+def _apply(function: Callable[[Any], Any], item: Any) -> Any:
+    return function(item)
+
+
 def _pool_context() -> multiprocessing.context.BaseContext:
     """Fork where the platform has it (workers inherit the compiled kernels), else spawn."""
     methods = multiprocessing.get_all_start_methods()
@@ -65,9 +83,9 @@ def evaluate_many(function: Callable[[Any], Any], items: Sequence[Any],
                 progress(i + 1, total)
         return results
     results: list[Any] = [None] * total
-    with ProcessPoolExecutor(max_workers=min(workers.jobs, total),
-                             mp_context=_pool_context()) as pool:
-        pending = {pool.submit(function, item): i for i, item in enumerate(items)}
+    with ProcessPoolExecutor(max_workers=min(workers.jobs, total), mp_context=_pool_context(),
+                             initializer=_install, initargs=(function,)) as pool:
+        pending = {pool.submit(_call_installed, item): i for i, item in enumerate(items)}
         done = 0
         while pending:
             finished, _ = wait(pending, return_when=FIRST_COMPLETED)
@@ -91,7 +109,8 @@ def _on_dask(function: Callable[[Any], Any], items: Sequence[Any], address: str,
     except (OSError, TimeoutError) as exc:
         raise AnalysisError(f"--dask {address}: cannot reach the scheduler ({exc})") from exc
     try:
-        futures = client.map(function, list(items), pure=False)
+        shared = client.scatter(function, broadcast=True)
+        futures = client.map(_apply, [shared] * len(items), list(items), pure=False)
         index = {future.key: i for i, future in enumerate(futures)}
         results: list[Any] = [None] * len(futures)
         for done, future in enumerate(as_completed(futures), start=1):
