@@ -18,3 +18,4 @@ stimulus:
   kind: steps
   initial: 0 V
   steps: [[2.5 s, 10 V], [4.0 s, 0 V]]
+plot: [supply, flows, position, command]   # simulate --plot: the accumulator charging and then feeding the stroke

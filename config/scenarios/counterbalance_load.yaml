@@ -16,3 +16,4 @@ stimulus:
   kind: steps
   initial: 0 V
   steps: [[1.0 s, -1.5 V], [2.0 s, 0 V]]
+plot: [pressures, position, velocity, command]   # simulate --plot: the load held, lowered, held

@@ -15,3 +15,4 @@ stimulus:
   kind: steps
   initial: 0 V
   steps: [[0.5 s, 4 V], [1.2 s, 0 V]]
+plot: [supply, flows, command]             # simulate --plot: the supply pressure's response

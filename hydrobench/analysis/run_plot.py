@@ -1,11 +1,20 @@
-"""Plots of bench runs (matplotlib, no display needed).
+"""Plots of bench runs (matplotlib, no display needed), the panels a scenario is about.
 
-Pressures are shown in bar gauge and positions in mm, as the course's figures.
+Pressures are shown in bar gauge, positions in mm, speeds in mm/s or rpm and flows in
+l/min, as the course's figures. A figure is a column of panels (PANELS): time series
+share their time axis; ``flow_curve`` (the valve's flows against the command U, as the
+slides plot the valve benchmark) and ``stribeck`` (friction force against velocity) have
+their own x axis. A scenario names its panels with ``plot:``; otherwise its circuit
+chooses (DEFAULT_PANELS).
 """
 
 from __future__ import annotations
 
+import math
 import os
+import textwrap
+from collections.abc import Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -13,7 +22,200 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+    from hydrobench.config.scenario import Scenario
+    from hydrobench.simulation.offline import Recording
+
 BAR = 1e5
+LPM = 60_000.0          # l/min per m^3/s
+RPM = 60.0 / (2.0 * math.pi)
+TITLE_WIDTH = 72        # characters per title line on the 8-inch figure
+
+DEFAULT_PANELS = {
+    "open_loop": ("pressures", "position", "command"),
+    "motor_open_loop": ("pressures", "position", "command"),
+    "valve_test": ("flow_curve",),
+    "friction_test": ("stribeck",),
+    "position_servo": ("tracking", "error", "command"),
+    "motor_position_servo": ("tracking", "error", "command"),
+    "motor_velocity_servo": ("tracking", "error", "command"),
+}
+"""The panels of each circuit when its scenario names none."""
+
+Columns = Mapping[str, np.ndarray]
+
+
+class _View:
+    """What a panel needs besides the columns: units and the controlled variable."""
+
+    def __init__(self, columns: Columns, p_atm: float, actuator: str, circuit: str) -> None:
+        self.c = columns
+        self.p_atm = p_atm
+        self.motor = actuator == "motor"
+        self.circuit = circuit
+
+    def gauge(self, name: str) -> np.ndarray:
+        return (np.asarray(self.c[name]) - self.p_atm) / BAR
+
+    def position(self) -> tuple[np.ndarray, str]:
+        x = np.asarray(self.c["position"])
+        return (x, "angle (rad)") if self.motor else (x * 1e3, "x (mm)")
+
+    def velocity(self) -> tuple[np.ndarray, str]:
+        v = np.asarray(self.c["velocity"])
+        return (v * RPM, "speed (rpm)") if self.motor else (v * 1e3, "v (mm/s)")
+
+    def controlled(self) -> tuple[np.ndarray, np.ndarray, str, str]:
+        """(measured, setpoint, name, unit) of the closed loop, in display units."""
+        sp = np.asarray(self.c["setpoint"], dtype=float)
+        if self.circuit == "motor_velocity_servo":
+            return np.asarray(self.c["velocity"]) * RPM, sp * RPM, "speed", "rpm"
+        if self.motor:
+            return np.asarray(self.c["position"]), sp, "angle", "rad"
+        return np.asarray(self.c["position"]) * 1e3, sp * 1e3, "x", "mm"
+
+
+def _pressures(ax: Axes, t: np.ndarray, w: _View) -> None:
+    ax.plot(t, w.gauge("p_a"), label="p_A")
+    ax.plot(t, w.gauge("p_b"), label="p_B")
+    ax.set_ylabel("pressure (bar gauge)")
+    ax.legend(loc="best")
+
+
+def _supply(ax: Axes, t: np.ndarray, w: _View) -> None:
+    ax.plot(t, w.gauge("p_supply"), color="tab:purple", label="p_S")
+    ax.set_ylabel("p_S (bar gauge)")
+
+
+def _position(ax: Axes, t: np.ndarray, w: _View) -> None:
+    y, label = w.position()
+    ax.plot(t, y, color="tab:green", label=label.split(" ")[0])
+    ax.set_ylabel(label)
+
+
+def _velocity(ax: Axes, t: np.ndarray, w: _View) -> None:
+    y, label = w.velocity()
+    ax.plot(t, y, color="tab:olive", label=label.split(" ")[0])
+    ax.set_ylabel(label)
+
+
+def _command(ax: Axes, t: np.ndarray, w: _View) -> None:
+    ax.step(t, w.c["command"], where="post", color="tab:red", label="command")
+    ax.set_ylabel("command (V)")
+
+
+def _spool(ax: Axes, t: np.ndarray, w: _View) -> None:
+    ax.step(t, w.c["command"], where="post", color="tab:red", alpha=0.5, label="command")
+    ax.plot(t, w.c["spool"], color="tab:brown", label="spool")
+    ax.set_ylabel("command, spool (V)")
+    ax.legend(loc="best")
+
+
+FLOWS = (("q_a", "q_A"), ("q_b", "q_B"), ("q_supply", "q_P"), ("q_tank", "q_T"))
+
+
+def _flows(ax: Axes, t: np.ndarray, w: _View) -> None:
+    for name, label in FLOWS:
+        ax.plot(t, np.asarray(w.c[name]) * LPM, label=label)
+    ax.set_ylabel("flow (l/min)")
+    ax.legend(loc="best")
+
+
+def _flow_curve(ax: Axes, t: np.ndarray, w: _View) -> None:
+    for name, label in FLOWS:
+        ax.plot(w.c["command"], np.asarray(w.c[name]) * LPM, label=label)
+    ax.set_xlabel("U (V)")
+    ax.set_ylabel("flow (l/min)")
+    ax.legend(loc="best")
+
+
+def _stribeck(ax: Axes, t: np.ndarray, w: _View) -> None:
+    y, label = w.velocity()
+    ax.plot(y, w.c["friction"], color="tab:blue", label="friction")
+    ax.set_xlabel(label)
+    ax.set_ylabel("friction force (N m)" if w.motor else "friction force (N)")
+
+
+def _tracking(ax: Axes, t: np.ndarray, w: _View) -> None:
+    y, sp, name, unit = w.controlled()
+    ax.step(t, sp, where="post", color="k", linestyle="--", label="setpoint")
+    ax.plot(t, y, color="tab:green", label=name)
+    ax.set_ylabel(f"{name} ({unit})")
+    ax.legend(loc="best")
+
+
+def _error(ax: Axes, t: np.ndarray, w: _View) -> None:
+    y, sp, name, unit = w.controlled()
+    ax.plot(t, sp - y, color="tab:orange", label="error")
+    ax.axhline(0.0, color="k", linewidth=0.6)
+    ax.set_ylabel(f"error ({unit})")
+
+
+PANELS: dict[str, Callable[[Any, np.ndarray, _View], None]] = {
+    "pressures": _pressures, "supply": _supply, "position": _position,
+    "velocity": _velocity, "command": _command, "spool": _spool, "flows": _flows,
+    "flow_curve": _flow_curve, "stribeck": _stribeck, "tracking": _tracking,
+    "error": _error,
+}
+"""Panel name -> drawing function; the names are config.scenario.PLOT_PANELS."""
+OWN_X = ("flow_curve", "stribeck")
+"""Panels with their own x axis; the others are time series sharing one."""
+
+
+def figure(columns: Columns, panels: Sequence[str], *, p_atm: float = 101325.0,
+           title: str = "", actuator: str = "cylinder", circuit: str = "open_loop") -> Figure:
+    """A figure of ``panels`` (top to bottom) from a run's SI columns (Sample field names,
+    plus 'setpoint' for the servo panels); the caller closes it."""
+    unknown = [p for p in panels if p not in PANELS]
+    if unknown:
+        raise ValueError(f"unknown plot panels {unknown} (known: {', '.join(PANELS)})")
+    rows = len(panels)
+    fig, axes = plt.subplots(rows, 1, figsize=(8, 2.4 * rows + 0.6), squeeze=False)
+    axes = list(axes[:, 0])
+    view = _View(columns, p_atm, actuator, circuit)
+    t = np.asarray(columns["time"])
+    timed = [ax for ax, name in zip(axes, panels, strict=True) if name not in OWN_X]
+    for ax, name in zip(axes, panels, strict=True):
+        PANELS[name](ax, t, view)
+        ax.grid(True, alpha=0.3)
+        if name not in OWN_X and ax is not timed[0]:
+            ax.sharex(timed[0])
+    for ax in timed[:-1]:
+        ax.tick_params(labelbottom=False)
+    if timed:
+        timed[-1].set_xlabel("time (s)")
+    if title:
+        axes[0].set_title(textwrap.fill(title, TITLE_WIDTH))
+    fig.tight_layout()
+    return fig
+
+
+def scenario_panels(scenario: Scenario) -> tuple[str, ...]:
+    """The panels of ``scenario``'s plot: its ``plot:`` key, else its circuit's default."""
+    return scenario.plot or DEFAULT_PANELS.get(scenario.circuit, DEFAULT_PANELS["open_loop"])
+
+
+def scenario_figure(scenario: Scenario, recording: Recording) -> Figure:
+    """The figure of a run of ``scenario`` (see :func:`figure`)."""
+    columns = {name: recording[name] for name in recording.columns}
+    title = f"{scenario.name}: {scenario.description}".strip(": ")
+    return figure(columns, scenario_panels(scenario), title=title,
+                  p_atm=scenario.bench["fluid"]["atmospheric_pressure"],
+                  actuator=scenario.actuator, circuit=scenario.circuit)
+
+
+def plot_recording(scenario: Scenario, recording: Recording,
+                   path: str | os.PathLike[str]) -> None:
+    """Write the PNG of a run of ``scenario`` (``simulate --plot``)."""
+    _save(scenario_figure(scenario, recording), path)
+
+
+def _save(fig: Figure, path: str | os.PathLike[str]) -> None:
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def plot_run(time: np.ndarray, p_a: np.ndarray, p_b: np.ndarray, position: np.ndarray,
@@ -23,29 +225,12 @@ def plot_run(time: np.ndarray, p_a: np.ndarray, p_b: np.ndarray, position: np.nd
 
     ``time`` in s, pressures absolute Pa, position in m (rad for a motor), command V.
     """
-    rows = 3 if command is not None else 2
-    fig, axes = plt.subplots(rows, 1, sharex=True, figsize=(8, 2.4 * rows + 0.6))
-    axes[0].plot(time, (p_a - p_atm) / BAR, label="p_A")
-    axes[0].plot(time, (p_b - p_atm) / BAR, label="p_B")
-    axes[0].set_ylabel("pressure (bar gauge)")
-    axes[0].legend(loc="best")
-    if actuator == "cylinder":
-        axes[1].plot(time, position * 1e3, color="tab:green")
-        axes[1].set_ylabel("x (mm)")
-    else:
-        axes[1].plot(time, position, color="tab:green")
-        axes[1].set_ylabel("angle (rad)")
+    columns = {"time": time, "p_a": p_a, "p_b": p_b, "position": position}
+    panels = ["pressures", "position"]
     if command is not None:
-        axes[2].step(time, command, where="post", color="tab:red")
-        axes[2].set_ylabel("command (V)")
-    axes[-1].set_xlabel("time (s)")
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
-    if title:
-        axes[0].set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+        columns["command"] = command
+        panels.append("command")
+    _save(figure(columns, panels, p_atm=p_atm, title=title, actuator=actuator), path)
 
 
 def plot_bag(bag: str | os.PathLike[str], path: str | os.PathLike[str], *, title: str = "",

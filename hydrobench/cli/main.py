@@ -50,10 +50,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         recording = run(scenario, sink=sink, method=args.method,
                         progress=False if args.quiet else None)
     if args.plot:
-        from hydrobench.analysis.run_plot import plot_bag
+        from hydrobench.analysis.run_plot import plot_recording
 
-        plot_bag(out, args.plot, title=f"{scenario.name}: {scenario.description}".strip(": "),
-                 p_atm=scenario.bench["fluid"]["atmospheric_pressure"])
+        plot_recording(scenario, recording, args.plot)
     summary = {
         "scenario": scenario.file, "bag": str(out), "plot": args.plot,
         "duration_s": scenario.duration, "samples": len(recording["time"]),
@@ -74,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim = sub.add_parser("simulate", help="run a scenario offline into an MCAP bag")
     sim.add_argument("scenario", help="scenario YAML file")
     sim.add_argument("-o", "--output", required=True, help="bag directory to write")
-    sim.add_argument("--plot", help="also write a PNG of pA, pB, x and the command")
+    sim.add_argument("--plot", help="also write a PNG of the scenario's panels (its plot: key)")
     sim.add_argument("--method", choices=("fixed", "adaptive"),
                      help="integrator (default: the bench file's solver.method)")
     sim.add_argument("--overwrite", action="store_true", help="replace an existing bag")

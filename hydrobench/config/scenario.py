@@ -15,7 +15,7 @@ from typing import Any
 from hydrobench.config.bench import BENCH
 from hydrobench.config.errors import ConfigError, Issue
 from hydrobench.config.loader import load_layered, load_yaml
-from hydrobench.config.schema import Field, Section, validate
+from hydrobench.config.schema import Field, ListField, Section, validate
 from hydrobench.config.units import UnitError, describe_value, to_si
 from hydrobench.control import stimuli as signals
 from hydrobench.control.pid import ANTI_WINDUP, PIDGains
@@ -32,6 +32,10 @@ CIRCUITS = {
 }
 
 STIMULUS_KINDS = ("steps", "ramp", "sine", "chirp", "square", "table")
+
+PLOT_PANELS = ("pressures", "supply", "position", "velocity", "command", "spool", "flows",
+               "flow_curve", "stribeck", "tracking", "error")
+"""Panels a scenario's ``plot:`` may name (drawn by hydrobench.analysis.run_plot)."""
 
 SCENARIO = Section({
     "description": Field("string", ""),
@@ -59,6 +63,8 @@ SCENARIO = Section({
         "pressure_a": Field("pressure", 50, unit="bar", doc="gauge, held"),
         "pressure_b": Field("pressure", 50, unit="bar", doc="gauge, held"),
     }),
+    "plot": ListField("string", min_len=1, doc="panels of `simulate --plot`, top to bottom "
+                      "(PLOT_PANELS); default by circuit"),
     "stimulus": Field("string", doc="placeholder: validated by parse_stimulus"),
     "bench_overrides": Field("string", doc="placeholder: merged into the bench"),
 })
@@ -79,6 +85,7 @@ class Scenario:
     controller: PIDGains | None
     valve_test: dict[str, float]
     description: str = ""
+    plot: tuple[str, ...] | None = None
 
     @property
     def actuator(self) -> str:
@@ -215,6 +222,10 @@ def load_scenario(path: str | os.PathLike[str]) -> Scenario:
     top = validate(raw, SCENARIO, file)
     if top["output_rate"] > top["rate"]:
         raise ConfigError(file, "output_rate", "must not exceed rate")
+    for i, panel in enumerate(top["plot"] or ()):
+        if panel not in PLOT_PANELS:
+            raise ConfigError(file, f"plot[{i}]", f"unknown panel {panel!r} (allowed: "
+                              f"{', '.join(PLOT_PANELS)})")
     actuator, closed, kind, unit = CIRCUITS[top["circuit"]]
     bench_file = str(Path(file).parent / top["bench"])
     layer = dict(overrides)
@@ -237,4 +248,4 @@ def load_scenario(path: str | os.PathLike[str]) -> Scenario:
         name=Path(file).stem, file=file, bench=bench, circuit=top["circuit"],
         duration=top["duration"], rate=top["rate"], output_rate=top["output_rate"],
         stimulus=stimulus, controller=gains, valve_test=top["valve_test"],
-        description=top["description"])
+        description=top["description"], plot=tuple(top["plot"]) if top["plot"] else None)
