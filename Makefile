@@ -17,19 +17,31 @@ endif
 
 venv: $(STAMP)
 
+# One progress line per step; the commands' own output (pip's) goes to $(LOG), whose tail
+# and path are printed when a step fails. $(call step,WHAT,COMMAND): COMMAND without commas.
+LOG := $(VENV)/install.log
+step = start=$$(date +%s); printf '%s ... ' "$(1)"; \
+	if ( $(2) ) >>$(LOG) 2>&1; then echo "ok ($$(( $$(date +%s) - start )) s)"; \
+	else echo FAILED; echo "--- last lines of $(LOG):"; tail -n 25 $(LOG); \
+	echo "--- the full log is $(LOG)"; exit 1; fi
+
 $(STAMP): requirements.txt requirements-dev.txt setup.py
-	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --upgrade pip
-	$(BIN)/python -m pip install -r requirements-dev.txt
-	$(BIN)/python -m pip install -e .
-	touch $@
+	@mkdir -p $(VENV) && : > $(LOG)
+	@$(call step,creating the virtualenv in $(VENV),$(PYTHON) -m venv $(VENV))
+	@$(call step,installing dependencies (requirements-dev.txt; a few minutes the first time),\
+		$(BIN)/python -m pip install --upgrade pip && \
+		$(BIN)/python -m pip install -r requirements-dev.txt)
+	@$(call step,installing hydrobench (editable),$(BIN)/python -m pip install -e .)
+	@touch $@
 
 demo: $(STAMP)
-	$(BIN)/hydrobench simulate config/scenarios/open_loop_step.yaml \
+	@echo "running open_loop_step (config/scenarios/open_loop_step.yaml) ..."
+	@$(BIN)/hydrobench simulate config/scenarios/open_loop_step.yaml \
 		-o bags/open_loop_step --plot bags/open_loop_step.png --overwrite
 
 test: $(STAMP)
-	ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=$(ROS_DOMAIN_ID) \
+	@echo "running the tests (pytest -q test) ..."
+	@ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=$(ROS_DOMAIN_ID) \
 		$(BIN)/python -m pytest -q test
 
 lint: $(STAMP)
