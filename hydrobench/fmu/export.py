@@ -15,7 +15,9 @@ import shutil
 import tempfile
 from pathlib import Path
 
+from hydrobench.config.bench import BENCH
 from hydrobench.config.scenario import Scenario
+from hydrobench.config.units import si_unit
 from hydrobench.model import layout as L
 from hydrobench.model.errors import HydrobenchError
 from hydrobench.simulation.offline import make_plant
@@ -40,6 +42,20 @@ def _requirements() -> str:
             if name in RUNTIME_PACKAGES:
                 pinned[name] = line.strip()
     return "\n".join(pinned.get(name, name) for name in RUNTIME_PACKAGES) + "\n"
+
+
+def describe_parameters(names: list[str]) -> dict[str, str]:
+    """FMU descriptions of bench keys: the schema's doc and the SI unit."""
+    found = {}
+    for name in names:
+        field = BENCH.entry(name)
+        try:
+            unit = si_unit(field.kind)
+        except (KeyError, ValueError):
+            unit = ""
+        text = field.doc or name.rsplit(".", 1)[-1].replace("_", " ")
+        found[name] = f"{text} [{unit}]" if unit and unit != "1" else text
+    return found
 
 
 def _copy_sources(dest: Path) -> None:
@@ -68,9 +84,12 @@ def export_fmu(scenario: Scenario, output: str | os.PathLike[str]) -> Path:
     held = None
     if plant.params[L.DRIVE] == L.DRIVE_PORTS_HELD:
         held = [scenario.valve_test["pressure_a"], scenario.valve_test["pressure_b"]]
+    from hydrobench.fmu.slave import parameter_names
+
     spec = {"scenario": scenario.name, "bench": scenario.bench, "tick": 1.0 / scenario.rate,
             "stop_time": scenario.duration, "drive": int(plant.params[L.DRIVE]),
-            "held_pressures": held}
+            "held_pressures": held,
+            "descriptions": describe_parameters(parameter_names(scenario.bench))}
     out = Path(output)
     if out.suffix != ".fmu":
         raise FmuError(f"{out}: the FMU's file name must end in .fmu")

@@ -81,11 +81,12 @@ class HydroBench(Fmi2Slave):
                                        description="the supply is an ideal source following "
                                                    "the supply_pressure input"))
         self.parameters = parameter_names(self.bench)
+        texts = spec.get("descriptions", {})
         for name in self.parameters:
             self.register_variable(Real(
                 name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
                 getter=_getter(self.bench, name), setter=_setter(self.bench, name),
-                description="bench key, SI"), nested=False)
+                description=texts.get(name, "bench key, SI")), nested=False)
 
         self.plant: Plant | None = None
         self.t0 = 0.0
