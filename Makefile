@@ -35,7 +35,7 @@ $(STAMP): requirements.txt requirements-dev.txt setup.py
 	@touch $@
 
 demo: $(STAMP)
-	@echo "running open_loop_step (config/scenarios/open_loop_step.yaml) ..."
+	@echo "running open_loop_step (config/scenarios/open_loop_step.yaml; the first run compiles the model, about a minute) ..."
 	@$(BIN)/hydrobench simulate config/scenarios/open_loop_step.yaml \
 		-o bags/open_loop_step --plot bags/open_loop_step.png --overwrite
 
