@@ -25,10 +25,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                    progress=False if args.quiet else None)
     scenario = run.scenario
     if args.plot:
-        from hydrobench.analysis.run_plot import plot_bag
+        from hydrobench.analysis.run_plot import plot_recording
 
-        plot_bag(run.bag, args.plot, title=f"{scenario.name}: {scenario.description}".strip(": "),
-                 p_atm=run.p_atm)
+        plot_recording(scenario, run.recording, args.plot)
     summary = {
         "scenario": scenario.file, "bag": str(run.bag), "plot": args.plot,
         "duration_s": scenario.duration, "samples": len(run.time),
@@ -49,6 +48,7 @@ VERB_GROUPS = {
                 "volume-orifice", "sensitivity", "fit"),
     "valves": ("identify-relief", "valve-params"),
     "hil": ("hil",),
+    "fmu": ("export-fmu",),
 }
 """The verbs each module of ``hydrobench.cli`` registers, in the order of ``--help``: a
 verb's run imports only its own module (test_cli_startup checks the table)."""
@@ -73,7 +73,7 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     sim = sub.add_parser("simulate", help="run a scenario offline into an MCAP bag")
     sim.add_argument("scenario", help="scenario YAML file")
     sim.add_argument("-o", "--output", required=True, help="bag directory to write")
-    sim.add_argument("--plot", help="also write a PNG of pA, pB, x and the command")
+    sim.add_argument("--plot", help="also write a PNG of the scenario's panels (its plot: key)")
     sim.add_argument("--method", choices=("fixed", "adaptive"),
                      help="integrator (default: the bench file's solver.method)")
     sim.add_argument("--overwrite", action="store_true", help="replace an existing bag")
