@@ -13,23 +13,38 @@ ifeq ($(origin ROS_DOMAIN_ID),undefined)
 ROS_DOMAIN_ID := $(shell echo $$(( $$$$ % 80 + 20 )))
 endif
 
-.PHONY: venv demo test lint bench figures clean
+.PHONY: venv demo test lint bench figures architecture bag-identity clean
 
 venv: $(STAMP)
 
+# hydrobench is installed editable in setuptools' compat mode: a .pth path entry, where the
+# default mode's import hook costs every `hydrobench` command tens of milliseconds at start.
+# One progress line per step; the commands' own output (pip's) goes to $(LOG), whose tail
+# and path are printed when a step fails. $(call step,WHAT,COMMAND): COMMAND without commas.
+LOG := $(VENV)/install.log
+step = start=$$(date +%s); printf '%s ... ' "$(1)"; \
+	if ( $(2) ) >>$(LOG) 2>&1; then echo "ok ($$(( $$(date +%s) - start )) s)"; \
+	else echo FAILED; echo "--- last lines of $(LOG):"; tail -n 25 $(LOG); \
+	echo "--- the full log is $(LOG)"; exit 1; fi
+
 $(STAMP): requirements.txt requirements-dev.txt setup.py
-	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --upgrade pip
-	$(BIN)/python -m pip install -r requirements-dev.txt
-	$(BIN)/python -m pip install -e .
-	touch $@
+	@mkdir -p $(VENV) && : > $(LOG)
+	@$(call step,creating the virtualenv in $(VENV),$(PYTHON) -m venv $(VENV))
+	@$(call step,installing dependencies (requirements-dev.txt; a few minutes the first time),\
+		$(BIN)/python -m pip install --upgrade pip && \
+		$(BIN)/python -m pip install -r requirements-dev.txt)
+	@$(call step,installing hydrobench (editable),\
+		$(BIN)/python -m pip install -e . --config-settings editable_mode=compat)
+	@touch $@
 
 demo: $(STAMP)
-	$(BIN)/hydrobench simulate config/scenarios/open_loop_step.yaml \
+	@echo "running open_loop_step (config/scenarios/open_loop_step.yaml; the first run compiles the model, about a minute) ..."
+	@$(BIN)/hydrobench simulate config/scenarios/open_loop_step.yaml \
 		-o bags/open_loop_step --plot bags/open_loop_step.png --overwrite
 
 test: $(STAMP)
-	ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=$(ROS_DOMAIN_ID) \
+	@echo "running the tests (pytest -q test) ..."
+	@ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=$(ROS_DOMAIN_ID) \
 		$(BIN)/python -m pytest -q test
 
 lint: $(STAMP)
@@ -37,6 +52,15 @@ lint: $(STAMP)
 
 figures: $(STAMP)
 	$(BIN)/python -m hydrobench.circuits.figures -o docs/figures
+
+# The dependency graph in docs/architecture.md, drawn from the code.
+architecture: $(STAMP)
+	$(BIN)/python tools/dependency_graph.py --write
+
+# open_loop_step's bag from BASE (a commit) and from the work tree: the same bytes?
+BASE ?= HEAD
+bag-identity: $(STAMP)
+	$(BIN)/python tools/bag_identity.py $(BASE)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py
