@@ -1,7 +1,8 @@
 """Benchmark of bag writing: the bulk writer against the per-message one, in one process.
 
-In this process, the same plant samples (default 120 s at 1 kHz: 11 messages a tick,
-Float64, FluidPressure and JointState) are written three ways, each into a fresh bag:
+In this process (CPU time, which the load of a shared machine disturbs less than wall time),
+the same plant samples (default 120 s at 1 kHz: 11 messages a tick, Float64, FluidPressure
+and JointState) are written three ways, each into a fresh bag:
 
 * baseline: ``write_sample`` once a tick (the per-message writer, struct-packed records),
 * reference: the mcap library's ``Writer.add_message`` fed the very same CDR payloads,
@@ -9,12 +10,17 @@ Float64, FluidPressure and JointState) are written three ways, each into a fresh
 * candidate: ``io.samples.write_samples`` (numpy-serialised blocks, ``BagWriter.write_block``).
 
 The two bags of the baseline and the candidate are compared byte for byte. Then, each in a
-fresh interpreter (wall time and peak RSS of that process, from ``os.wait4``):
-``hydrobench simulate`` of open_loop_step, of a 120 s and a 10-min open-loop square wave at
-1 kHz output, and the 120 s run once more through the per-message sink as its baseline.
+fresh interpreter (wall time, CPU time and peak RSS of that process, from ``os.wait4``):
+
+* ``hydrobench simulate`` of open_loop_step, of a 120 s and a 10-min open-loop square wave
+  at 1 kHz output, and the 120 s run once more through the per-message sink (baseline);
+* ``hydrobench import`` of the bench_data CSV (10 min, 7 signals, 1 kHz) and the same import
+  writing the messages one by one (baseline); ``hydrobench compare`` of the bag and the CSV.
+
+On a shared machine wall times swing with the load; CPU times much less.
 
 Run: PYTHONPATH=. python benchmarks/bench_io.py [--seconds 120] [--long-minutes 10]
-     [--no-process] [--json out.json]
+     [--csv-minutes 10] [--no-process] [--json out.json]
 """
 
 from __future__ import annotations
@@ -40,6 +46,29 @@ duration: {seconds:g} s
 rate: 1000 Hz
 output_rate: 1000 Hz
 stimulus: {{kind: square, amplitude: 2 V, frequency: 0.5 Hz}}
+"""
+PER_MESSAGE_IMPORT = """\
+import sys
+import numpy as np
+from hydrobench.io import BagWriter
+from hydrobench.io.bag_export import run_columns
+from hydrobench.io.measurements import read_measurement
+run = read_measurement(sys.argv[1], sys.argv[2])
+cols = run_columns(run)
+custom = {'hydrobench.import.source': sys.argv[1], 'hydrobench.import.mapping': sys.argv[2]}
+with BagWriter(sys.argv[3], custom_data=custom) as bag:
+    t = np.concatenate([c.t_ns for c in cols])
+    which = np.concatenate([np.full(len(c.t_ns), k) for k, c in enumerate(cols)])
+    index = np.concatenate([np.arange(len(c.t_ns)) for c in cols])
+    for t_ns, k, i in zip(*(a[np.lexsort((which, t))].tolist() for a in (t, which, index))):
+        c = cols[k]
+        if c.msgtype == 'sensor_msgs/msg/JointState':
+            bag.write_joint_state(c.topic, t_ns, c.names, *(
+                [] if v is None else [float(v[i])] for v in c.values))
+        elif c.msgtype == 'sensor_msgs/msg/FluidPressure':
+            bag.write_fluid_pressure(c.topic, t_ns, float(c.values[0][i]))
+        else:
+            bag.write_float64(c.topic, t_ns, float(c.values[0][i]))
 """
 PER_MESSAGE_SINK = """\
 import sys
@@ -75,11 +104,11 @@ def per_message(path: Path, t_ns: np.ndarray, cols: dict[str, np.ndarray]) -> in
     zero = dict.fromkeys(Sample.__dataclass_fields__, 0.0)
     rows = [Sample(**{**zero, **dict(zip(SINK_FIELDS, r, strict=True))})
             for r in np.column_stack([cols[n] for n in SINK_FIELDS]).tolist()]
-    start = time.perf_counter()
+    start = time.process_time()
     with BagWriter(path) as writer:
         for t, sample in zip(t_ns.tolist(), rows, strict=True):
             write_sample(writer, t, sample, 'cylinder')
-    return time.perf_counter() - start
+    return time.process_time() - start
 
 
 def bulk(path: Path, t_ns: np.ndarray, cols: dict[str, np.ndarray]) -> float:
@@ -87,13 +116,13 @@ def bulk(path: Path, t_ns: np.ndarray, cols: dict[str, np.ndarray]) -> float:
     from hydrobench.io import BagWriter
     from hydrobench.io.samples import write_samples
 
-    start = time.perf_counter()
+    start = time.process_time()
     with BagWriter(path) as writer:
         for lo in range(0, len(t_ns), 1 << 14):
             part = slice(lo, lo + (1 << 14))
             write_samples(writer, t_ns[part], {k: v[part] for k, v in cols.items()},
                           'cylinder')
-    return time.perf_counter() - start
+    return time.process_time() - start
 
 
 def mcap_library(path: Path, bag: Path) -> tuple[float, int]:
@@ -107,7 +136,7 @@ def mcap_library(path: Path, bag: Path) -> tuple[float, int]:
         assert summary is not None
         messages = [(m.channel_id, m.log_time, m.data)
                     for _, _, m in reader.iter_messages(log_time_order=False)]
-    start = time.perf_counter()
+    start = time.process_time()
     with path.open('wb') as out:
         writer = Writer(out, chunk_size=1 << 20, compression='none')
         writer.start(profile='ros2', library='bench')
@@ -121,7 +150,7 @@ def mcap_library(path: Path, bag: Path) -> tuple[float, int]:
         for cid, t, data in messages:
             add(cid, t, data, t)
         writer.finish()
-    return time.perf_counter() - start, len(messages)
+    return time.process_time() - start, len(messages)
 
 
 def in_process(seconds: float) -> dict[str, object]:
@@ -144,8 +173,8 @@ def in_process(seconds: float) -> dict[str, object]:
             'bulk_rate': count / bulk_s}
 
 
-def _child(argv: list[str]) -> tuple[float, float]:
-    """Wall time (s) and peak RSS (MiB) of one fresh process."""
+def _child(argv: list[str]) -> dict[str, float]:
+    """Wall time (s), CPU time (s) and peak RSS (MiB) of one fresh process."""
     env = {**os.environ, 'PYTHONPATH': os.pathsep.join(
         [str(REPO), os.environ.get('PYTHONPATH', '')])}
     start = time.perf_counter()
@@ -154,7 +183,8 @@ def _child(argv: list[str]) -> tuple[float, float]:
     wall = time.perf_counter() - start
     if os.waitstatus_to_exitcode(status) != 0:
         raise SystemExit(f'{argv} failed: {proc.stderr.read().decode() if proc.stderr else ""}')
-    return wall, usage.ru_maxrss / 1024
+    return {'wall_s': wall, 'cpu_s': usage.ru_utime + usage.ru_stime,
+            'peak_rss_mib': usage.ru_maxrss / 1024}
 
 
 def whole_process(seconds: float, minutes: float) -> dict[str, dict[str, float]]:
@@ -170,15 +200,85 @@ def whole_process(seconds: float, minutes: float) -> dict[str, dict[str, float]]
             path.write_text(SQUARE.format(seconds=dur, bench=REPO / 'config' / 'bench.yaml'))
             runs.append((label, path))
         for k, (label, path) in enumerate(runs):
-            wall, rss = _child([*cli, 'simulate', str(path), '-o', str(folder / f'b{k}'),
-                                '--quiet'])
-            out[label] = {'wall_s': wall, 'peak_rss_mib': rss}
+            out[label] = _child([*cli, 'simulate', str(path), '-o', str(folder / f'b{k}'),
+                                 '--quiet'])
         script = folder / 'per_message.py'
         script.write_text(PER_MESSAGE_SINK)
-        wall, rss = _child([sys.executable, str(script), str(runs[1][1]), str(folder / 'old')])
-        out[f'square wave {seconds:g} s, per-message sink (baseline)'] = {
-            'wall_s': wall, 'peak_rss_mib': rss}
+        out[f'square wave {seconds:g} s, per-message sink (baseline)'] = _child(
+            [sys.executable, str(script), str(runs[1][1]), str(folder / 'old')])
     return out
+
+
+def data_tools(minutes: float) -> dict[str, dict[str, float]]:
+    """``hydrobench import`` and ``compare`` of the bench_data CSV, each in its own process."""
+    sys.path.insert(0, str(REPO / 'benchmarks'))
+    import bench_data
+
+    cli = [sys.executable, '-m', 'hydrobench']
+    out: dict[str, dict[str, float]] = {}
+    with tempfile.TemporaryDirectory(prefix='bench_io_') as tmp:
+        folder = Path(tmp)
+        bench_data.write_inputs(folder, minutes, 1000.0)
+        csv, mapping = str(folder / 'recording.csv'), str(folder / 'recording.yaml')
+        new, old = folder / 'new' / 'bag', folder / 'old' / 'bag'
+        old.parent.mkdir()
+        out['import'] = _child([*cli, 'import', csv, '--map', mapping, '-o', str(new)])
+        script = folder / 'per_message.py'
+        script.write_text(PER_MESSAGE_IMPORT)
+        out['import, per-message writer (baseline)'] = _child(
+            [sys.executable, str(script), csv, mapping, str(old)])
+        out['bulk and per-message bags identical (1 = yes)'] = {'value': float(all(
+            (new / f).read_bytes() == (old / f).read_bytes()
+            for f in ('bag.mcap', 'metadata.yaml')))}
+        out['compare'] = _child([*cli, 'compare', str(new), csv, '--map-cand', mapping,
+                                 '--json'])
+    return out
+
+
+def _summary(figures: dict[str, object], seconds: float, minutes: float,
+             csv_minutes: float) -> None:
+    """Headline figures for ``make bench``'s table."""
+    sys.path.insert(0, str(REPO / 'benchmarks'))
+    import summary
+
+    w = figures['writers']
+    assert isinstance(w, dict)
+    summary.add('io', 'bulk bag writing', w['bulk_rate'] / 1e6, 'M msg/s',
+                baseline=f'per-message {w["per_message_rate"] / 1e6:.2f} M msg/s',
+                ratio=w['per_message_s'] / w['bulk_s'], target='>= 1 M msg/s')
+    sim = figures.get('simulate')
+    if isinstance(sim, dict):
+        base = sim[f'square wave {seconds:g} s, per-message sink (baseline)']
+        for label, target in ((f'square wave {seconds:g} s', '<= 2.4 s'),
+                              (f'square wave {minutes:g} min', '<= 8 s')):
+            r = sim[label]
+            summary.add('io', f'simulate {label}', r['wall_s'], 's',
+                        baseline=f'per-message {base["wall_s"]:.2f} s',
+                        ratio=base['wall_s'] / r['wall_s'] if label != f'square wave '
+                        f'{minutes:g} min' else None, target=target)
+            summary.add('io', f'simulate {label} peak RSS', r['peak_rss_mib'], 'MiB',
+                        baseline=f'per-message {base["peak_rss_mib"]:.0f} MiB',
+                        target='<= 250 MiB (10 min)')
+    data = figures.get('data')
+    if isinstance(data, dict):
+        base = data['import, per-message writer (baseline)']
+        summary.add('io', f'import {csv_minutes:g}-min CSV', data['import']['wall_s'], 's',
+                    baseline=f'per-message {base["wall_s"]:.2f} s',
+                    ratio=base['wall_s'] / data['import']['wall_s'], target='<= 3 s')
+        summary.add('io', f'compare {csv_minutes:g}-min bag vs CSV', data['compare']['wall_s'],
+                    's', target='<= 2 s')
+
+
+def _print_processes(title: str, runs: dict[str, dict[str, float]], base_key: str) -> None:
+    base = runs[base_key]
+    print(f'\n{title} (fresh interpreter each)')
+    print(f'{"run":50s} {"wall s":>7s} {"CPU s":>7s} {"peak RSS MiB":>13s} {"x baseline":>10s}')
+    for label, r in runs.items():
+        if 'wall_s' not in r:
+            print(f'{label:50s} {r["value"]:.0f}')
+            continue
+        print(f'{label:50s} {r["wall_s"]:7.2f} {r["cpu_s"]:7.2f} {r["peak_rss_mib"]:13.0f} '
+              f'{base["cpu_s"] / r["cpu_s"]:10.1f}')
 
 
 def main() -> int:
@@ -186,7 +286,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seconds', type=float, default=120.0, help='recorded seconds')
     parser.add_argument('--long-minutes', type=float, default=10.0)
-    parser.add_argument('--no-process', action='store_true', help='skip the simulate runs')
+    parser.add_argument('--csv-minutes', type=float, default=10.0)
+    parser.add_argument('--no-process', action='store_true',
+                        help='only the in-process writers')
     parser.add_argument('--json', help='write the figures here')
     args = parser.parse_args()
     figures: dict[str, object] = {'writers': in_process(args.seconds)}
@@ -204,13 +306,13 @@ def main() -> int:
     if not args.no_process:
         runs = whole_process(args.seconds, args.long_minutes)
         figures['simulate'] = runs
-        base = runs[f'square wave {args.seconds:g} s, per-message sink (baseline)']
-        print('\nhydrobench simulate, whole process (fresh interpreter each)')
-        print(f'{"run":50s} {"wall s":>7s} {"peak RSS MiB":>13s} {"x baseline":>10s}')
-        for label, r in runs.items():
-            ratio = (f'{base["wall_s"] / r["wall_s"]:10.1f}' if f'{args.seconds:g} s' in label
-                     else f'{"":10s}')
-            print(f'{label:50s} {r["wall_s"]:7.2f} {r["peak_rss_mib"]:13.0f} {ratio}')
+        _print_processes('hydrobench simulate, whole process', runs,
+                         f'square wave {args.seconds:g} s, per-message sink (baseline)')
+        data = data_tools(args.csv_minutes)
+        figures['data'] = data
+        _print_processes(f'import and compare, {args.csv_minutes:g}-min 7-signal CSV', data,
+                         'import, per-message writer (baseline)')
+    _summary(figures, args.seconds, args.long_minutes, args.csv_minutes)
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=2))
     return 0

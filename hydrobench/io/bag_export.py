@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -11,6 +12,9 @@ from hydrobench.io.mapping import SIGNALS
 from hydrobench.io.mcap_scan import JOINT_ARRAYS
 from hydrobench.io.measurement import NS, MeasuredRun, MeasurementError
 from hydrobench.model.errors import HydrobenchError
+
+if TYPE_CHECKING:
+    from hydrobench.io.cdr_records import Column
 
 
 def write_bag(run: MeasuredRun, out: str | os.PathLike[str], *,
@@ -22,6 +26,37 @@ def write_bag(run: MeasuredRun, out: str | os.PathLike[str], *,
     serialised in bulk, ``window`` seconds of the recording at a time (bounds memory).
     """
     from hydrobench.io.bag_writer import BagWriter
+    from hydrobench.io.cdr_records import Column
+
+    columns = run_columns(run)
+    try:
+        bag = BagWriter(out, custom_data=custom_data)
+    except HydrobenchError as err:
+        raise MeasurementError(str(err)) from err
+    count = 0
+    with bag:
+        start = min(int(c.t_ns[0]) for c in columns if len(c.t_ns))
+        end = max(int(c.t_ns[-1]) for c in columns if len(c.t_ns))
+        step = max(1, int(window * NS))
+        cursors = [0] * len(columns)
+        edge = start
+        while edge <= end:
+            edge += step
+            part = []
+            for k, c in enumerate(columns):
+                i0 = cursors[k]
+                i1 = int(np.searchsorted(c.t_ns, edge, side='left')) if edge <= end else len(
+                    c.t_ns)
+                cursors[k] = i1
+                part.append(Column(c.topic, c.msgtype, c.t_ns[i0:i1], tuple(
+                    None if v is None else v[i0:i1] for v in c.values), c.names))
+            count += bag.write_block(part)
+    return count
+
+
+def run_columns(run: MeasuredRun) -> list[Column]:
+    """The messages of ``run`` as bag columns, in the order ``write_bag`` writes ties:
+    each signal by its mapping order, then the JointState groups."""
     from hydrobench.io.cdr_records import Column
     from hydrobench.io.samples import JOINT_NAMES
 
@@ -62,26 +97,4 @@ def write_bag(run: MeasuredRun, out: str | os.PathLike[str], *,
         columns.append(Column.joint_state(joint_topic, t_ns_of[g[0]], [joint_name], *arrays))
     if not columns:
         raise MeasurementError(f'{run.path}: no signals to write')
-    try:
-        bag = BagWriter(out, custom_data=custom_data)
-    except HydrobenchError as err:
-        raise MeasurementError(str(err)) from err
-    count = 0
-    with bag:
-        start = min(int(c.t_ns[0]) for c in columns if len(c.t_ns))
-        end = max(int(c.t_ns[-1]) for c in columns if len(c.t_ns))
-        step = max(1, int(window * NS))
-        cursors = [0] * len(columns)
-        edge = start
-        while edge <= end:
-            edge += step
-            part = []
-            for k, c in enumerate(columns):
-                i0 = cursors[k]
-                i1 = int(np.searchsorted(c.t_ns, edge, side='left')) if edge <= end else len(
-                    c.t_ns)
-                cursors[k] = i1
-                part.append(Column(c.topic, c.msgtype, c.t_ns[i0:i1], tuple(
-                    None if v is None else v[i0:i1] for v in c.values), c.names))
-            count += bag.write_block(part)
-    return count
+    return columns
