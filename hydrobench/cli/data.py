@@ -73,6 +73,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def cmd_import(args: argparse.Namespace) -> int:
     """``hydrobench import``: write the bag, list what was not mapped."""
     from hydrobench.io.measurements import mapping_template, read_measurement, write_bag
+    from hydrobench.io.table import iso_time
 
     if args.print_map:
         fmt = 'auto'
@@ -98,7 +99,8 @@ def cmd_import(args: argparse.Namespace) -> int:
         'signals': {n: {'samples': len(s), 'start_s': float(s.times[0]),
                         'end_s': float(s.times[-1]), 'source': s.source}
                     for n, s in run.signals.items()},
-        'unmapped': run.unmapped, 'notes': run.notes,
+        'unmapped': run.unmapped, 'notes': run.notes, 'skipped': run.skipped,
+        'start_time': iso_time(run.origin_ns) if run.origin_ns else None,
     }
     if args.json:
         print(json.dumps(summary, indent=2))

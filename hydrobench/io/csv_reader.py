@@ -1,14 +1,19 @@
-"""CSV and text exports: dialect (delimiter, decimal mark, comments, header rows) and columns."""
+"""CSV and text exports: dialect (delimiter, decimal mark, comments, header rows) and columns.
+
+Also read as they are: the header block of a TwinCAT Scope export (``hydrobench.io.twincat``),
+columns of datetime text, and trailer lines after the data (``EOF``, summary rows such as
+``Mean;...``, a blank tail), which are skipped and listed in ``Table.skipped``.
+"""
 
 from __future__ import annotations
 
 import codecs
+import io
 import math
 import re
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TextIO
 
 import numpy as np
 
@@ -17,6 +22,8 @@ from hydrobench.io.mapping import Mapping
 from hydrobench.io.mcap_records import MCAP_MAGIC
 from hydrobench.io.measurement import MeasurementError
 from hydrobench.io.table import Table, unit_hint
+from hydrobench.io.timebase import DateTextError, filetime_ns, is_datetime_text, parse_datetimes
+from hydrobench.io.twincat import ScopeHeader, scope_header, unit_cell
 
 _DELIMS = (';', '\t', ',', '|', ' ')
 _COMMENTS = ('#', '%', '//')
@@ -59,7 +66,10 @@ def _number(cell: str, decimal: str) -> float | None:
 
 
 def _numeric_row(cells: list[str], decimal: str) -> bool:
+    """Whether a row holds numbers (or datetime text) and at least one is not empty."""
     values = [_number(c, decimal) for c in cells]
+    values = [math.inf if v is None and is_datetime_text(c) else v
+              for v, c in zip(values, cells, strict=True)]
     return all(v is not None for v in values) and any(not math.isnan(v) for v in values)
 
 
@@ -119,6 +129,8 @@ class _TextLayout:
     data_line: int
     names_line: int | None
     units_line: int | None
+    scope: ScopeHeader | None = None
+    dates: tuple[int, ...] = field(default_factory=tuple)
 
 
 def _text_layout(path: Path, m: Mapping | None) -> _TextLayout:
@@ -165,11 +177,16 @@ def _text_layout(path: Path, m: Mapping | None) -> _TextLayout:
                          f'{auto.decimal!r}')
         raise MeasurementError(f'{path}: found no rows of numbers{given} (line '
                                f'{candidates[-1][0] + 1}: {_clip(candidates[-1][1])})')
+    scope = scope_header([(i, _split(ln, d.delimiter)) for i, ln in candidates[:200]])
+    if scope is not None and scope.ncols > d.ncols:
+        d = _Dialect(d.delimiter, d.decimal, scope.ncols, d.score)
     data_line: int | None = None
     if opts and opts.data_row is not None:
         data_line = opts.data_row - 1
     else:
         for k, (i, ln) in enumerate(candidates):
+            if scope is not None and i <= scope.last_line:
+                continue
             cells = _split(ln, d.delimiter)
             if len(cells) != d.ncols or not _numeric_row(cells, d.decimal):
                 continue
@@ -183,6 +200,9 @@ def _text_layout(path: Path, m: Mapping | None) -> _TextLayout:
     header = [(i, _split(ln, d.delimiter)) for i, ln in candidates if i < data_line]
     names_line = opts.header_row - 1 if opts and opts.header_row else None
     units_line = opts.units_row - 1 if opts and opts.units_row else None
+    if scope is not None and names_line is None:
+        names_line = scope.names_line
+        units_line = scope.units_line if units_line is None else units_line
     if names_line is None and header:
         rows = [(i, c) for i, c in header if abs(len(c) - d.ncols) <= 1]
         if rows and units_line is None and _is_units_row(rows[-1][1]) and len(rows) > 1:
@@ -198,9 +218,13 @@ def _text_layout(path: Path, m: Mapping | None) -> _TextLayout:
     names = _fit(by_line[names_line], d.ncols) if names_line is not None else [''] * d.ncols
     units: list[str | None] = [None] * d.ncols
     if units_line is not None:
-        units = [u.strip('[]() ') or None for u in _fit(by_line[units_line], d.ncols)]
+        units = [unit_cell(u) for u in _fit(by_line[units_line], d.ncols)]
     units = [u or unit_hint(n) for u, n in zip(units, names, strict=True)]
-    return _TextLayout(encoding, comment, d, names, units, data_line, names_line, units_line)
+    first = next((_split(ln, d.delimiter) for i, ln in candidates if i >= data_line), [])
+    dates = tuple(j for j, c in enumerate(first[:d.ncols])
+                  if _number(c, d.decimal) is None and is_datetime_text(c))
+    return _TextLayout(encoding, comment, d, names, units, data_line, names_line, units_line,
+                       scope, dates)
 
 
 def _fit(cells: list[str], n: int) -> list[str]:
@@ -217,103 +241,226 @@ def _clip(text: str, n: int = 60) -> str:
 
 
 def read_csv(path: Path, m: Mapping | None) -> Table:
-    """All columns of a text export as float arrays (NaN for empty cells)."""
+    """All columns of a text export as float arrays (NaN for empty cells).
+
+    A datetime column becomes seconds since its first stamp (``Table.clock`` holds that
+    stamp); the lines after the data that are not data are skipped and listed.
+    """
     lay = _text_layout(path, m)
     d = lay.dialect
-    data = _read_fast(path, lay)
-    if data is not None:
+    body = _data_body(path, lay)
+    zone = m.time.timezone if m is not None else None
+    fast = _read_fast(body, lay)
+    if fast is not None:
+        data, texts = fast
+
         def where(row: int) -> str:
-            return f'line {_line_of(path, lay, row)}'
+            return f'line {_line_of(body, lay, row)}'
     else:
-        data, lines = _read_careful(path, lay)
+        data, lines, texts = _read_careful(body, lay, path)
 
         def where(row: int) -> str:
             return f'line {lines[row]}'
+    clock: dict[int, int] = {}
+    for j, cells in texts.items():
+        try:
+            ns = parse_datetimes(cells, zone)
+        except DateTextError as err:
+            name = lay.names[j] or str(j + 1)
+            raise MeasurementError(f'{path}: {where(err.row)}, column {name!r}: {err}') from None
+        except ValueError as err:
+            raise MeasurementError(f'{m.file if m else path}: time.timezone: {err}') from None
+        valid = ns != np.iinfo(np.int64).min
+        if valid.any():
+            clock[j] = int(ns[valid][0])
+            data[:, j] = np.where(valid, (ns - clock[j]) / 1e9, np.nan)
     dialect = {'delimiter': {'\t': 'tab', ' ': 'space'}.get(d.delimiter, d.delimiter),
                'decimal': d.decimal, 'data_row': lay.data_line + 1}
     if lay.names_line is not None:
         dialect['header_row'] = lay.names_line + 1
     if lay.units_line is not None:
         dialect['units_row'] = lay.units_line + 1
+    notes = []
+    if body.skipped:
+        shown = ', '.join(body.skipped[:3]) + (
+            f' and {len(body.skipped) - 3} more' if len(body.skipped) > 3 else '')
+        notes.append(f'skipped {len(body.skipped)} line(s) after the data: {shown}')
+    scope = lay.scope
+    start = None
+    if scope is not None and scope.start_ticks is not None:
+        start = int(filetime_ns(scope.start_ticks))
     return Table(path=path, format='csv', names=lay.names,
                  columns=[np.ascontiguousarray(data[:, j]) for j in range(d.ncols)],
-                 units=lay.units, where=where, dialect=dialect)
+                 units=lay.units, where=where, dialect=dialect, notes=notes,
+                 skipped=list(body.skipped), start_ns=start,
+                 start_source='TwinCAT Starttime of export' if start is not None else '',
+                 clock=clock, scope_times=scope.time_columns if scope is not None else ())
 
 
-def _data_lines(fobj: TextIO, lay: _TextLayout) -> Iterator[tuple[int, str]]:
-    """(1-based line number, text) of the data lines: after the header, neither blank nor
-    a comment."""
+@dataclass
+class _Body:
+    """The data lines of a text file: bytes (ASCII-compatible ``encoding``, LF or CRLF),
+    the 1-based number of their first line, the trailer lines cut off after them."""
+
+    data: bytes
+    encoding: str
+    first: int
+    skipped: list[str]
+
+
+def _data_body(path: Path, lay: _TextLayout) -> _Body:
+    """The bytes from the first data line up to the trailer, which is cut off and listed."""
+    try:
+        raw = path.read_bytes()
+    except OSError as err:
+        raise MeasurementError(f'{path}: cannot read the file ({err.strerror or err})') from err
+    enc = lay.encoding
+    try:
+        plain = '\n\r;,.\t "0123456789'.encode(enc) == b'\n\r;,.\t "0123456789'
+    except (LookupError, UnicodeError):
+        plain = False
+    if not plain:
+        raw = raw.decode(enc, errors='replace').encode('utf-8')
+        enc = 'utf-8'
+    elif raw.startswith(codecs.BOM_UTF8) and enc.lower().replace('-', '') == 'utf8sig':
+        raw, enc = raw[len(codecs.BOM_UTF8):], 'utf-8'
+    if b'\r' in raw and raw.count(b'\r') != raw.count(b'\r\n'):
+        raw = raw.replace(b'\r\n', b'\n').replace(b'\r', b'\n')
+    pos = 0
     for _ in range(lay.data_line):
-        fobj.readline()
-    for number, line in enumerate(fobj, start=lay.data_line + 1):
+        nl = raw.find(b'\n', pos)
+        if nl < 0:
+            pos = len(raw)
+            break
+        pos = nl + 1
+    end, skipped = _trailer(raw, pos, lay, enc)
+    return _Body(raw[pos:end], enc, lay.data_line + 1, skipped)
+
+
+_TAIL = 1 << 20
+
+
+def _trailer(raw: bytes, start: int, lay: _TextLayout, enc: str) -> tuple[int, list[str]]:
+    """(end of the data, the trailer lines): the lines after the last data line that are
+    not data (their first cell is not a number: ``EOF``, ``Mean;..``, ``--- end ---``),
+    with blank and comment lines among them. A bad row with a number first stays data,
+    so that the reader names its bad cell."""
+    d = lay.dialect
+    lo = max(start, len(raw) - _TAIL)
+    tail = raw[lo:]
+    parts = tail.split(b'\n')
+    offsets = [lo]
+    for part in parts[:-1]:
+        offsets.append(offsets[-1] + len(part) + 1)
+    found: list[tuple[int, str]] = []
+    cut = len(raw)
+    for k in range(len(parts) - 1, 0 if lo > start else -1, -1):
+        text = parts[k].decode(enc, errors='replace').strip()
+        if not text.strip(d.delimiter + ' \t') or text.startswith(lay.comment):
+            cut = offsets[k] if found else cut
+            continue
+        cells = _split(text, d.delimiter)
+        first = next((c for c in cells if c), '')
+        if _number(first, d.decimal) is not None or is_datetime_text(first):
+            break
+        found.append((k, text))
+        cut = offsets[k]
+    if not found:
+        return len(raw), []
+    line0 = lay.data_line + raw.count(b'\n', start, offsets[found[-1][0]])
+    first_k = found[-1][0]
+    return cut, [f'line {line0 + k - first_k + 1}: {_clip(text, 60)[1:-1]}'
+                 for k, text in reversed(found)]
+
+
+def _data_lines(body: _Body, lay: _TextLayout) -> Iterator[tuple[int, str]]:
+    """(1-based line number, text) of the data lines: neither blank nor a comment."""
+    text = body.data.decode(body.encoding, errors='replace')
+    for number, line in enumerate(text.split('\n'), start=body.first):
         if line.strip() and not line.lstrip().startswith(lay.comment):
             yield number, line
 
 
-def _line_of(path: Path, lay: _TextLayout, row: int) -> int:
-    """The line number of data row ``row`` (0-based), found by reading the file again."""
-    with path.open('r', encoding=lay.encoding, errors='replace', newline=None) as fobj:
-        for k, (number, _) in enumerate(_data_lines(fobj, lay)):
-            if k == row:
-                return number
+def _line_of(body: _Body, lay: _TextLayout, row: int) -> int:
+    """The line number of data row ``row`` (0-based), found by reading the lines again."""
+    for k, (number, _) in enumerate(_data_lines(body, lay)):
+        if k == row:
+            return number
     raise IndexError(row)
 
 
-def _read_fast(path: Path, lay: _TextLayout) -> np.ndarray | None:
-    """All data rows at once with pandas' C parser, or None when the file needs the
-    careful path (any cell that is not a number, a comment or odd line, a short row of
-    only empty cells, bare CR line ends): that path then reads it, or says what is wrong.
-    """
+def _read_fast(body: _Body, lay: _TextLayout
+               ) -> tuple[np.ndarray, dict[int, np.ndarray]] | None:
+    """All data rows at once with pandas' C parser (and the text of datetime columns), or
+    None when the data needs the careful path (any cell that is not a number, a comment
+    or odd line, a row of only empty cells): that path then reads it, or says what is
+    wrong."""
     import pandas as pd
 
     d = lay.dialect
-    with path.open('rb') as fobj:
-        head = fobj.read(1 << 16)
-    if head.count(b'\r') != head.count(b'\r\n'):
+    if not body.data.strip():
         return None
+    dtype: object = np.float64
+    if lay.dates:
+        dtype = {j: (object if j in lay.dates else np.float64) for j in range(d.ncols)}
     try:
         frame = pd.read_csv(
-            path, sep=r'\s+' if d.delimiter == ' ' else d.delimiter, decimal=d.decimal,
-            header=None, names=range(d.ncols), skiprows=lay.data_line, dtype=np.float64,
-            na_values=[''], keep_default_na=False, encoding=lay.encoding,
+            io.BytesIO(body.data), sep=r'\s+' if d.delimiter == ' ' else d.delimiter,
+            decimal=d.decimal, header=None, names=range(d.ncols), dtype=dtype,
+            na_values=[''], keep_default_na=False, encoding=body.encoding,
             encoding_errors='replace', quotechar='"', skipinitialspace=True, engine='c')
     except (ValueError, TypeError, IndexError, pd.errors.ParserError, OSError):
         return None
-    data = frame.to_numpy(dtype=np.float64)
-    if data.ndim != 2 or len(data) == 0 or data.shape[1] != d.ncols or \
-            np.isnan(data).all(axis=1).any():
+    texts = {j: frame.pop(j).fillna('').to_numpy(dtype=object) for j in lay.dates}
+    for j in lay.dates:
+        frame[j] = np.nan
+    data = frame[list(range(d.ncols))].to_numpy(dtype=np.float64)
+    if data.ndim != 2 or len(data) == 0 or data.shape[1] != d.ncols:
         return None
-    return data
+    empty = np.isnan(data).all(axis=1)
+    for cells in texts.values():
+        empty &= cells == ''
+    if empty.any():
+        return None
+    return data, texts
 
 
-def _read_careful(path: Path, lay: _TextLayout) -> tuple[np.ndarray, np.ndarray]:
-    """Data rows and their line numbers, block by block, naming the first bad cell."""
+def _read_careful(body: _Body, lay: _TextLayout, path: Path
+                  ) -> tuple[np.ndarray, np.ndarray, dict[int, np.ndarray]]:
+    """Data rows, their line numbers and the text of datetime columns, block by block,
+    naming the first bad cell."""
     d = lay.dialect
     blocks: list[np.ndarray] = []
     line_numbers: list[np.ndarray] = []
+    texts: dict[int, list[str]] = {j: [] for j in lay.dates}
     empty = re.compile(f'(?:^|(?<={re.escape(d.delimiter)}))(?={re.escape(d.delimiter)}|$)')
-    with path.open('r', encoding=lay.encoding, errors='replace', newline=None) as fobj:
-        block: list[str] = []
-        numbers: list[int] = []
-        for number, line in _data_lines(fobj, lay):
-            block.append(line.rstrip('\r\n'))
-            numbers.append(number)
-            if len(block) >= _BLOCK:
-                blocks.append(_parse_block(block, numbers, d, empty, lay, path))
-                line_numbers.append(np.asarray(numbers, dtype=np.int64))
-                block, numbers = [], []
-        if block:
-            blocks.append(_parse_block(block, numbers, d, empty, lay, path))
+    block: list[str] = []
+    numbers: list[int] = []
+    for number, line in _data_lines(body, lay):
+        block.append(line.rstrip('\r\n'))
+        numbers.append(number)
+        if len(block) >= _BLOCK:
+            blocks.append(_parse_block(block, numbers, d, empty, lay, path, texts))
             line_numbers.append(np.asarray(numbers, dtype=np.int64))
+            block, numbers = [], []
+    if block:
+        blocks.append(_parse_block(block, numbers, d, empty, lay, path, texts))
+        line_numbers.append(np.asarray(numbers, dtype=np.int64))
     if not blocks:
         raise MeasurementError(f'{path}: no data rows after the header')
     data = np.concatenate(blocks) if len(blocks) > 1 else blocks[0]
-    return data, np.concatenate(line_numbers)
+    return data, np.concatenate(line_numbers), {j: np.asarray(t, dtype=object)
+                                                 for j, t in texts.items()}
 
 
 def _parse_block(block: list[str], numbers: list[int], d: _Dialect, empty: re.Pattern[str],
-                 lay: _TextLayout, path: Path) -> np.ndarray:
-    """Rows of numbers of a block of data lines; MeasurementError at the first bad cell."""
+                 lay: _TextLayout, path: Path, texts: dict[int, list[str]]) -> np.ndarray:
+    """Rows of numbers of a block of data lines; MeasurementError at the first bad cell.
+
+    The cells of datetime columns are appended to ``texts`` (their numbers stay NaN).
+    """
+    if texts:
+        return _parse_lines(block, numbers, d, lay, path, texts)
     prepared = block
     if d.decimal == ',':
         prepared = [ln.replace(',', '.') for ln in prepared]
@@ -326,6 +473,12 @@ def _parse_block(block: list[str], numbers: list[int], d: _Dialect, empty: re.Pa
         arr = None
     if arr is not None and arr.shape[1] == d.ncols:
         return arr
+    return _parse_lines(block, numbers, d, lay, path, texts)
+
+
+def _parse_lines(block: list[str], numbers: list[int], d: _Dialect, lay: _TextLayout,
+                 path: Path, texts: dict[int, list[str]]) -> np.ndarray:
+    """``_parse_block`` one line and cell at a time."""
     rows = np.full((len(block), d.ncols), np.nan)
     for r, line in enumerate(block):
         cells = _split(line, d.delimiter)
@@ -337,6 +490,9 @@ def _parse_block(block: list[str], numbers: list[int], d: _Dialect, empty: re.Pa
                     f'{path}: line {numbers[r]} has {len(cells)} fields, the data has '
                     f'{d.ncols} (delimiter {_show_delim(d.delimiter)}): {_clip(line)}')
         for c, cell in enumerate(cells):
+            if c in texts:
+                texts[c].append(cell)
+                continue
             value = _number(cell, d.decimal)
             if value is None:
                 name = lay.names[c] if c < len(lay.names) and lay.names[c] else f'{c + 1}'

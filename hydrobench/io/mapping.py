@@ -20,6 +20,7 @@ import os
 from collections.abc import Mapping as MappingABC
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from datetime import UTC, datetime, timedelta
 from typing import Any
 
 from hydrobench.config.errors import ConfigError, Issue
@@ -41,6 +42,7 @@ __all__ = [
     'Mapping',
     'SignalMap',
     'TimeMap',
+    'parse_start',
     'bench_mapping',
     'display_unit',
     'load_mapping',
@@ -175,6 +177,19 @@ class TimeMap:
     offset: float = 0.0
     start_at_zero: bool = False
     rate: float | None = None
+    unit: str | None = None
+    start: str = 'auto'
+    timezone: str | None = None
+    given: bool = False
+
+    @property
+    def clock(self) -> str | None:
+        """'datetime', 'datenum' or 'filetime' when the unit names a calendar clock."""
+        return self.unit if self.unit in CLOCK_UNITS else None
+
+
+CLOCK_UNITS = ('datetime', 'datenum', 'filetime')
+"""Time units that are dates: text timestamps, MATLAB datenums, Windows FILETIME ticks."""
 
 
 @dataclass(frozen=True)
@@ -229,7 +244,11 @@ MAPPING = Section({
         'index': Field('integer', min=1, doc='1-based number of the shared time column'),
         'layout': Field('choice', 'shared', choices=('shared', 'pairs'),
                         doc="pairs: each value column's time is the column to its left"),
-        'unit': Field('string', 's'),
+        'unit': Field('string', doc='s, ms, us, min, or a date: datetime, datenum, filetime; '
+                      'detected from the file when not given'),
+        'start': Field('string', 'auto', doc="the recording's start (date of time 0): auto "
+                       '(from the file), none, or an ISO date and time'),
+        'timezone': Field('string', doc='zone of datetime text without an offset (UTC)'),
         'offset': Field('time', 0, unit='s', doc='added to every time'),
         'start_at_zero': Field('bool', False, doc='subtract the earliest time first'),
         'rate': Field('frequency', unit='Hz', min=0, min_exclusive=True,
@@ -248,6 +267,7 @@ MAPPING = Section({
     'ignore': Field('string', doc='placeholder: a list of column names'),
 })
 
+_MICROSECOND = timedelta(microseconds=1)
 _DELIMITERS = {'tab': '\t', '\\t': '\t', 'space': ' ', 'whitespace': ' '}
 
 
@@ -401,13 +421,23 @@ def parse_mapping(raw: Any, file: str) -> Mapping:
     issues: list[Issue] = []
     time = top['time']
     time_factor = 1.0
-    try:
-        time_factor, kind = _unit_factor(time['unit'])
-        if kind != 'time':
-            issues.append(Issue(file, 'time.unit', f"'{time['unit']}' is a unit of {kind}, "
-                                                   'expected a time unit (s, ms, us, min)'))
-    except UnitError as exc:
-        issues.append(Issue(file, 'time.unit', str(exc)))
+    if time['unit'] is not None and time['unit'] not in CLOCK_UNITS:
+        try:
+            time_factor, kind = _unit_factor(time['unit'])
+            if kind != 'time':
+                issues.append(Issue(file, 'time.unit', f"'{time['unit']}' is a unit of {kind}, "
+                                                       'expected a time unit (s, ms, us, min) '
+                                                       'or datetime, datenum, filetime'))
+        except UnitError as exc:
+            issues.append(Issue(file, 'time.unit', f'{exc} (or datetime, datenum, filetime)'))
+    if time['start'] not in ('auto', 'none'):
+        try:
+            parse_start(time['start'])
+        except ValueError as exc:
+            issues.append(Issue(file, 'time.start', str(exc)))
+    raw_time = raw.get('time')
+    given = isinstance(raw_time, MappingABC) and any(
+        k in raw_time for k in ('column', 'index', 'layout', 'rate'))
     actuator = top['actuator'] or 'cylinder'
     signals: dict[str, SignalMap] = {}
     if signals_raw is None:
@@ -443,11 +473,26 @@ def parse_mapping(raw: Any, file: str) -> Mapping:
         p_atm=top['atmospheric_pressure'],
         time=TimeMap(column=time['column'], index=time['index'], layout=time['layout'],
                      factor=time_factor, offset=time['offset'],
-                     start_at_zero=time['start_at_zero'], rate=time['rate']),
+                     start_at_zero=time['start_at_zero'], rate=time['rate'],
+                     unit=time['unit'], start=time['start'], timezone=time['timezone'],
+                     given=given),
         csv=CsvOptions(delimiter=delimiter, decimal=csv['decimal'], comment=csv['comment'],
                        header_row=csv['header_row'], units_row=csv['units_row'],
                        data_row=csv['data_row'], encoding=csv['encoding']),
         signals=signals, ignore=ignore)
+
+
+def parse_start(text: str) -> int:
+    """Nanoseconds since 1970 (UTC) of an ISO date and time; UTC unless it has an offset."""
+    try:
+        when = datetime.fromisoformat(text.strip().replace('Z', '+00:00'))
+    except ValueError:
+        raise ValueError(f'expected auto, none or an ISO date and time such as '
+                         f"'2024-05-01T10:00:00.125+02:00', got {text!r}") from None
+    if when.tzinfo is None:
+        when = when.replace(tzinfo=UTC)
+    epoch = datetime(1970, 1, 1, tzinfo=UTC)
+    return (when - epoch) // _MICROSECOND * 1000
 
 
 def load_mapping(path: str | os.PathLike[str]) -> Mapping:

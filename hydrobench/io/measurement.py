@@ -39,8 +39,11 @@ class Series:
 class MeasuredRun:
     """Named SI series of one measurement (pressures absolute Pa), plus what was not used.
 
-    ``origin_ns`` is the absolute time (ns) of ``times == 0``: 0 for files, the first
-    message for bags, so bag times survive a round trip exactly.
+    ``origin_ns`` is the absolute time (ns since 1970) of ``times == 0``: the first
+    message for bags, so bag times survive a round trip exactly; for files the start the
+    export states (TwinCAT's ``Starttime of export``, a datetime, datenum or FILETIME time
+    column), else 0. ``skipped`` lists the lines after the data that were not read
+    (``EOF``, summary rows).
     """
 
     path: str
@@ -51,6 +54,7 @@ class MeasuredRun:
     unmapped: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     p_atm: float = 101325.0
+    skipped: list[str] = field(default_factory=list)
 
     def series(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """(times s, values SI) of every signal, for the analysis functions."""

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import re
 from collections.abc import Mapping as MappingABC
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -17,10 +16,13 @@ from hydrobench.config.units import UnitError, kind_of, to_si
 from hydrobench.io import topics as T
 from hydrobench.io.bag_import import bag_files, bag_topics, joint_arrays_present
 from hydrobench.io.csv_reader import read_csv
-from hydrobench.io.mapping import _DISPLAY, SIGNALS, Mapping
+from hydrobench.io.mapping import _DISPLAY, CLOCK_UNITS, SIGNALS, Mapping
 from hydrobench.io.mat_reader import read_mat
 from hydrobench.io.mcap_scan import FLOAT32
 from hydrobench.io.measurement import detect_format
+from hydrobench.io.names import Guess, guess, guess_signal
+from hydrobench.io.table import Table, guess_time, iso_time
+from hydrobench.io.timebase import time_kind
 
 
 def inspect(path: str | os.PathLike[str], fmt: str = 'auto', mapping: Mapping | None = None
@@ -54,39 +56,50 @@ def inspect(path: str | os.PathLike[str], fmt: str = 'auto', mapping: Mapping | 
         finite = col[np.isfinite(col)]
         columns.append(ColumnInfo(name or f'column {i + 1}', index=i + 1, unit=unit,
                                   first=float(finite[0]) if len(finite) else None))
-    time_like = [i for i, c in enumerate(columns) if is_time_name(c.name)]
-    layout = 'shared'
-    time = None
-    even = len(columns) >= 4 and len(columns) % 2 == 0
-    unnamed_values = even and all(not table.names[i] for i in range(1, len(columns), 2)) and \
-        all(table.names[i] for i in range(0, len(columns), 2))
-    if fmt == 'csv' and even and (unnamed_values or (
-            all(i % 2 == 0 for i in time_like) and len(time_like) == len(columns) // 2)):
+    layout, t_index = guess_time(table)
+    if table.scope_times:
         layout = 'pairs'
-    elif time_like:
-        time = columns[time_like[0]]
-    elif columns and _increasing(table.columns[0]) and guess_signal(columns[0].name) is None:
-        time = columns[0]
+    time_cols = set(table.scope_times) if table.scope_times else (
+        set(range(0, len(columns), 2)) if layout == 'pairs' else
+        ({t_index} if t_index is not None else set()))
     marked = []
     for i, c in enumerate(columns):
-        is_time = (layout == 'pairs' and i % 2 == 0) or (time is not None and c is time)
         name = c.name
-        if layout == 'pairs' and i % 2 == 1 and (not table.names[i] or (
-                guess_signal(name) is None and guess_signal(columns[i - 1].name))):
+        if layout == 'pairs' and not table.scope_times and i % 2 == 1 and (
+                not table.names[i] or (guess_signal(name) is None and
+                                       guess_signal(columns[i - 1].name))):
             name = columns[i - 1].name
-        marked.append(ColumnInfo(name, index=c.index, unit=c.unit, is_time=is_time,
+        marked.append(ColumnInfo(name, index=c.index, unit=c.unit, is_time=i in time_cols,
                                  first=c.first))
-    if layout == 'pairs':
-        firsts = [c.first for c in marked if c.is_time and c.first is not None]
-        time = ColumnInfo('time', unit=marked[0].unit, is_time=True,
-                          first=min(firsts) if firsts else None)
+    time = None
+    notes = list(table.notes)
+    if time_cols:
+        first_time = min(time_cols)
+        unit = _time_unit(table, first_time, columns[first_time].unit)
+        firsts = [marked[i].first for i in time_cols if marked[i].first is not None]
+        label = 'time' if layout == 'pairs' else marked[first_time].name
+        time = ColumnInfo(label, unit=unit, is_time=True,
+                          first=min(firsts) if firsts and unit not in CLOCK_UNITS else None)
+        if unit in CLOCK_UNITS:
+            notes.append(f'the time column holds dates ({unit}): the bag starts at its first')
+    if table.start_ns is not None:
+        notes.append(f'recorded {iso_time(table.start_ns)} ({table.start_source}): the bag '
+                     'starts then')
     return {'format': fmt, 'columns': marked, 'time': time, 'layout': layout,
-            'dialect': table.dialect or None, 'actuator': 'cylinder', 'notes': table.notes}
+            'dialect': table.dialect or None, 'actuator': 'cylinder', 'notes': notes}
 
 
-def _increasing(col: np.ndarray) -> bool:
-    finite = col[np.isfinite(col)]
-    return len(finite) > 2 and bool((np.diff(finite) > 0).all())
+def _time_unit(table: Table, index: int, unit: str | None) -> str:
+    """The time unit to write for column ``index``: a date clock, ms for TwinCAT Scope,
+    the header's unit, else s."""
+    if index in table.clock:
+        return 'datetime'
+    kind = time_kind(table.columns[index])
+    if kind is not None:
+        return kind
+    if table.scope_times:
+        return 'ms'
+    return unit if _unit_ok(unit, ('time',)) else 's'
 
 
 def mapping_template(path: str | os.PathLike[str], fmt: str = 'auto') -> str:
@@ -111,45 +124,6 @@ class ColumnInfo:
     field: str | None = None
     msgtype: str | None = None
     first: float | None = None
-
-
-_NAME_HINTS = {
-    'command': ('u', 'uv', 'command', 'cmd', 'valvecommand', 'uvalve', 'valve', 'ucmd', 'uref',
-                'voltage', 'input', 'control', 'ctrl'),
-    'spool': ('spool', 'lvdt', 'xv', 'spoolposition', 'uspool'),
-    'p_a': ('pa', 'p1', 'pressurea', 'pchambera', 'pa1'),
-    'p_b': ('pb', 'p2', 'pressureb', 'pchamberb'),
-    'p_supply': ('ps', 'psupply', 'pp', 'ppump', 'supply', 'pressuresupply', 'pressurep'),
-    'p_tank': ('pt', 'ptank', 'tank', 'pr', 'preturn', 'pressuretank'),
-    'position': ('x', 'pos', 'position', 'xp', 'stroke', 'xcyl', 'rodposition', 'angle',
-                 'theta', 'phi'),
-    'velocity': ('v', 'vel', 'velocity', 'xdot', 'speed', 'omega', 'w', 'n', 'vp'),
-    'effort': ('f', 'force', 'load', 'torque', 'fload', 'effort'),
-    'q_a': ('qa', 'flowa'),
-    'q_b': ('qb', 'flowb'),
-    'q_supply': ('qp', 'qs', 'qsupply', 'qpump', 'flowsupply', 'flow'),
-    'q_tank': ('qt', 'qtank', 'flowtank'),
-    'setpoint': ('setpoint', 'ref', 'r', 'xref', 'xr', 'sp', 'xset', 'target'),
-}
-_HINT_TABLE = {alias: name for name, aliases in _NAME_HINTS.items() for alias in aliases}
-_TIME_NAMES = ('t', 'time', 'zeit', 'times', 'tout', 'timestamp', 'sec', 'seconds', 's', 'x')
-
-
-def _norm(name: str) -> str:
-    """Column name without unit, punctuation and case: 'p_A [bar]' -> 'pa'."""
-    name = re.sub(r'[\[(].*?[\])]', '', name)
-    name = name.rstrip('/').rsplit('/', 1)[-1].rsplit('.', 1)[-1]
-    return re.sub(r'[^0-9a-z]', '', name.lower())
-
-
-def guess_signal(name: str) -> str | None:
-    """The bench signal a column name suggests ('p_A [bar]' -> 'p_a'), or None."""
-    return _HINT_TABLE.get(_norm(name))
-
-
-def is_time_name(name: str) -> bool:
-    """Whether a column name reads as a time axis."""
-    return _norm(name) in _TIME_NAMES[:-2]
 
 
 def _unit_ok(unit: str | None, kinds: Sequence[str]) -> bool:
@@ -183,8 +157,10 @@ def template(file: str, fmt: str, columns: Sequence[ColumnInfo], *,
             out.append(f'  column: {_yaml_str(time.name)}')
         else:
             out.append('  rate: 1 kHz          # no time column found: give the sample rate')
-        unit = time.unit if time is not None and _unit_ok(time.unit, ('time',)) else 's'
-        out.append(f'  unit: {unit}')
+        unit = time.unit if time is not None and (
+            time.unit in CLOCK_UNITS or _unit_ok(time.unit, ('time',))) else 's'
+        out.append(f'  unit: {unit}' + ('   # dates: the bag starts at the first'
+                                        if unit in CLOCK_UNITS else ''))
         first = time.first if time is not None else None
         if first is not None and first < 0:
             shift = -first * to_si(1.0, 'time', unit)
@@ -197,61 +173,109 @@ def template(file: str, fmt: str, columns: Sequence[ColumnInfo], *,
             for key, value in dialect.items():
                 out.append(f'  {key}: {_yaml_str(value)}')
     out.append('signals:')
-    entries: dict[str, list[str]] = {}
-    unmapped: list[ColumnInfo] = []
-    for col in columns:
-        if col.is_time:
-            continue
-        name = _bench_name_of(col, actuator)
-        if name is None or name in entries:
-            unmapped.append(col)
-            continue
-        sig = SIGNALS[name]
-        kinds = sig.kinds(actuator)
-        lines = entries[name] = [f'  {name}:']
-        if col.topic is not None:
-            lines.append(f'    topic: {col.topic}')
-            if col.field:
-                lines.append(f'    field: {_yaml_str(col.field)}')
-            if col.msgtype == T.FLUID_PRESSURE or not sig.is_pressure:
-                if sig.is_pressure:
-                    lines.append('    pressure: absolute   # FluidPressure is absolute Pa')
-                continue
-        else:
-            lines.append(f'    column: {_yaml_str(col.name)}')
-            if col.index is not None and layout == 'pairs':
-                lines.append(f'    # column {col.index} of the file')
-        unit = col.unit if _unit_ok(col.unit, kinds) else '?'
-        lines.append(f'    unit: {_yaml_str(unit)}' + ('' if unit != '?' else
-                     f'               # fill in, e.g. {_DISPLAY[kinds[0]][0]}'))
-        if sig.is_pressure:
-            lines.append('    pressure: gauge      # or absolute')
+    chosen, unmapped = _choose(columns, actuator)
     for name in SIGNALS:
-        out += entries.get(name, [])
-    used = entries
-    if not used:
+        if name in chosen:
+            out += _entry(name, *chosen[name], actuator, layout)
+    if not chosen:
         out.append('  {}                     # nothing recognised: map columns by hand')
     if unmapped:
         out.append('# Found but not mapped (import lists them): map them under signals, or')
         out.append('# uncomment ignore and the lines of those to leave out.')
         out.append('# ignore:')
-        for col in unmapped:
+        for col, why in unmapped:
             label = col.topic or col.name
-            what = ' '.join(x for x in (col.msgtype, f'[{col.unit}]' if col.unit else '') if x)
+            what = ' '.join(x for x in (col.msgtype, f'[{col.unit}]' if col.unit else '', why)
+                            if x)
             out.append(f'#   - {_yaml_str(label)}' + (f'    # {what}' if what else ''))
     text = '\n'.join(out) + '\n'
     parse_yaml(text, f'template for {file}')
     return text
 
 
-def _bench_name_of(col: ColumnInfo, actuator: str) -> str | None:
-    """The bench signal of a column: by bench topic, else by its name."""
+def _guess_of(col: ColumnInfo, actuator: str) -> Guess:
+    """The bench signal of a column: by bench topic, else by its name and unit."""
     if col.topic is not None:
         for sig in SIGNALS.values():
             if sig.topic_for(actuator) == col.topic and (sig.field or None) == (
                     col.field if sig.field else None):
-                return sig.name
-    return guess_signal(col.name)
+                return Guess(sig.name, col.unit, 4)
+    return guess(col.name, col.unit)
+
+
+def _choose(columns: Sequence[ColumnInfo], actuator: str
+            ) -> tuple[dict[str, tuple[ColumnInfo, Guess, list[ColumnInfo]]],
+                       list[tuple[ColumnInfo, str]]]:
+    """Per bench signal the likeliest column (its guess, the columns it was preferred to),
+    and the columns left out with why. The surest guess wins, then the first column."""
+    by_signal: dict[str, list[tuple[ColumnInfo, Guess]]] = {}
+    unmapped: list[tuple[ColumnInfo, str]] = []
+    for col in columns:
+        if col.is_time:
+            continue
+        g = _guess_of(col, actuator)
+        if g.signal is None:
+            unmapped.append((col, g.why))
+        else:
+            by_signal.setdefault(g.signal, []).append((col, g))
+    chosen = {}
+    for name, options in by_signal.items():
+        best = max(range(len(options)), key=lambda k: (options[k][1].score, -k))
+        col, g = options[best]
+        others = [c for k, (c, _) in enumerate(options) if k != best]
+        chosen[name] = (col, g, others)
+        for k, (c, og) in enumerate(options):
+            if k != best:
+                unmapped.append((c, f'also {name}?' + (f' it {og.why}' if og.why else '')))
+    order = {id(c): i for i, c in enumerate(columns)}
+    unmapped.sort(key=lambda cw: order[id(cw[0])])
+    return chosen, unmapped
+
+
+def _entry(name: str, col: ColumnInfo, g: Guess, others: list[ColumnInfo], actuator: str,
+           layout: str) -> list[str]:
+    """The mapping lines of bench signal ``name`` taken from ``col``."""
+    sig = SIGNALS[name]
+    kinds = sig.kinds(actuator)
+    lines = [f'  {name}:']
+    if g.why:
+        lines += [f'    # unsure: {line}' for line in _wrap(f'{col.name} {g.why}')]
+    if others:
+        lines.append(f'    # rather than {", ".join(o.name for o in others)}: see the list below')
+    if col.topic is not None:
+        lines.append(f'    topic: {col.topic}')
+        if col.field:
+            lines.append(f'    field: {_yaml_str(col.field)}')
+        if col.msgtype == T.FLUID_PRESSURE or not sig.is_pressure:
+            if sig.is_pressure:
+                lines.append('    pressure: absolute   # FluidPressure is absolute Pa')
+            return lines
+    else:
+        lines.append(f'    column: {_yaml_str(col.name)}')
+        if col.index is not None and layout == 'pairs':
+            lines.append(f'    # column {col.index} of the file')
+    unit = g.unit or col.unit
+    shown = unit if _unit_ok(unit, kinds) else '?'
+    hint = ''
+    if shown == '?':
+        hint = f'               # fill in, e.g. {_DISPLAY[kinds[0]][0]}'
+        if unit:
+            hint += f" (the file says '{unit}': add scale to convert)"
+    lines.append(f'    unit: {_yaml_str(shown)}{hint}')
+    if sig.is_pressure:
+        lines.append('    pressure: gauge      # or absolute')
+    return lines
+
+
+def _wrap(text: str, width: int = 80) -> list[str]:
+    """``text`` in lines of at most ``width`` characters (for comments)."""
+    lines: list[str] = []
+    for word in text.split():
+        if lines and len(lines[-1]) + 1 + len(word) <= width:
+            lines[-1] += ' ' + word
+        else:
+            lines.append(word)
+    return lines
 
 
 def _yaml_str(value: Any) -> str:
