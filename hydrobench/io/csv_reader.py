@@ -315,16 +315,19 @@ def _data_body(path: Path, lay: _TextLayout) -> _Body:
     except OSError as err:
         raise MeasurementError(f'{path}: cannot read the file ({err.strerror or err})') from err
     enc = lay.encoding
+    ascii_chars = '\n\r;,.\t "0123456789'
     try:
-        plain = '\n\r;,.\t "0123456789'.encode(enc) == b'\n\r;,.\t "0123456789'
+        plain = ascii_chars.encode(enc).endswith(ascii_chars.encode('ascii')) and \
+            len(ascii_chars.encode(enc)) <= len(ascii_chars) + 3
     except (LookupError, UnicodeError):
         plain = False
     if not plain:
         raw = raw.decode(enc, errors='replace').encode('utf-8')
         enc = 'utf-8'
-    elif raw.startswith(codecs.BOM_UTF8) and enc.lower().replace('-', '') == 'utf8sig':
-        raw, enc = raw[len(codecs.BOM_UTF8):], 'utf-8'
-    if b'\r' in raw and raw.count(b'\r') != raw.count(b'\r\n'):
+    elif raw.startswith(codecs.BOM_UTF8):
+        raw, enc = raw[len(codecs.BOM_UTF8):], 'utf-8' if 'sig' in enc.lower() else enc
+    head = raw[:1 << 16]
+    if head.count(b'\r') != head.count(b'\r\n'):
         raw = raw.replace(b'\r\n', b'\n').replace(b'\r', b'\n')
     pos = 0
     for _ in range(lay.data_line):
@@ -398,7 +401,7 @@ def _read_fast(body: _Body, lay: _TextLayout
     import pandas as pd
 
     d = lay.dialect
-    if not body.data.strip():
+    if re.search(rb'\S', body.data) is None:
         return None
     dtype: object = np.float64
     if lay.dates:
@@ -411,10 +414,12 @@ def _read_fast(body: _Body, lay: _TextLayout
             encoding_errors='replace', quotechar='"', skipinitialspace=True, engine='c')
     except (ValueError, TypeError, IndexError, pd.errors.ParserError, OSError):
         return None
-    texts = {j: frame.pop(j).fillna('').to_numpy(dtype=object) for j in lay.dates}
-    for j in lay.dates:
-        frame[j] = np.nan
-    data = frame[list(range(d.ncols))].to_numpy(dtype=np.float64)
+    texts = {j: frame[j].fillna('').to_numpy(dtype=object) for j in lay.dates}
+    if texts:
+        data = np.column_stack([np.full(len(frame), np.nan) if j in texts else
+                                frame[j].to_numpy(dtype=np.float64) for j in range(d.ncols)])
+    else:
+        data = frame.to_numpy(dtype=np.float64)
     if data.ndim != 2 or len(data) == 0 or data.shape[1] != d.ncols:
         return None
     empty = np.isnan(data).all(axis=1)
