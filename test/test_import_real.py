@@ -378,3 +378,66 @@ def test_template_guesses_names_and_unit_suffixes(tmp_path: Path) -> None:
     assert '#   - nState' in text and '#   - fTempOil_degC' in text
     run = read_measurement(csv, m)
     assert run.unmapped == ['nState', 'fTempOil_degC']
+
+
+def test_twincat_timelines_for_each_sampletime(tmp_path: Path) -> None:
+    """"Timelines: For each sampletime": channels of one sample time share a Name column,
+    the slower group ends early and the rows get shorter (no empty cells written)."""
+    n_fast, n_slow = 400, 200
+    fast = np.arange(n_fast) * 10.0
+    slow = np.arange(n_slow) * 20.0
+    pa = 90.0 + 0.01 * np.arange(n_fast)
+    pb = 40.0 - 0.01 * np.arange(n_fast)
+    x = 700.0 - 0.5 * np.arange(n_slow)
+    ticks = _filetime(START)
+
+    lines = ['Name;lowering;', ';'.join(['Starttime of export', str(ticks), *_german(START)]),
+             '', '', 'Name;pA_bar;pB_bar;Name;xCyl_mm', 'SymbolComment;;;SymbolComment;',
+             'Data-Type;REAL64;REAL64;Data-Type;REAL64', 'SampleTime[ms];10;10;SampleTime[ms];20',
+             '']
+    for k in range(n_fast):
+        cells = [_comma(fast[k]), _comma(pa[k]), _comma(pb[k])]
+        if k < n_slow:
+            cells += [_comma(slow[k]), _comma(x[k])]
+        lines.append(';'.join(cells))
+    csv = tmp_path / 'groups.csv'
+    csv.write_text('\r\n'.join(lines + ['EOF']) + '\r\n', encoding='cp1252')
+    m = parse_mapping({'signals': {
+        'p_a': {'column': 'pA_bar', 'unit': 'bar', 'pressure': 'gauge'},
+        'p_b': {'column': 'pB_bar', 'unit': 'bar', 'pressure': 'gauge'},
+        'position': {'column': 'xCyl_mm', 'unit': 'mm'}}}, 'hand.yaml')
+    run = read_measurement(csv, m)
+    np.testing.assert_allclose(run.signals['p_b'].times, fast / 1e3, atol=1e-12)
+    np.testing.assert_allclose(run.signals['p_b'].values, pb * 1e5 + P_ATM, rtol=1e-12)
+    np.testing.assert_allclose(run.signals['position'].times, slow / 1e3, atol=1e-12)
+    np.testing.assert_allclose(run.signals['position'].values, x * 1e-3, rtol=1e-12)
+    assert run.origin_ns == _ns(START) and run.skipped == [f'line {9 + n_fast + 1}: EOF']
+    template = parse_mapping(yaml.safe_load(mapping_template(csv)), 'gen.yaml')
+    assert set(template.signals) == {'p_a', 'p_b', 'position'}
+
+
+def test_compare_applies_clock_differences_only_between_dated_runs(
+        tmp_path: Path, hydrobench, capsys: pytest.CaptureFixture[str]) -> None:
+    dated = tmp_path / 'dated.csv'
+    write_twincat(dated, crane_channels())
+    undated = tmp_path / 'undated.csv'
+    undated.write_text(''.join(line for line in dated.read_text(encoding='utf-8-sig')
+                               .splitlines(keepends=True)
+                               if not line.startswith(('Starttime', 'Endtime'))),
+                       encoding='utf-8')
+    mapping = tmp_path / 'm.yaml'
+    mapping.write_text(mapping_template(dated))
+    other = tmp_path / 'undated.yaml'  # its header rows are two lines up
+    other.write_text(mapping_template(undated))
+    bag = tmp_path / 'bag'
+    assert hydrobench(['import', str(dated), '--map', str(mapping), '-o', str(bag),
+                       '--quiet']) == 0
+    capsys.readouterr()
+    for ref, cand, maps in ((dated, bag, ['--map-ref', str(mapping)]),
+                            (dated, undated, ['--map-ref', str(mapping), '--map-cand',
+                                              str(other)])):
+        assert hydrobench(['compare', str(ref), str(cand), *maps, '--align', 'none',
+                           '--signals', 'p_a,position', '--json']) == 0
+        doc = json.loads(capsys.readouterr().out)
+        assert doc['alignment']['offset'] == 0.0
+        assert doc['signals']['p_a']['rmse'] < 1e-6, (cand, doc['signals'])

@@ -146,6 +146,10 @@ def _fraction(text: str | None) -> float | None:
     return value
 
 
+_DATED_NS = 10**17
+"""Origins after 1973-03-03 (ns since 1970) are dates, earlier ones run times."""
+
+
 def cmd_compare(args: argparse.Namespace) -> int:
     """``hydrobench compare``: metrics table or JSON, optional plot and report."""
     from hydrobench.analysis.compare import compare
@@ -167,9 +171,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
         signals = [s.strip() for s in args.signals.split(',') if s.strip()]
     ref = read_measurement(args.reference, args.map_ref)
     cand = read_measurement(args.candidate, args.map_cand, actuator=ref.actuator)
+    # Two clocks are comparable when both runs are dated (recorded bags, dated exports)
+    # or neither is (files, simulated runs); a date against an undated run is no offset.
+    dated = [run.origin_ns > _DATED_NS for run in (ref, cand)]
+    base = (cand.origin_ns - ref.origin_ns) / 1e9 if dated[0] == dated[1] else 0.0
     result = compare(ref.series(), cand.series(), signals, align_method=args.align,
                      align_signal=args.align_signal, dt=dt, max_lag=max_lag,
-                     base_offset=(cand.origin_ns - ref.origin_ns) / 1e9)
+                     base_offset=base)
     plots: list[Path] = []
     title = f'{Path(args.reference).name} vs {Path(args.candidate).name}'
     labels = {'reference_label': Path(args.reference).name,
