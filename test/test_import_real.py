@@ -441,3 +441,35 @@ def test_compare_applies_clock_differences_only_between_dated_runs(
         doc = json.loads(capsys.readouterr().out)
         assert doc['alignment']['offset'] == 0.0
         assert doc['signals']['p_a']['rmse'] < 1e-6, (cand, doc['signals'])
+
+
+def test_bad_dates_and_time_keys_are_one_line_errors(tmp_path: Path, hydrobench,
+                                                     capsys: pytest.CaptureFixture[str]
+                                                     ) -> None:
+    def fails(csv_text: str, time: dict, *fragments: str) -> None:
+        csv = tmp_path / 'd.csv'
+        csv.write_text(csv_text)
+        mapping = tmp_path / 'd.yaml'
+        mapping.write_text(yaml.safe_dump({'time': time, 'signals': {
+            'p_a': {'column': 'pA [bar]', 'unit': 'bar', 'pressure': 'gauge'}}}))
+        code = hydrobench(['import', str(csv), '--map', str(mapping), '-o',
+                           str(tmp_path / 'b')])
+        err = capsys.readouterr().err
+        assert code == 2 and 'Traceback' not in err and len(err.strip().splitlines()) == 1
+        for fragment in fragments:
+            assert fragment in err, (fragment, err)
+
+    rows = [f'2024-05-01 10:00:{k // 100:02d}.{k % 100:02d}0;{k}' for k in range(300)]
+    good = 'Timestamp;pA [bar]\n' + '\n'.join(rows) + '\n'
+    bad = rows[:150] + ['2024-05-01 10:00:01.5x0;1'] + rows[151:]
+    fails('Timestamp;pA [bar]\n' + '\n'.join(bad) + '\n', {'column': 'Timestamp'}, 'd.csv',
+          'line 152', "column 'Timestamp'", "'2024-05-01 10:00:01.5x0' is not a date")
+    fails(good, {'column': 'Timestamp', 'timezone': 'Mars/Olympus'}, 'time.timezone',
+          'Mars/Olympus')
+    fails(good, {'column': 'Timestamp', 'unit': 'fortnights'}, 'd.yaml', 'time.unit',
+          'datenum')
+    fails(good, {'column': 'Timestamp', 'start': 'last tuesday'}, 'time.start',
+          "'last tuesday'")
+    numbers = 't;pA [bar]\n' + ''.join(f'{k * 0.01:.2f};{k}\n' for k in range(50))
+    fails(numbers, {'column': 't', 'unit': 'datetime'}, 'time.unit datetime',
+          'holds numbers')
