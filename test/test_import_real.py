@@ -259,14 +259,16 @@ def test_footer_lines_are_skipped_and_said(tmp_path: Path, hydrobench,
         assert 'skipped' not in err
 
 
-def test_bad_rows_inside_the_data_stay_errors(tmp_path: Path, hydrobench,
-                                              capsys: pytest.CaptureFixture[str]) -> None:
-    mapping = tmp_path / 'log.yaml'
+@pytest.fixture()
+def import_fails(tmp_path: Path, hydrobench, capsys: pytest.CaptureFixture[str]):  # noqa: ANN201
+    """Import ``text`` with a mapping of pA and ``time``: exit 2, one error line, no
+    traceback, every fragment in it."""
 
-    def fails(text: str, *fragments: str) -> None:
+    def check(text: str, time: dict, *fragments: str) -> None:
         csv = tmp_path / 'bad.csv'
         csv.write_text(text)
-        mapping.write_text(yaml.safe_dump({'time': {'column': 'time [s]'}, 'signals': {
+        mapping = tmp_path / 'bad.yaml'
+        mapping.write_text(yaml.safe_dump({'time': time, 'signals': {
             'p_a': {'column': 'pA [bar]', 'unit': 'bar', 'pressure': 'gauge'}}}))
         code = hydrobench(['import', str(csv), '--map', str(mapping), '-o',
                            str(tmp_path / 'b')])
@@ -274,6 +276,13 @@ def test_bad_rows_inside_the_data_stay_errors(tmp_path: Path, hydrobench,
         assert code == 2 and 'Traceback' not in err and len(err.strip().splitlines()) == 1
         for fragment in fragments:
             assert fragment in err, (fragment, err)
+
+    return check
+
+
+def test_bad_rows_inside_the_data_stay_errors(import_fails) -> None:
+    def fails(text: str, *fragments: str) -> None:
+        import_fails(text, {'column': 'time [s]'}, *fragments)
 
     head = 'time [s],pA [bar],x [mm]\n'
     rows = [f'{i * 0.01:.2f},{i},{i}' for i in range(200)]
@@ -443,30 +452,17 @@ def test_compare_applies_clock_differences_only_between_dated_runs(
         assert doc['signals']['p_a']['rmse'] < 1e-6, (cand, doc['signals'])
 
 
-def test_bad_dates_and_time_keys_are_one_line_errors(tmp_path: Path, hydrobench,
-                                                     capsys: pytest.CaptureFixture[str]
-                                                     ) -> None:
-    def fails(csv_text: str, time: dict, *fragments: str) -> None:
-        csv = tmp_path / 'd.csv'
-        csv.write_text(csv_text)
-        mapping = tmp_path / 'd.yaml'
-        mapping.write_text(yaml.safe_dump({'time': time, 'signals': {
-            'p_a': {'column': 'pA [bar]', 'unit': 'bar', 'pressure': 'gauge'}}}))
-        code = hydrobench(['import', str(csv), '--map', str(mapping), '-o',
-                           str(tmp_path / 'b')])
-        err = capsys.readouterr().err
-        assert code == 2 and 'Traceback' not in err and len(err.strip().splitlines()) == 1
-        for fragment in fragments:
-            assert fragment in err, (fragment, err)
+def test_bad_dates_and_time_keys_are_one_line_errors(import_fails) -> None:
+    fails = import_fails
 
     rows = [f'2024-05-01 10:00:{k // 100:02d}.{k % 100:02d}0;{k}' for k in range(300)]
     good = 'Timestamp;pA [bar]\n' + '\n'.join(rows) + '\n'
     bad = rows[:150] + ['2024-05-01 10:00:01.5x0;1'] + rows[151:]
-    fails('Timestamp;pA [bar]\n' + '\n'.join(bad) + '\n', {'column': 'Timestamp'}, 'd.csv',
+    fails('Timestamp;pA [bar]\n' + '\n'.join(bad) + '\n', {'column': 'Timestamp'}, 'bad.csv',
           'line 152', "column 'Timestamp'", "'2024-05-01 10:00:01.5x0' is not a date")
     fails(good, {'column': 'Timestamp', 'timezone': 'Mars/Olympus'}, 'time.timezone',
           'Mars/Olympus')
-    fails(good, {'column': 'Timestamp', 'unit': 'fortnights'}, 'd.yaml', 'time.unit',
+    fails(good, {'column': 'Timestamp', 'unit': 'fortnights'}, 'bad.yaml', 'time.unit',
           'datenum')
     fails(good, {'column': 'Timestamp', 'start': 'last tuesday'}, 'time.start',
           "'last tuesday'")
