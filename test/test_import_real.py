@@ -76,7 +76,8 @@ def _german(when: datetime) -> list[str]:
 
 
 def write_twincat(path: Path, channels: dict[str, np.ndarray], *, eof: bool = True,
-                  full_timestamp: bool = False, tail: tuple[str, ...] = ('',)) -> int:
+                  full_timestamp: bool = False, tail: tuple[str, ...] = ('',),
+                  units: dict[str, str] | None = None) -> int:
     """A TwinCAT 3 Scope CSV export ("Timelines: All", decimal comma, ';'); its start ticks.
 
     The header block is the one Scope View writes: the scope's name and file, the start
@@ -95,7 +96,7 @@ def write_twincat(path: Path, channels: dict[str, np.ndarray], *, eof: bool = Tr
     def row(key: str, cells: list[str]) -> str:
         return ';'.join(x for cell in cells for x in (key, cell))
 
-    units = {'bar': 'bar (Pressure)', 'mm': 'mm (Length)', 'V': 'V (Voltage)'}
+    names_unit = {'bar': 'bar (Pressure)', 'mm': 'mm (Length)', 'V': 'V (Voltage)'}
     lines += [
         row('Name', names),
         row('SymbolComment', [''] * len(names)),
@@ -111,7 +112,7 @@ def write_twincat(path: Path, channels: dict[str, np.ndarray], *, eof: bool = Tr
         row('Offset', ['0'] * len(names)),
         row('ScaleFactor', ['1'] * len(names)),
         row('BitMask', ['0xffffffffffffffff'] * len(names)),
-        row('Unit', [units[n.rsplit('_', 1)[1]] for n in names]),
+        row('Unit', [names_unit[(units or {}).get(n) or n.rsplit('_', 1)[1]] for n in names]),
         row('Unit ScaleFactor', ['1'] * len(names)),
         row('Unit Offset', ['0'] * len(names)),
         '',
@@ -188,6 +189,17 @@ def test_twincat_imports_with_the_template_and_starts_at_the_export_time(
     np.testing.assert_allclose(back.signals['position'].values, ch['fPosCyl_mm'] * 1e-3,
                                rtol=1e-12)
     np.testing.assert_array_equal(back.signals['command'].values, ch['fValve2_V'])
+
+
+def test_twincat_unit_row_stands_for_unit_suffixes(tmp_path: Path) -> None:
+    csv = tmp_path / 'plain_names.csv'
+    ch = {name.rsplit('_', 1)[0]: v for name, v in crane_channels().items()}
+    write_twincat(csv, ch, units={n: u for n, u in zip(ch, ('bar',) * 5 + ('mm', 'V'),
+                                                       strict=True)})
+    m = parse_mapping(yaml.safe_load(mapping_template(csv)), 'gen.yaml')
+    assert {n: (s.column, s.unit) for n, s in m.signals.items()} == {
+        'p_supply': ('fPresSupply', 'bar'), 'p_a': ('fPresCylA', 'bar'),
+        'p_b': ('fPresCylB', 'bar'), 'position': ('fPosCyl', 'mm'), 'command': ('fValve2', 'V')}
 
 
 def test_twincat_without_a_time_section(tmp_path: Path, hydrobench,

@@ -187,15 +187,18 @@ def _by_words(ws: list[str], kind: str | None) -> Guess:
     return Guess(None)
 
 
-def guess(name: str, unit: str | None = None) -> Guess:
+def guess(name: str, unit: str | None = None, channel_unit: bool = False) -> Guess:
     """The bench signal a column name suggests, with ``unit`` from elsewhere (a units row).
 
     A short name of the alias table ('pA', 'x', 'U', 'pS') is sure (score 3). Otherwise
     the name's words decide, but only when the name carries its unit (``fPres2A_bar``,
-    ``pA [bar]``): a bare symbol such as ``MAIN.fPressureA`` is left for the user.
+    ``pA [bar]``), or ``channel_unit`` says that ``unit`` is the channel's own (a TwinCAT
+    Scope ``Unit`` row): a bare symbol such as ``MAIN.fPressureA`` is left for the user.
     """
     bare, written = split_unit(name)
     unit = written or unit
+    if written is None and channel_unit and unit:
+        written = unit
     kind = _unit_kind(unit) if unit else None
     ws = words(name)
     keys = [_norm(name), _norm(bare)] + ([''.join(ws)] if written else [])

@@ -86,7 +86,8 @@ def inspect(path: str | os.PathLike[str], fmt: str = 'auto', mapping: Mapping | 
         notes.append(f'recorded {iso_time(table.start_ns)} ({table.start_source}): the bag '
                      'starts then')
     return {'format': fmt, 'columns': marked, 'time': time, 'layout': layout,
-            'dialect': table.dialect or None, 'actuator': 'cylinder', 'notes': notes}
+            'dialect': table.dialect or None, 'actuator': 'cylinder', 'notes': notes,
+            'channel_units': bool(table.scope_times)}
 
 
 def _time_unit(table: Table, index: int, unit: str | None) -> str:
@@ -107,7 +108,7 @@ def mapping_template(path: str | os.PathLike[str], fmt: str = 'auto') -> str:
     info = inspect(path, fmt)
     return template(os.fspath(path), info['format'], info['columns'], time=info['time'],
                     layout=info['layout'], dialect=info['dialect'], actuator=info['actuator'],
-                    notes=info['notes'])
+                    notes=info['notes'], channel_units=info.get('channel_units', False))
 
 
 # ---- templates -------------------------------------------------------------------------
@@ -138,12 +139,14 @@ def _unit_ok(unit: str | None, kinds: Sequence[str]) -> bool:
 def template(file: str, fmt: str, columns: Sequence[ColumnInfo], *,
              time: ColumnInfo | None = None, layout: str = 'shared',
              dialect: MappingABC[str, Any] | None = None, actuator: str = 'cylinder',
-             notes: Sequence[str] = ()) -> str:
+             notes: Sequence[str] = (), channel_units: bool = False) -> str:
     """A starting mapping (YAML text) for ``file`` from the columns found in it.
 
-    Columns whose names suggest a bench signal are mapped (with a '?' where the unit is
-    unknown, so the mapping fails loudly until it is filled in); the rest are listed as
-    comments, to be mapped or ignored.
+    Columns whose names suggest a bench signal (``hydrobench.io.names.guess``; with
+    ``channel_units`` the units row counts as written with the names) are mapped, with a
+    comment where the guess is unsure and a '?' where the unit is unknown, so the mapping
+    fails loudly until it is filled in; the rest are listed as comments, to be mapped or
+    ignored, with why.
     """
     out = [f'# hydrobench mapping for {os.path.basename(file)} (generated; check every line)',
            f'format: {fmt}', f'actuator: {actuator}',
@@ -173,7 +176,7 @@ def template(file: str, fmt: str, columns: Sequence[ColumnInfo], *,
             for key, value in dialect.items():
                 out.append(f'  {key}: {_yaml_str(value)}')
     out.append('signals:')
-    chosen, unmapped = _choose(columns, actuator)
+    chosen, unmapped = _choose(columns, actuator, channel_units)
     for name in SIGNALS:
         if name in chosen:
             out += _entry(name, *chosen[name], actuator, layout)
@@ -193,17 +196,17 @@ def template(file: str, fmt: str, columns: Sequence[ColumnInfo], *,
     return text
 
 
-def _guess_of(col: ColumnInfo, actuator: str) -> Guess:
+def _guess_of(col: ColumnInfo, actuator: str, channel_units: bool) -> Guess:
     """The bench signal of a column: by bench topic, else by its name and unit."""
     if col.topic is not None:
         for sig in SIGNALS.values():
             if sig.topic_for(actuator) == col.topic and (sig.field or None) == (
                     col.field if sig.field else None):
                 return Guess(sig.name, col.unit, 4)
-    return guess(col.name, col.unit)
+    return guess(col.name, col.unit, channel_units)
 
 
-def _choose(columns: Sequence[ColumnInfo], actuator: str
+def _choose(columns: Sequence[ColumnInfo], actuator: str, channel_units: bool
             ) -> tuple[dict[str, tuple[ColumnInfo, Guess, list[ColumnInfo]]],
                        list[tuple[ColumnInfo, str]]]:
     """Per bench signal the likeliest column (its guess, the columns it was preferred to),
@@ -213,7 +216,7 @@ def _choose(columns: Sequence[ColumnInfo], actuator: str
     for col in columns:
         if col.is_time:
             continue
-        g = _guess_of(col, actuator)
+        g = _guess_of(col, actuator, channel_units)
         if g.signal is None:
             unmapped.append((col, g.why))
         else:
