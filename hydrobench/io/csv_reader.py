@@ -8,7 +8,6 @@ columns of datetime text, and trailer lines after the data (``EOF``, summary row
 from __future__ import annotations
 
 import codecs
-import io
 import math
 import re
 from collections.abc import Iterator
@@ -299,89 +298,86 @@ def read_csv(path: Path, m: Mapping | None) -> Table:
 
 @dataclass
 class _Body:
-    """The data lines of a text file: bytes (ASCII-compatible ``encoding``, LF or CRLF),
-    the 1-based number of their first line, the trailer lines cut off after them."""
+    """Where the data lines of a text file are: from 0-based line ``first`` up to (not
+    including) line ``end`` (None: to the end of the file), and the trailer lines after."""
 
-    data: bytes
-    encoding: str
+    path: Path
     first: int
+    end: int | None
     skipped: list[str]
-
-
-def _data_body(path: Path, lay: _TextLayout) -> _Body:
-    """The bytes from the first data line up to the trailer, which is cut off and listed."""
-    try:
-        raw = path.read_bytes()
-    except OSError as err:
-        raise MeasurementError(f'{path}: cannot read the file ({err.strerror or err})') from err
-    enc = lay.encoding
-    ascii_chars = '\n\r;,.\t "0123456789'
-    try:
-        plain = ascii_chars.encode(enc).endswith(ascii_chars.encode('ascii')) and \
-            len(ascii_chars.encode(enc)) <= len(ascii_chars) + 3
-    except (LookupError, UnicodeError):
-        plain = False
-    if not plain:
-        raw = raw.decode(enc, errors='replace').encode('utf-8')
-        enc = 'utf-8'
-    elif raw.startswith(codecs.BOM_UTF8):
-        raw, enc = raw[len(codecs.BOM_UTF8):], 'utf-8' if 'sig' in enc.lower() else enc
-    head = raw[:1 << 16]
-    if head.count(b'\r') != head.count(b'\r\n'):
-        raw = raw.replace(b'\r\n', b'\n').replace(b'\r', b'\n')
-    pos = 0
-    for _ in range(lay.data_line):
-        nl = raw.find(b'\n', pos)
-        if nl < 0:
-            pos = len(raw)
-            break
-        pos = nl + 1
-    end, skipped = _trailer(raw, pos, lay, enc)
-    return _Body(raw[pos:end], enc, lay.data_line + 1, skipped)
 
 
 _TAIL = 1 << 20
 
 
-def _trailer(raw: bytes, start: int, lay: _TextLayout, enc: str) -> tuple[int, list[str]]:
-    """(end of the data, the trailer lines): the lines after the last data line that are
-    not data (their first cell is not a number: ``EOF``, ``Mean;..``, ``--- end ---``),
-    with blank and comment lines among them. A bad row with a number first stays data,
-    so that the reader names its bad cell."""
+def _data_body(path: Path, lay: _TextLayout) -> _Body:
+    """The data lines' span: the trailer after the last data line is cut off and listed.
+
+    The trailer is the lines after the last data line that are not data: their first cell
+    is not a number (``EOF``, ``Mean;..``, ``--- end ---``), with the blank and comment
+    lines among and before them. A bad row that starts with a number stays data, so that
+    the reader names its bad cell.
+    """
     d = lay.dialect
-    lo = max(start, len(raw) - _TAIL)
-    tail = raw[lo:]
-    parts = tail.split(b'\n')
-    offsets = [lo]
-    for part in parts[:-1]:
-        offsets.append(offsets[-1] + len(part) + 1)
+    try:
+        with path.open('rb') as fobj:
+            size = fobj.seek(0, 2)
+            lo = max(0, size - _TAIL)
+            fobj.seek(lo)
+            tail = fobj.read()
+    except OSError as err:
+        raise MeasurementError(f'{path}: cannot read the file ({err.strerror or err})') from err
+    lines = re.split(rb'\r\n|\r|\n', tail)
+    if lines and not lines[-1]:
+        lines.pop()
     found: list[tuple[int, str]] = []
-    cut = len(raw)
-    for k in range(len(parts) - 1, 0 if lo > start else -1, -1):
-        text = parts[k].decode(enc, errors='replace').strip()
+    first_cut: int | None = None
+    stop = 1 if lo > 0 else 0
+    for k in range(len(lines) - 1, stop - 1, -1):
+        text = lines[k].decode(lay.encoding, errors='replace').strip().lstrip('\ufeff')
         if not text.strip(d.delimiter + ' \t') or text.startswith(lay.comment):
-            cut = offsets[k] if found else cut
+            if found:
+                first_cut = k
             continue
         cells = _split(text, d.delimiter)
         first = next((c for c in cells if c), '')
         if _number(first, d.decimal) is not None or is_datetime_text(first):
             break
         found.append((k, text))
-        cut = offsets[k]
-    if not found:
-        return len(raw), []
-    line0 = lay.data_line + raw.count(b'\n', start, offsets[found[-1][0]])
-    first_k = found[-1][0]
-    return cut, [f'line {line0 + k - first_k + 1}: {_clip(text, 60)[1:-1]}'
-                 for k, text in reversed(found)]
+        first_cut = k
+    if not found or first_cut is None:
+        return _Body(path, lay.data_line, None, [])
+    total = _count_lines(path)
+    index = total - len(lines)  # 0-based line number of lines[0]
+    if index + first_cut <= lay.data_line:
+        return _Body(path, lay.data_line, None, [])
+    skipped = [f'line {index + k + 1}: {_clip(text, 60)[1:-1]}' for k, text in reversed(found)]
+    return _Body(path, lay.data_line, index + first_cut, skipped)
+
+
+def _count_lines(path: Path) -> int:
+    """Lines of a file (LF, CRLF or CR ends; a last line without an end counts)."""
+    lf = cr = crlf = 0
+    last = b''
+    with path.open('rb') as fobj:
+        while chunk := fobj.read(1 << 22):
+            lf += chunk.count(b'\n')
+            cr += chunk.count(b'\r')
+            crlf += chunk.count(b'\r\n') + (last == b'\r' and chunk[:1] == b'\n')
+            last = chunk[-1:]
+    return lf + cr - crlf + (1 if last not in (b'\n', b'\r', b'') else 0)
 
 
 def _data_lines(body: _Body, lay: _TextLayout) -> Iterator[tuple[int, str]]:
     """(1-based line number, text) of the data lines: neither blank nor a comment."""
-    text = body.data.decode(body.encoding, errors='replace')
-    for number, line in enumerate(text.split('\n'), start=body.first):
-        if line.strip() and not line.lstrip().startswith(lay.comment):
-            yield number, line
+    with body.path.open('r', encoding=lay.encoding, errors='replace', newline=None) as fobj:
+        for _ in range(body.first):
+            fobj.readline()
+        for number, line in enumerate(fobj, start=body.first + 1):
+            if body.end is not None and number > body.end:
+                return
+            if line.strip() and not line.lstrip().startswith(lay.comment):
+                yield number, line
 
 
 def _line_of(body: _Body, lay: _TextLayout, row: int) -> int:
@@ -396,21 +392,24 @@ def _read_fast(body: _Body, lay: _TextLayout
                ) -> tuple[np.ndarray, dict[int, np.ndarray]] | None:
     """All data rows at once with pandas' C parser (and the text of datetime columns), or
     None when the data needs the careful path (any cell that is not a number, a comment
-    or odd line, a row of only empty cells): that path then reads it, or says what is
-    wrong."""
+    or odd line, a row of only empty cells, bare CR line ends, blank lines among the data
+    of a file with a trailer): that path then reads it, or says what is wrong."""
     import pandas as pd
 
     d = lay.dialect
-    if re.search(rb'\S', body.data) is None:
+    with body.path.open('rb') as fobj:
+        head = fobj.read(1 << 16)
+    if head.count(b'\r') != head.count(b'\r\n'):
         return None
     dtype: object = np.float64
     if lay.dates:
         dtype = {j: (object if j in lay.dates else np.float64) for j in range(d.ncols)}
     try:
         frame = pd.read_csv(
-            io.BytesIO(body.data), sep=r'\s+' if d.delimiter == ' ' else d.delimiter,
-            decimal=d.decimal, header=None, names=range(d.ncols), dtype=dtype,
-            na_values=[''], keep_default_na=False, encoding=body.encoding,
+            body.path, sep=r'\s+' if d.delimiter == ' ' else d.delimiter, decimal=d.decimal,
+            header=None, names=range(d.ncols), skiprows=body.first,
+            nrows=None if body.end is None else body.end - body.first, dtype=dtype,
+            na_values=[''], keep_default_na=False, encoding=lay.encoding,
             encoding_errors='replace', quotechar='"', skipinitialspace=True, engine='c')
     except (ValueError, TypeError, IndexError, pd.errors.ParserError, OSError):
         return None
