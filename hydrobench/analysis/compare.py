@@ -369,6 +369,10 @@ def compare(ref: SeriesMap, cand: SeriesMap, signals: Sequence[str] | None = Non
     return Comparison(alignment, grid, out_ref, out_cand, result, step, notes)
 
 
+DATED_NS = 10**17
+"""Origins after 1973-03-03 (ns since 1970) are dates, earlier ones run times."""
+
+
 def compare_runs(reference: Any, candidate: Any, signals: Sequence[str] | None = None, *,
                  reference_map: Any = None, candidate_map: Any = None,
                  align_method: str = 'auto', align_signal: str | None = None,
@@ -377,7 +381,9 @@ def compare_runs(reference: Any, candidate: Any, signals: Sequence[str] | None =
     :class:`~hydrobench.io.measurements.MeasuredRun` or a simulated ``Run``.
 
     Their absolute start times set the first guess of the alignment offset (s), as
-    ``hydrobench compare`` does; ``dt`` and ``max_lag`` are in s.
+    ``hydrobench compare`` does, when both clocks are comparable: both runs dated (recorded
+    bags, dated exports) or neither (files, simulated runs); a date against an undated run
+    gives no offset. ``dt`` and ``max_lag`` are in s.
     """
     from hydrobench.io.measurements import read_measurement
 
@@ -385,6 +391,7 @@ def compare_runs(reference: Any, candidate: Any, signals: Sequence[str] | None =
         reference = read_measurement(reference, reference_map)
     if isinstance(candidate, (str, os.PathLike)):
         candidate = read_measurement(candidate, candidate_map, actuator=reference.actuator)
+    dated = [run.origin_ns > DATED_NS for run in (reference, candidate)]
+    base = (candidate.origin_ns - reference.origin_ns) / 1e9 if dated[0] == dated[1] else 0.0
     return compare(reference.series(), candidate.series(), signals, align_method=align_method,
-                   align_signal=align_signal, dt=dt, max_lag=max_lag,
-                   base_offset=(candidate.origin_ns - reference.origin_ns) / 1e9)
+                   align_signal=align_signal, dt=dt, max_lag=max_lag, base_offset=base)
