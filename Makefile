@@ -36,7 +36,7 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 
 figures: $(STAMP)
-	$(BIN)/python -m hydrobench.circuits.figures -o docs/figures
+	$(BIN)/hydrobench valve-figures -o docs/figures
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py

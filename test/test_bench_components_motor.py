@@ -16,8 +16,8 @@ import pytest
 from scipy.optimize import brentq
 from test_bench_components import compensated_flow, nominal_flow, run_ticks
 
-from hydrobench.circuits.parameters import COMPONENTS_DIR
 from hydrobench.config.bench import component_values
+from hydrobench.config.components import COMPONENTS_DIR
 from hydrobench.config.loader import load_yaml
 from hydrobench.model import layout as L
 from hydrobench.simulation.plant import Plant

@@ -9,18 +9,20 @@ import pytest
 from scipy.optimize import brentq
 
 from hydrobench.circuits import accumulator
+from hydrobench.config.components import shipped
 
 BAR = 1e5
 
 
 @pytest.fixture(scope="module")
 def runs() -> dict[float, object]:
-    return {kappa: accumulator.charge_discharge(kappa) for kappa in (1.0, 1.4)}
+    values = shipped("accumulator")
+    return {kappa: accumulator.charge_discharge(values, kappa) for kappa in (1.0, 1.4)}
 
 
 @pytest.mark.parametrize("kappa", [1.0, 1.4])
 def test_gas_follows_its_polytropic_law(runs: dict, kappa: float) -> None:
-    values = accumulator.load()["accumulator"]
+    values = shipped("accumulator")["accumulator"]
     r = runs[kappa]
     p_abs = r["p_gas"] + values["atmospheric_pressure"]
     invariant = p_abs * r["v_gas"] ** kappa
@@ -31,7 +33,7 @@ def test_gas_follows_its_polytropic_law(runs: dict, kappa: float) -> None:
 
 @pytest.mark.parametrize("kappa", [1.0, 1.4])
 def test_oil_balance_and_quasi_static_pressure_of_the_charge(runs: dict, kappa: float) -> None:
-    values = accumulator.load()
+    values = shipped("accumulator")
     acc, rig = values["accumulator"], values["test_circuit"]
     r = runs[kappa]
     relief_opens = r.t[np.argmax(r["p_line"] >= 0.95 * rig["relief_cracking"])]
@@ -54,7 +56,7 @@ def test_oil_balance_and_quasi_static_pressure_of_the_charge(runs: dict, kappa: 
 
 
 def test_no_oil_below_the_precharge_and_an_empty_bladder_closes(runs: dict) -> None:
-    values = accumulator.load()
+    values = shipped("accumulator")
     r = runs[1.4]
     p0 = values["accumulator"]["precharge"]
     below = r["p_line"] < p0 - 0.5 * BAR
@@ -68,7 +70,7 @@ def test_no_oil_below_the_precharge_and_an_empty_bladder_closes(runs: dict) -> N
 def test_kappa_orders_the_stored_volume(runs: dict) -> None:
     # at the same final pressure an isothermal gas stores more oil than an adiabatic one:
     # V_oil = V (1 - ((p0 + pa)/(p + pa))^(1/kappa))
-    values = accumulator.load()["accumulator"]
+    values = shipped("accumulator")["accumulator"]
     p0, pa, v = values["precharge"], values["atmospheric_pressure"], values["volume"]
     for kappa, r in runs.items():
         i = int(np.argmax(r["v_oil"]))

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from hydrobench.circuits.parameters import (
+from hydrobench.cli.valves import _component_specs
+from hydrobench.config.components import (
     COMPONENTS_DIR,
     Param,
     datasheet_value,
@@ -14,7 +15,6 @@ from hydrobench.circuits.parameters import (
     load,
     quantity_to_si,
 )
-from hydrobench.cli.valves import _component_specs
 from hydrobench.config.errors import ConfigError
 
 

@@ -25,13 +25,15 @@ from hydrobench.circuits import (
     semi_empirical_relief,
 )
 from hydrobench.circuits.base import Circuit, Result, input_table
+from hydrobench.config.components import shipped
 
 LPM = 1e-3 / 60.0
 
 
 def _relief_ramp() -> Circuit:
-    rig = relief_valve.load(relief_valve.SPOOL)["test_circuit"]
-    return relief_valve.build(relief_valve.SPOOL, None, relief_valve.ramp_inputs(rig)).settled(1.0)
+    rig = shipped(relief_valve.FILES[relief_valve.SPOOL])["test_circuit"]
+    return relief_valve.build(relief_valve.SPOOL, shipped("relief_valve_spool"),
+                              relief_valve.ramp_inputs(rig)).settled(1.0)
 
 
 def _relief_on_off() -> Circuit:
@@ -39,34 +41,53 @@ def _relief_on_off() -> Circuit:
     q = 30 * LPM
     steps = input_table([(0.0, [q]), (0.04, [q]), (0.04, [0.0]), (0.08, [0.0]), (0.08, [q]),
                          (0.12, [q])])
-    return relief_valve.build(relief_valve.SPOOL, None, steps)
+    return relief_valve.build(relief_valve.SPOOL, shipped("relief_valve_spool"), steps)
 
 
 def _two_way_sweep() -> Circuit:
-    values = flow_control_2way.load()
+    values = shipped("flow_control_valve_2way")
     return flow_control_2way.build(values, flow_control_2way.sweep_inputs(values, 8e-6),
                                    throttle=8e-6).settled(0.2)
 
 
+def _with(build: Callable[..., Circuit], file: str, *variant: int) -> Callable[[], Circuit]:
+    """A builder of the circuit ``build`` with the shipped values of ``file``."""
+    return lambda: build(*variant, shipped(file))
+
+
+def _settled(build: Callable[..., Circuit], file: str) -> Callable[[], Circuit]:
+    return lambda: build(shipped(file)).settled(0.2)
+
+
+_DIR = directional_valve
 CASES: dict[str, tuple[Callable[[], Circuit], float, str]] = {
-    "relief_spool_step": (lambda: relief_valve.build(relief_valve.SPOOL), 0.08, "x"),
-    "relief_poppet_step": (lambda: relief_valve.build(relief_valve.POPPET), 0.15, "x"),
+    "relief_spool_step": (_with(relief_valve.build, "relief_valve_spool", relief_valve.SPOOL),
+                          0.08, "x"),
+    "relief_poppet_step": (_with(relief_valve.build, "relief_valve_poppet",
+                                 relief_valve.POPPET), 0.15, "x"),
     "relief_spool_ramp": (_relief_ramp, 4.0, "x"),
     "relief_spool_on_off": (_relief_on_off, 0.12, "x"),
-    "pressure_reducing": (lambda: pressure_reducing.build().settled(0.2), 0.4, "x"),
-    "flow_control_2way_step": (lambda: flow_control_2way.build().settled(0.2), 0.12, "x"),
-    "flow_control_2way_sweep": (_two_way_sweep, 4.0, "x"),
-    "flow_control_3way_sweep": (lambda: flow_control_3way.build().settled(0.2), 4.0, "x"),
-    "counterbalance_held": (lambda: counterbalance.build(counterbalance.HELD), 2.0, "x"),
-    "counterbalance_cylinder": (lambda: counterbalance.build(counterbalance.CYLINDER), 4.0, "x"),
-    "accumulator": (accumulator.build, 10.0, "v_oil"),
-    "solenoid_valve": (lambda: directional_valve.build(directional_valve.SOLENOID), 0.16, "x"),
-    "first_order_valve": (lambda: directional_valve.build(directional_valve.FIRST_ORDER), 0.16,
+    "pressure_reducing": (_settled(pressure_reducing.build, "pressure_reducing_valve"), 0.4,
                           "x"),
-    "cv_valve": (lambda: directional_valve.build(directional_valve.CV), 0.16, "u"),
-    "semi_empirical_relief": (semi_empirical_relief.build, 0.1, "k"),
-    "restriction_table": (lambda: restriction.build(restriction.TABLE), 2.0, "p"),
-    "restriction_kv": (lambda: restriction.build(restriction.KV), 2.0, "p"),
+    "flow_control_2way_step": (_settled(flow_control_2way.build, "flow_control_valve_2way"),
+                               0.12, "x"),
+    "flow_control_2way_sweep": (_two_way_sweep, 4.0, "x"),
+    "flow_control_3way_sweep": (_settled(flow_control_3way.build, "flow_control_valve_3way"),
+                                4.0, "x"),
+    "counterbalance_held": (_with(counterbalance.build, "counterbalance_valve",
+                                  counterbalance.HELD), 2.0, "x"),
+    "counterbalance_cylinder": (_with(counterbalance.build, "counterbalance_valve",
+                                      counterbalance.CYLINDER), 4.0, "x"),
+    "accumulator": (_with(accumulator.build, "accumulator"), 10.0, "v_oil"),
+    "solenoid_valve": (_with(_DIR.build, _DIR.FILES[_DIR.SOLENOID], _DIR.SOLENOID), 0.16, "x"),
+    "first_order_valve": (_with(_DIR.build, _DIR.FILES[_DIR.FIRST_ORDER], _DIR.FIRST_ORDER),
+                          0.16, "x"),
+    "cv_valve": (_with(_DIR.build, _DIR.FILES[_DIR.CV], _DIR.CV), 0.16, "u"),
+    "semi_empirical_relief": (lambda: semi_empirical_relief.build(
+        semi_empirical_relief.with_static(shipped("semi_empirical_relief"))), 0.1, "k"),
+    "restriction_table": (_with(restriction.build, "restriction_table", restriction.TABLE),
+                          2.0, "p"),
+    "restriction_kv": (_with(restriction.build, "restriction_table", restriction.KV), 2.0, "p"),
 }
 
 

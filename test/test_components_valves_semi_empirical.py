@@ -13,6 +13,7 @@ from scipy.integrate import solve_ivp
 from hydrobench.circuits import relief_valve, semi_empirical_relief
 from hydrobench.circuits.base import input_table
 from hydrobench.cli import valves as cli_valves
+from hydrobench.config.components import shipped
 from hydrobench.model.components import semi_empirical as se
 from hydrobench.model.errors import HydrobenchError
 
@@ -50,14 +51,14 @@ def test_identification_recovers_the_spool_valves_own_constants() -> None:
     # For the spool valve of Eq. 2.67 and 2.72 at rest, K = Q1/sqrt(p1) obeys
     # (C1 + C2 p1) K = p1 - p_crack with C1 = kj / (A Cd pi D sqrt(2/rho)) and
     # C2 = 2 cos(theta) / (A sqrt(2/rho)): the semi-empirical form is exact for it.
-    v = relief_valve.load(relief_valve.SPOOL)["valve"]
+    v = shipped(relief_valve.FILES[relief_valve.SPOOL])["valve"]
     d, cd, rho = v["spool_diameter"], v["discharge_coefficient"], v["density"]
     area, root = math.pi * d * d / 4, math.sqrt(2 / rho)
     c1_true = v["spring_rate"] / (area * cd * math.pi * d * root)
     c2_true = 2 * math.cos(v["jet_angle"]) / (area * root)
     points = []
     for flow in (10 * LPM, 40 * LPM):
-        held = relief_valve.build(relief_valve.SPOOL, None,
+        held = relief_valve.build(relief_valve.SPOOL, shipped("relief_valve_spool"),
                                   input_table([(0.0, [flow]), (1.0, [flow])]))
         points.append((float(held.offline(1.0, 2)["p1"][-1]), flow))
     c1, c2 = se.identify_static(points, v["setting"])
@@ -66,7 +67,7 @@ def test_identification_recovers_the_spool_valves_own_constants() -> None:
 
 
 def test_cdyna_recovered_from_a_synthetic_step_response() -> None:
-    values = semi_empirical_relief.load()
+    values = semi_empirical_relief.with_static(shipped("semi_empirical_relief"))
     valve, rig = values["valve"], values["test_circuit"]
     pref, c1, c2, k_max = (valve["reference_pressure"], valve["c1"], valve["c2"],
                            valve["max_k"])

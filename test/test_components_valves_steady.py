@@ -25,6 +25,7 @@ from hydrobench.circuits import (
     semi_empirical_relief,
 )
 from hydrobench.circuits.base import input_table
+from hydrobench.config.components import shipped
 
 LPM = 1e-3 / 60.0
 BAR = 1e5
@@ -48,7 +49,7 @@ def _solve(equations, guess):  # noqa: ANN001, ANN202
 
 @pytest.mark.parametrize("flow_lpm", [10.0, 30.0])
 def test_spool_relief_valve(flow_lpm: float) -> None:
-    values = relief_valve.load(relief_valve.SPOOL)
+    values = shipped(relief_valve.FILES[relief_valve.SPOOL])
     v = values["valve"]
     d, cd, th, kj, rho = (v["spool_diameter"], v["discharge_coefficient"], v["jet_angle"],
                           v["spring_rate"], v["density"])
@@ -70,7 +71,7 @@ def test_spool_relief_valve(flow_lpm: float) -> None:
 
 @pytest.mark.parametrize("flange", [0.0, 0.6])
 def test_poppet_relief_valve(flange: float) -> None:
-    values = relief_valve.load(relief_valve.POPPET)
+    values = shipped(relief_valve.FILES[relief_valve.POPPET])
     values["valve"]["flange_factor"] = flange
     v = values["valve"]
     d, a, cd, km, rho = (v["seat_diameter"], v["half_angle"], v["discharge_coefficient"],
@@ -98,7 +99,7 @@ def test_poppet_relief_valve(flange: float) -> None:
 
 @pytest.mark.parametrize("consumer", [False, True])
 def test_pressure_reducing_valve(consumer: bool) -> None:
-    values = pressure_reducing.load()
+    values = shipped("pressure_reducing_valve")
     v, rig = values["valve"], values["test_circuit"]
     d, cd, th, kj, rho = (v["spool_diameter"], v["discharge_coefficient"], v["jet_angle"],
                           v["spring_rate"], v["density"])
@@ -125,7 +126,7 @@ def test_pressure_reducing_valve(consumer: bool) -> None:
 @pytest.mark.parametrize(("throttle_mm2", "k1_lpm"), [(4.0, 0.75), (8.0, 2.0)])
 def test_two_way_flow_control_valve_with_its_intermediate_volume(throttle_mm2: float,
                                                                  k1_lpm: float) -> None:
-    values = flow_control_2way.load()
+    values = shipped("flow_control_valve_2way")
     v, rig = values["valve"], values["test_circuit"]
     d, cd, th, kj, rho = (v["compensator_diameter"], v["discharge_coefficient"],
                           v["jet_angle"], v["spring_rate"], v["density"])
@@ -156,7 +157,7 @@ def test_two_way_flow_control_valve_with_its_intermediate_volume(throttle_mm2: f
 
 
 def test_three_way_flow_control_valve() -> None:
-    values = flow_control_3way.load()
+    values = shipped("flow_control_valve_3way")
     v, rig = values["valve"], values["test_circuit"]
     d, cd, th, kj, rho = (v["compensator_diameter"], v["discharge_coefficient"],
                           v["jet_angle"], v["spring_rate"], v["density"])
@@ -195,7 +196,7 @@ def _cbv_force(v: dict, x: float, p1: float, p2: float, p3: float) -> float:
 
 
 def test_counterbalance_valve_opening_against_pilot_pressure() -> None:
-    values = counterbalance.load()
+    values = shipped("counterbalance_valve")
     v, rig = values["valve"], values["test_circuit"]
     p1, p2, p3 = rig["held_load_pressure"], rig["held_back_pressure"], 14 * BAR
     x = brentq(lambda x: _cbv_force(v, x, p1, p2, p3), 1e-9, v["max_opening"])
@@ -210,7 +211,7 @@ def test_counterbalance_valve_opening_against_pilot_pressure() -> None:
 
 
 def test_counterbalance_valve_lowering_speed() -> None:
-    values = counterbalance.load()
+    values = shipped("counterbalance_valve")
     v, rig = values["valve"], values["test_circuit"]
     area = math.pi * rig["bore"] ** 2 / 4
     weight = rig["mass"] * counterbalance.GRAVITY
@@ -225,7 +226,7 @@ def test_counterbalance_valve_lowering_speed() -> None:
                 _cbv_force(v, x, p1, 0.0, p3)]
 
     p1, x, speed = _solve(equations, [90.0, 0.1, 0.06])
-    result = counterbalance.load_holding()
+    result = counterbalance.load_holding(shipped("counterbalance_valve"))
     window = (result.t > rig["hold_until"] + rig["pilot_rise"] + 0.6) & (
         result.t < rig["lower_until"])
     assert -result["v"][window].mean() == pytest.approx(speed, rel=REL)
@@ -244,7 +245,7 @@ def _triangular(v: dict, edge: str, opening: float) -> float:
 
 @pytest.mark.parametrize("variant", [directional_valve.SOLENOID, directional_valve.FIRST_ORDER])
 def test_solenoid_valve_position_and_port_pressures(variant: int) -> None:
-    values = directional_valve.load(directional_valve.SOLENOID)
+    values = shipped(directional_valve.FILES[directional_valve.SOLENOID])
     sol, v, rig = values["solenoid"], values["valve"], values["test_circuit"]
     u = 8.0
     x = sol["force_constant"] * u / (sol["resistance"] * sol["spring_rate"])  # Eq. 2.113-2.117
@@ -266,7 +267,7 @@ def test_solenoid_valve_position_and_port_pressures(variant: int) -> None:
 
 
 def test_cv_valve_port_pressures() -> None:
-    values = directional_valve.load(directional_valve.CV)
+    values = shipped(directional_valve.FILES[directional_valve.CV])
     v, rig = values["valve"], values["test_circuit"]
     cv = v["nominal_flow"] / (v["nominal_voltage"] * math.sqrt(v["nominal_pressure_drop"]))
     assert cv == pytest.approx(2.138e-8, rel=1e-3)                    # the chapter's example
@@ -287,7 +288,7 @@ def test_cv_valve_port_pressures() -> None:
 
 
 def test_semi_empirical_relief_valve() -> None:
-    values = semi_empirical_relief.load()
+    values = semi_empirical_relief.with_static(shipped("semi_empirical_relief"))
     v = values["valve"]
     pref, c1, c2 = v["reference_pressure"], v["c1"], v["c2"]
     q = 30 * LPM
@@ -301,7 +302,7 @@ def test_semi_empirical_relief_valve() -> None:
 
 
 def test_table_restriction_inverse() -> None:
-    values = restriction.load()
+    values = shipped("restriction_table")
     table = values["restriction"]["flow_table"]
     q = 25 * LPM
     # between the points (1.5 bar, 20 l/min) and (3 bar, 30 l/min), linear in sqrt(dp)

@@ -11,13 +11,14 @@ import pytest
 from hydrobench.circuits import semi_empirical_relief as ser
 from hydrobench.circuits.base import input_table
 from hydrobench.cli.main import main
+from hydrobench.config.components import shipped
 from hydrobench.model.components import semi_empirical as se
 
 
 def test_cdyna_from_a_synthetic_step(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     pref = 80e5
     c1, c2 = se.identify_static([(90e5, 10 / 60000), (105e5, 40 / 60000)], pref)
-    values = ser.load()
+    values = ser.with_static(shipped("semi_empirical_relief"))
     true_cdyna = 1.7 * values["valve"]["cdyna"]
     values["valve"].update(reference_pressure=pref, c1=c1, c2=c2, cdyna=true_cdyna)
     inputs = input_table([(0.0, [10 / 60000]), (0.005, [10 / 60000]), (0.005, [30 / 60000]),

@@ -226,9 +226,10 @@ def formula_frequencies(bench: dict[str, Any], position: float | None = None) ->
     Cylinder: 'two_chamber' always; 'symmetric' (Eq. 12) with A = A_A and V_t = V_A + V_B,
     exact only for equal areas and volumes. Motor: 'motor'.
     """
+    from hydrobench.config.bench import placed_values
     from hydrobench.model.params import pack
 
-    packed = pack(bench)
+    packed = pack(bench, placed_values(bench))
     p = packed.params
     beta = p[L.BETA]
     if packed.actuator == "motor":

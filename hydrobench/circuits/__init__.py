@@ -5,5 +5,7 @@ Each circuit builds its right-hand side from the kernels of
 p >= 0) by bounded rates and a projection after each step, and runs either offline
 (scipy ``solve_ivp``, BDF) for the figures or at the real-time step with the
 L-stable fixed-step integrator of :mod:`hydrobench.circuits.stepper`.
-``python -m hydrobench.circuits.figures -o docs/figures`` writes every figure.
+Circuits take the SI values of their component file (read by
+``hydrobench.config.components.shipped``); ``hydrobench valve-figures -o docs/figures``
+writes every figure.
 """

@@ -24,9 +24,9 @@ from typing import Any
 import numpy as np
 
 from hydrobench.circuits.base import Circuit, Result, input_table
-from hydrobench.circuits.parameters import DAMPING_SPEC, Param, damping_args, load_component
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import counterbalance as cbv
+from hydrobench.model.components.spec import Param
 from hydrobench.model.cylinder import acceleration
 from hydrobench.model.volume import pressure_rate_bounded
 
@@ -50,20 +50,7 @@ STATES = ("x", "z", "v", "p1")
 OUTPUTS = ("q1", "p3", "force")
 
 SPEC = {
-    "valve": {
-        "seat_diameter": Param("length", "mm", positive=True),
-        "poppet_diameter": Param("length", "mm", positive=True),
-        "half_angle": Param("angle", "deg", positive=True),
-        "discharge_coefficient": Param("number", positive=True),
-        "pilot_ratio": Param("number", positive=True),
-        "spring_rate": Param("stiffness", "N/mm", positive=True),
-        "setting": Param("pressure", "bar", positive=True),
-        "max_opening": Param("length", "mm", positive=True),
-        "density": Param("density", "kg/m^3", positive=True),
-        "smoothing": Param("pressure", "Pa", positive=True),
-        **DAMPING_SPEC,
-        "check_k": Param("orifice", "l/(min*bar^0.5)", min=0.0),
-    },
+    "valve": cbv.SPEC,
     "test_circuit": {
         "bulk_modulus": Param("pressure", "GPa", positive=True),
         "held_load_pressure": Param("pressure", "bar", min=0.0),
@@ -83,26 +70,6 @@ SPEC = {
         "duration": Param("time", "s", positive=True),
     },
 }
-
-
-def load() -> dict[str, dict[str, Any]]:
-    """The shipped parameter set, SI."""
-    return load_component("counterbalance_valve", SPEC)
-
-
-def valve_vector(valve: dict[str, Any]) -> np.ndarray:
-    """The component's parameter vector from the SI ``valve`` section."""
-    d, big, rho, cd, kj = (valve["seat_diameter"], valve["poppet_diameter"], valve["density"],
-                           valve["discharge_coefficient"], valve["spring_rate"])
-    damp = damping_args(valve, big, rho, cd)
-    return cbv.pack(seat=d, poppet=big, half_angle=valve["half_angle"],
-                    discharge_coefficient=cd,
-                    pilot_area=valve["pilot_ratio"] * cbv.load_area(d, big), spring=kj,
-                    preload=cbv.preload_from_setting(valve["setting"], d, big, kj),
-                    damping_kind=damp["damping_kind"], damping_k=damp["damping_k"],
-                    damping_c=damp["damping_c"], max_opening=valve["max_opening"],
-                    density=rho, check_k=valve["check_k"], dp0=valve["smoothing"],
-                    dp0_damping=valve["damping_smoothing"])
 
 
 @kernel
@@ -152,16 +119,16 @@ def project(y, p) -> None:
     y[3] = max(y[3], 0.0)
 
 
-def build(variant: int = CYLINDER, values: dict[str, dict[str, Any]] | None = None,
+def build(variant: int, values: dict[str, dict[str, Any]],
           inputs: tuple[np.ndarray, np.ndarray] | None = None) -> Circuit:
-    """The held-port test or the load circuit with the pilot profile of the file."""
-    values = load() if values is None else values
+    """The held-port test or the load circuit with the pilot profile of the file, from
+    its SI ``values``."""
     valve, rig = values["valve"], values["test_circuit"]
     area = math.pi * rig["bore"] ** 2 / 4.0
     params = np.concatenate(([float(variant), rig["bulk_modulus"], rig["held_load_pressure"],
                               rig["held_back_pressure"] if variant == HELD else 0.0, area,
                               rig["stroke"], rig["dead_volume"], rig["mass"], rig["viscous"]],
-                             valve_vector(valve)))
+                             cbv.vector(valve)))
     if variant == HELD:
         tt, uu = inputs or input_table([(0.0, [0.0]), (rig["pilot_ramp_time"],
                                                        [rig["pilot_max"]])])
@@ -179,15 +146,15 @@ def build(variant: int = CYLINDER, values: dict[str, dict[str, Any]] | None = No
                     "p1": (0.0, np.inf)})
 
 
-def opening_curve() -> Result:
+def opening_curve(values: dict[str, dict[str, Any]]) -> Result:
     """Opening and flow against a slow pilot-pressure ramp, ports held."""
-    rig = load()["test_circuit"]
-    return build(HELD).offline(rig["pilot_ramp_time"], 801, max_step=0.01)
+    rig = values["test_circuit"]
+    return build(HELD, values).offline(rig["pilot_ramp_time"], 801, max_step=0.01)
 
 
-def load_holding(realtime: bool = False) -> Result:
+def load_holding(values: dict[str, dict[str, Any]], realtime: bool = False) -> Result:
     """Hold, lower and hold again the cylinder's load (pilot profile of the file)."""
-    circuit = build(CYLINDER)
-    duration = load()["test_circuit"]["duration"]
+    circuit = build(CYLINDER, values)
+    duration = values["test_circuit"]["duration"]
     return circuit.realtime(duration) if realtime else circuit.offline(duration, 2001,
                                                                        max_step=0.005)

@@ -27,9 +27,9 @@ from typing import Any
 import numpy as np
 
 from hydrobench.circuits.base import Circuit, Result, input_table
-from hydrobench.circuits.parameters import Param, edge_row, load_component
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import damping, directional, semi_empirical, solenoid
+from hydrobench.model.components.spec import Param
 from hydrobench.model.orifice import turbulent_flow
 from hydrobench.model.valve import SPOOL_LIMIT_V
 from hydrobench.model.volume import pressure_rate_bounded
@@ -71,44 +71,11 @@ _CIRCUIT = {
     "steps": Param("table", columns=("time", "voltage")),
     "duration": Param("time", "ms", positive=True),
 }
-SPEC_SOLENOID = {
-    "solenoid": {
-        "resistance": Param("resistance", "ohm", positive=True),
-        "inductance": Param("inductance", "mH", positive=True),
-        "force_constant": Param("force_constant", "N/A", positive=True),
-        "spool_mass": Param("mass", "kg", positive=True),
-        "spring_rate": Param("stiffness", "N/mm", positive=True),
-        "damping_diameter": Param("length", "mm", positive=True),
-        "damping_gap": Param("length", "um", positive=True),
-        "damping_length": Param("length", "mm", positive=True),
-        "viscosity": Param("viscosity", "mPa*s", positive=True),
-        "max_stroke": Param("length", "mm", positive=True),
-    },
-    "valve": {
-        **{f"edge_{name}": Param("edge") for name in directional.EDGE_NAMES},
-        "density": Param("density", "kg/m^3", positive=True),
-        "smoothing": Param("pressure", "Pa", positive=True),
-    },
-    "test_circuit": _CIRCUIT,
-}
-SPEC_CV = {
-    "valve": {
-        "nominal_flow": Param("flow", "l/min", positive=True),
-        "nominal_pressure_drop": Param("pressure", "bar", positive=True),
-        "nominal_voltage": Param("voltage", "V", positive=True),
-        "phase_lag_frequency": Param("frequency", "Hz", positive=True),
-        "density": Param("density", "kg/m^3", positive=True),
-        "smoothing": Param("pressure", "Pa", positive=True),
-    },
-    "test_circuit": _CIRCUIT,
-}
-
-
-def load(variant: int = SOLENOID) -> dict[str, dict[str, Any]]:
-    """The shipped parameter set of the solenoid valve or of the Cv valve, SI."""
-    if variant == CV:
-        return load_component("semi_empirical_directional", SPEC_CV)
-    return load_component("proportional_valve", SPEC_SOLENOID)
+SPEC_SOLENOID = {"solenoid": solenoid.SPEC, "valve": directional.SPEC, "test_circuit": _CIRCUIT}
+SPEC_CV = {"valve": semi_empirical.DIRECTIONAL_SPEC, "test_circuit": _CIRCUIT}
+FILES = {SOLENOID: "proportional_valve", FIRST_ORDER: "proportional_valve",
+         CV: "semi_empirical_directional"}
+"""The component file of each variant's values."""
 
 
 def damping_coefficient(sol: dict[str, Any]) -> float:
@@ -138,7 +105,7 @@ def parameters(variant: int, values: dict[str, dict[str, Any]]) -> np.ndarray:
     p[KD], p[KJ], p[X_MAX] = kd, sol["spring_rate"], sol["max_stroke"]
     p[KV], p[TAU_V] = solenoid.first_order_parameters(sol["force_constant"], sol["resistance"],
                                                       kd, sol["spring_rate"])
-    table = directional.edge_table([edge_row(valve[f"edge_{n}"])
+    table = directional.edge_table([directional.edge_row_of(valve[f"edge_{n}"])
                                     for n in directional.EDGE_NAMES])
     p[OFFSET:] = table.ravel()
     return p
@@ -197,10 +164,10 @@ def project(y, p) -> None:
     y[5] = max(y[5], 0.0)
 
 
-def build(variant: int = SOLENOID, values: dict[str, dict[str, Any]] | None = None,
+def build(variant: int, values: dict[str, dict[str, Any]],
           inputs: tuple[np.ndarray, np.ndarray] | None = None) -> Circuit:
-    """The circuit with the file's voltage steps, starting at rest with U = 0."""
-    values = load(variant) if values is None else values
+    """The circuit from the SI ``values`` of FILES[variant] with the file's voltage steps,
+    starting at rest with U = 0."""
     rig = values["test_circuit"]
     if inputs is None:
         points: list[tuple[float, list[float]]] = []
@@ -218,8 +185,9 @@ def build(variant: int = SOLENOID, values: dict[str, dict[str, Any]] | None = No
                     "pa": (0.0, np.inf), "pb": (0.0, np.inf)})
 
 
-def step_response(variant: int = SOLENOID, realtime: bool = False) -> Result:
+def step_response(variant: int, values: dict[str, dict[str, Any]],
+                  realtime: bool = False) -> Result:
     """The responses to the file's voltage steps."""
-    circuit = build(variant)
-    duration = load(variant)["test_circuit"]["duration"]
+    circuit = build(variant, values)
+    duration = values["test_circuit"]["duration"]
     return circuit.realtime(duration) if realtime else circuit.offline(duration, 1601)

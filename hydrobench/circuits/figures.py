@@ -1,18 +1,19 @@
 """Write every figure of the valve-modelling chapter's test circuits as PNG.
 
-``python -m hydrobench.circuits.figures -o docs/figures`` (or a subset: ``--only
-relief_valve_step accumulator``). Each figure is the chapter's test run offline
-(solve_ivp BDF) with the shipped parameter sets of ``config/components``.
+``hydrobench valve-figures -o docs/figures`` (or a subset: ``--only relief_valve_step
+accumulator``; ``make figures``). Each figure is the chapter's test run offline
+(solve_ivp BDF) with the shipped parameter sets of ``config/components``, which the
+caller reads (``hydrobench.config.components.shipped``) and hands in as ``values``:
+file name -> SI values.
 """
 
 from __future__ import annotations
 
-import argparse
 import math
-import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -38,6 +39,9 @@ from hydrobench.model.components import semi_empirical as se  # noqa: E402
 BAR = 1e5
 LPM = 1e-3 / 60.0
 
+Values = Mapping[str, dict[str, dict[str, Any]]]
+"""Shipped component file name -> its SI values."""
+
 
 def _save(fig: plt.Figure, path: Path) -> Path:
     fig.tight_layout()
@@ -46,12 +50,12 @@ def _save(fig: plt.Figure, path: Path) -> Path:
     return path
 
 
-def relief_valve_step(out: Path) -> Path:
+def relief_valve_step(out: Path, values: Values) -> Path:
     """Fig. 55-56: response of p1 (and x) to a step of the flow Qp - Qe."""
     fig, axes = plt.subplots(3, 2, figsize=(10, 7.5), sharex="col")
     for col, (variant, label) in enumerate(((relief_valve.SPOOL, "spool valve"),
                                             (relief_valve.POPPET, "conical poppet"))):
-        r = relief_valve.step_response(variant)
+        r = relief_valve.step_response(variant, values[relief_valve.FILES[variant]])
         t = r.t * 1e3
         axes[0, col].plot(t, r["q_in"] / LPM, label="Qp - Qe (input)")
         axes[0, col].plot(t, r["q1"] / LPM, label="Q1 through the valve")
@@ -68,17 +72,19 @@ def relief_valve_step(out: Path) -> Path:
     return _save(fig, out / "relief_valve_step.png")
 
 
-def relief_valve_static(out: Path) -> Path:
+def relief_valve_static(out: Path, values: Values) -> Path:
     """Fig. 57-58: slow flow ramp and the static p1(Q1) for three settings."""
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.5))
     for variant, style, label in ((relief_valve.SPOOL, "-", "spool"),
                                   (relief_valve.POPPET, "--", "poppet")):
-        for i, (setting, r) in enumerate(relief_valve.static_curves(variant)):
+        curves = relief_valve.static_curves(variant, values[relief_valve.FILES[variant]])
+        for i, (setting, r) in enumerate(curves):
             name = f"{label}, {setting / BAR:g} bar"
             if variant == relief_valve.SPOOL:
                 axes[0].plot(r.t, r["p1"] / BAR, color=f"C{i}", label=name)
             axes[1].plot(r["q1"] / LPM, r["p1"] / BAR, style, color=f"C{i}", label=name)
-    for level, r in relief_valve.static_curves(relief_valve.POPPET, "flange_factor"):
+    for level, r in relief_valve.static_curves(relief_valve.POPPET, values["relief_valve_poppet"],
+                                            "flange_factor"):
         axes[2].plot(r["q1"] / LPM, r["p1"] / BAR, label=f"epsilon = {level:g}")
     axes[0].set(xlabel="time (s)", ylabel="p1 (bar)",
                 title="slow ramp of Qp 0.5 -> 40 l/min (Fig. 57)")
@@ -92,9 +98,9 @@ def relief_valve_static(out: Path) -> Path:
     return _save(fig, out / "relief_valve_static.png")
 
 
-def pressure_reducing_valve(out: Path) -> Path:
+def pressure_reducing_valve(out: Path, values: Values) -> Path:
     """Fig. 62: inputs (consumer k2, supply p1) and responses (p2, x, Q1)."""
-    r = pressure_reducing.response()
+    r = pressure_reducing.response(values["pressure_reducing_valve"])
     t = r.t * 1e3
     fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
     axes[0].plot(t, r["p1"] / BAR, label="supply p1")
@@ -117,11 +123,11 @@ def pressure_reducing_valve(out: Path) -> Path:
     return _save(fig, out / "pressure_reducing_valve.png")
 
 
-def flow_control_2way_chart(out: Path) -> Path:
+def flow_control_2way_chart(out: Path, values: Values) -> Path:
     """Fig. 66: Q1 against ps - p2 for several throttle areas At."""
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    ps = flow_control_2way.load()["test_circuit"]["supply_pressure"]
-    for at, r in flow_control_2way.chart():
+    ps = values["flow_control_valve_2way"]["test_circuit"]["supply_pressure"]
+    for at, r in flow_control_2way.chart(values["flow_control_valve_2way"]):
         ax.plot((ps - r["p2"]) / BAR, r["q1"] / LPM, label=f"At = {at * 1e6:g} mm^2")
     ax.set(xlabel="ps - p2 (bar)", ylabel="Q1 (l/min)",
            title="two-way flow control valve, static chart (Fig. 66)")
@@ -130,9 +136,9 @@ def flow_control_2way_chart(out: Path) -> Path:
     return _save(fig, out / "flow_control_2way_chart.png")
 
 
-def flow_control_2way_step(out: Path) -> Path:
+def flow_control_2way_step(out: Path, values: Values) -> Path:
     """Fig. 67: response of p2 (and x, Q1) to a step of the consumer flow Qe2."""
-    r = flow_control_2way.step_response()
+    r = flow_control_2way.step_response(values["flow_control_valve_2way"])
     t = r.t * 1e3
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
     axes[0].plot(t, r["p2"] / BAR, color="C3", label="p2")
@@ -153,10 +159,10 @@ def flow_control_2way_step(out: Path) -> Path:
     return _save(fig, out / "flow_control_2way_step.png")
 
 
-def flow_control_3way_chart(out: Path) -> Path:
+def flow_control_3way_chart(out: Path, values: Values) -> Path:
     """Fig. 70: nominal charts, Q1 and p1 - p2 against the load pressure p2."""
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
-    for at, r in flow_control_3way.chart():
+    for at, r in flow_control_3way.chart(values["flow_control_valve_3way"]):
         label = f"At = {at * 1e6:g} mm^2"
         axes[0].plot(r["p2"] / BAR, r["q1"] / LPM, label=label)
         axes[1].plot(r["p2"] / BAR, (r["p1"] - r["p2"]) / BAR, label=label)
@@ -170,10 +176,10 @@ def flow_control_3way_chart(out: Path) -> Path:
     return _save(fig, out / "flow_control_3way_chart.png")
 
 
-def counterbalance_valve(out: Path) -> Path:
+def counterbalance_valve(out: Path, values: Values) -> Path:
     """Opening against pilot pressure (ports held) and holding / lowering a load."""
-    held = counterbalance.opening_curve()
-    load = counterbalance.load_holding()
+    held = counterbalance.opening_curve(values["counterbalance_valve"])
+    load = counterbalance.load_holding(values["counterbalance_valve"])
     fig, axes = plt.subplots(2, 2, figsize=(12, 7))
     axes[0, 0].plot(held["p3"] / BAR, held["x"] * 1e3)
     axes[0, 0].set(xlabel="pilot pressure p3 (bar)", ylabel="opening x (mm)",
@@ -193,12 +199,12 @@ def counterbalance_valve(out: Path) -> Path:
     return _save(fig, out / "counterbalance_valve.png")
 
 
-def accumulator_charge(out: Path) -> Path:
+def accumulator_charge(out: Path, values: Values) -> Path:
     """Charge and discharge for kappa = 1.0 .. 1.4, and the gas's p-V path."""
-    kappas = accumulator.load()["test_circuit"]["kappas"]
+    kappas = values["accumulator"]["test_circuit"]["kappas"]
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
     for kappa in kappas:
-        r = accumulator.charge_discharge(kappa)
+        r = accumulator.charge_discharge(values["accumulator"], kappa)
         axes[0].plot(r.t, r["p_line"] / BAR, label=f"kappa = {kappa:g}")
         axes[1].plot(r.t, r["v_oil"] * 1e3, label=f"kappa = {kappa:g}")
         axes[2].plot(r["v_gas"] * 1e3, r["p_gas"] / BAR, label=f"kappa = {kappa:g}")
@@ -213,12 +219,14 @@ def accumulator_charge(out: Path) -> Path:
     return _save(fig, out / "accumulator.png")
 
 
-def proportional_valve(out: Path) -> Path:
+def proportional_valve(out: Path, values: Values) -> Path:
     """Solenoid pilot (Eq. 2.113-2.116), its first-order form (2.119), the Cv model."""
-    runs = [(directional_valve.step_response(v), label) for v, label in (
+    solenoid = values["proportional_valve"]
+    runs = [(directional_valve.step_response(v, solenoid), label) for v, label in (
         (directional_valve.SOLENOID, "solenoid, Eq. 2.113-2.116"),
         (directional_valve.FIRST_ORDER, "first order, Eq. 2.119"))]
-    cv = directional_valve.step_response(directional_valve.CV)
+    cv = directional_valve.step_response(directional_valve.CV,
+                                       values["semi_empirical_directional"])
     fig, axes = plt.subplots(2, 2, figsize=(12, 7), sharex=True)
     r0 = runs[0][0]
     axes[0, 0].plot(r0.t * 1e3, r0["u_in"], color="k", label="U (V)")
@@ -240,7 +248,7 @@ def proportional_valve(out: Path) -> Path:
     return _save(fig, out / "proportional_valve.png")
 
 
-def orifice_geometries(out: Path) -> Path:
+def orifice_geometries(out: Path, values: Values) -> Path:
     """Flow areas of the chapter's edge geometries (Eq. 2.30-2.36) and table restrictions."""
     x = np.linspace(0.0, 2e-3, 201)
     shapes = [
@@ -262,9 +270,9 @@ def orifice_geometries(out: Path) -> Path:
                 title="control-edge geometries (Eq. 2.30-2.36)")
     axes[0].legend(fontsize=7)
     for variant, label in ((restriction.TABLE, "Q(dp) table"), (restriction.KV, "Kv table")):
-        r = restriction.ramp(variant)
+        r = restriction.ramp(variant, values["restriction_table"])
         axes[1].plot(r["p"] / BAR, r["q"] / LPM, label=f"{label} restriction, ramp")
-    values = restriction.load()["restriction"]
+    values = values["restriction_table"]["restriction"]
     dp, q = zip(*values["flow_table"], strict=True)
     axes[1].plot(np.array(dp) / BAR, np.array(q) / LPM, "o", color="C0",
                  label="datasheet points")
@@ -279,9 +287,9 @@ def orifice_geometries(out: Path) -> Path:
     return _save(fig, out / "orifice_geometries.png")
 
 
-def semi_empirical_relief_figure(out: Path) -> Path:
+def semi_empirical_relief_figure(out: Path, values: Values) -> Path:
     """Section 2.16.5: C1, C2 from two points, Cdyna from a step response."""
-    values = semi_empirical_relief.load()["valve"]
+    values = semi_empirical_relief.with_static(values["semi_empirical_relief"])["valve"]
     pref, c1, c2 = values["reference_pressure"], values["c1"], values["c2"]
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
     p = np.linspace(pref, 110 * BAR, 200)
@@ -295,13 +303,16 @@ def semi_empirical_relief_figure(out: Path) -> Path:
                  label="C2 = 0 through the first point (spring only)")
     axes[0].set(xlabel="Q1 (l/min)", ylabel="p1 (bar)",
                 title="chapter example: identification at pref = 80 bar")
-    ident = semi_empirical_relief.identify_from_model()
+    ident = semi_empirical_relief.identify_from_model(
+        values["relief_valve_spool"],
+        semi_empirical_relief.with_static(values["semi_empirical_relief"]))
     axes[1].plot(ident["times"] * 1e3, ident["measured"] / BAR, label="spool valve model")
     axes[1].plot(ident["times"] * 1e3, ident["fitted"] / BAR, "--",
                  label=f"semi-empirical, Cdyna = {ident['cdyna']:.3g}")
     axes[1].set(xlabel="time (ms)", ylabel="p1 (bar)", xlim=(10.0, 40.0), ylim=(60.0, 112.0),
                 title="Cdyna fitted to the spool valve's step response")
-    step = semi_empirical_relief.step_response()
+    step = semi_empirical_relief.step_response(
+        semi_empirical_relief.with_static(values["semi_empirical_relief"]))
     axes[2].plot(step.t * 1e3, step["p1"] / BAR, label="p1, Eq. 2.61 with 2.134")
     axes[2].set(xlabel="time (ms)", ylabel="p1 (bar)",
                 title="chapter's valve (C1, C2), flow step 10 -> 30 l/min")
@@ -311,7 +322,7 @@ def semi_empirical_relief_figure(out: Path) -> Path:
     return _save(fig, out / "semi_empirical_relief.png")
 
 
-FIGURES: dict[str, Callable[[Path], Path]] = {
+FIGURES: dict[str, Callable[[Path, Values], Path]] = {
     "relief_valve_step": relief_valve_step,
     "relief_valve_static": relief_valve_static,
     "pressure_reducing_valve": pressure_reducing_valve,
@@ -327,21 +338,12 @@ FIGURES: dict[str, Callable[[Path], Path]] = {
 """Figure name -> function writing it into a directory."""
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Write the figures; returns the exit code."""
-    parser = argparse.ArgumentParser(prog="python -m hydrobench.circuits.figures",
-                                     description="Write the valve chapter's figures as PNG.")
-    parser.add_argument("-o", "--output", default="docs/figures", help="directory to write")
-    parser.add_argument("--only", nargs="+", choices=sorted(FIGURES), help="just these")
-    args = parser.parse_args(argv)
-    out = Path(args.output)
+def write(out: Path, values: Values, only: Sequence[str] | None = None) -> list[Path]:
+    """Write the figures ``only`` (default all of FIGURES) into ``out``, printing each."""
     out.mkdir(parents=True, exist_ok=True)
-    for name in args.only or FIGURES:
+    paths = []
+    for name in only or FIGURES:
         start = time.perf_counter()
-        path = FIGURES[name](out)
-        print(f"wrote {path} ({time.perf_counter() - start:.1f} s)")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+        paths.append(FIGURES[name](out, values))
+        print(f"wrote {paths[-1]} ({time.perf_counter() - start:.1f} s)")
+    return paths

@@ -18,14 +18,10 @@ from typing import Any
 import numpy as np
 
 from hydrobench.circuits.base import Circuit, Result, input_table
-from hydrobench.circuits.parameters import (
-    DAMPING_SPEC,
-    Param,
-    load_component,
-    spool_valve_vector,
-)
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import flow_control_2way as fcv
+from hydrobench.model.components import spool_valve
+from hydrobench.model.components.spec import Param
 from hydrobench.model.orifice import turbulent_flow
 from hydrobench.model.volume import pressure_rate_bounded
 
@@ -39,18 +35,7 @@ STATES = ("p2", "x")
 OUTPUTS = ("q1", "p1", "qe1", "qe2")
 
 SPEC = {
-    "valve": {
-        "compensator_diameter": Param("length", "mm", positive=True),
-        "discharge_coefficient": Param("number", positive=True),
-        "jet_angle": Param("angle", "deg"),
-        "spring_rate": Param("stiffness", "N/mm", positive=True),
-        "setting": Param("pressure", "bar", "compensator pressure drop", positive=True),
-        "max_opening": Param("length", "mm", positive=True),
-        "density": Param("density", "kg/m^3", positive=True),
-        "smoothing": Param("pressure", "Pa", positive=True),
-        **DAMPING_SPEC,
-        "throttle_area": Param("area", "mm^2", positive=True),
-    },
+    "valve": fcv.SPEC,
     "test_circuit": {
         "bulk_modulus": Param("pressure", "GPa", positive=True),
         "volume": Param("volume", "l", positive=True),
@@ -65,16 +50,6 @@ SPEC = {
         "step_duration": Param("time", "ms", positive=True),
     },
 }
-
-
-def load() -> dict[str, dict[str, Any]]:
-    """The shipped parameter set, SI."""
-    return load_component("flow_control_valve_2way", SPEC)
-
-
-def valve_vector(valve: dict[str, Any]) -> np.ndarray:
-    """The component's parameter vector from the SI ``valve`` section."""
-    return spool_valve_vector(valve, valve["compensator_diameter"])
 
 
 @kernel
@@ -103,15 +78,14 @@ def project(y, p) -> None:
     y[1] = min(max(y[1], 0.0), p[OFFSET + fcv.X_MAX])
 
 
-def build(values: dict[str, dict[str, Any]] | None = None,
+def build(values: dict[str, dict[str, Any]],
           inputs: tuple[np.ndarray, np.ndarray] | None = None,
           throttle: float | None = None) -> Circuit:
     """The test circuit; default inputs: the k2 step of Fig. 67 (settled before it)."""
-    values = load() if values is None else values
     valve, rig = values["valve"], values["test_circuit"]
     at = valve["throttle_area"] if throttle is None else throttle
     params = np.concatenate(([rig["bulk_modulus"], rig["volume"], rig["supply_pressure"], at],
-                             valve_vector(valve)))
+                             spool_valve.vector(valve)))
     if inputs is None:
         k1, k2, ts = rig["step_k1"], rig["step_k2"], rig["step_time"]
         inputs = input_table([(0.0, [k1, 0.0]), (ts, [k1, 0.0]), (ts, [k1, k2]),
@@ -121,10 +95,10 @@ def build(values: dict[str, dict[str, Any]] | None = None,
                    OUTPUTS, {"p2": (0.0, np.inf), "x": (0.0, valve["max_opening"])})
 
 
-def step_response(realtime: bool = False) -> Result:
+def step_response(values: dict[str, dict[str, Any]], realtime: bool = False) -> Result:
     """p2, x and Q1 after the consumer k2 is switched on (Fig. 67), from rest."""
-    circuit = build().settled(0.2)
-    duration = load()["test_circuit"]["step_duration"]
+    circuit = build(values).settled(0.2)
+    duration = values["test_circuit"]["step_duration"]
     return circuit.realtime(duration) if realtime else circuit.offline(duration, 1201)
 
 
@@ -153,9 +127,9 @@ def sweep_inputs(values: dict[str, dict[str, Any]], throttle: float,
     return input_table(rows)
 
 
-def chart(areas: list[float] | None = None) -> list[tuple[float, Result]]:
+def chart(values: dict[str, dict[str, Any]],
+          areas: list[float] | None = None) -> list[tuple[float, Result]]:
     """(At, result) of the slow k1 sweep for each throttle area (Fig. 66)."""
-    values = load()
     rig = values["test_circuit"]
     runs = []
     for at in rig["throttle_areas"] if areas is None else areas:

@@ -20,14 +20,10 @@ from typing import Any
 import numpy as np
 
 from hydrobench.circuits.base import Circuit, Result, input_table
-from hydrobench.circuits.parameters import (
-    DAMPING_SPEC,
-    Param,
-    load_component,
-    spool_valve_vector,
-)
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import flow_control_3way as fcv
+from hydrobench.model.components import spool_valve
+from hydrobench.model.components.spec import Param
 from hydrobench.model.orifice import turbulent_flow
 from hydrobench.model.volume import pressure_rate_bounded
 
@@ -42,18 +38,7 @@ STATES = ("p1", "p2", "x")
 OUTPUTS = ("q1", "qt", "qe1")
 
 SPEC = {
-    "valve": {
-        "compensator_diameter": Param("length", "mm", positive=True),
-        "discharge_coefficient": Param("number", positive=True),
-        "jet_angle": Param("angle", "deg"),
-        "spring_rate": Param("stiffness", "N/mm", positive=True),
-        "setting": Param("pressure", "bar", "set pressure drop", positive=True),
-        "max_opening": Param("length", "mm", positive=True),
-        "density": Param("density", "kg/m^3", positive=True),
-        "smoothing": Param("pressure", "Pa", positive=True),
-        **DAMPING_SPEC,
-        "throttle_area": Param("area", "mm^2", positive=True),
-    },
+    "valve": fcv.SPEC,
     "test_circuit": {
         "bulk_modulus": Param("pressure", "GPa", positive=True),
         "pump_volume": Param("volume", "l", positive=True),
@@ -65,16 +50,6 @@ SPEC = {
         "ramp_time": Param("time", "s", positive=True),
     },
 }
-
-
-def load() -> dict[str, dict[str, Any]]:
-    """The shipped parameter set, SI."""
-    return load_component("flow_control_valve_3way", SPEC)
-
-
-def valve_vector(valve: dict[str, Any]) -> np.ndarray:
-    """The component's parameter vector from the SI ``valve`` section."""
-    return spool_valve_vector(valve, valve["compensator_diameter"])
 
 
 @kernel
@@ -126,15 +101,14 @@ def sweep_inputs(values: dict[str, dict[str, Any]], throttle: float,
     return input_table(rows)
 
 
-def build(values: dict[str, dict[str, Any]] | None = None,
+def build(values: dict[str, dict[str, Any]],
           inputs: tuple[np.ndarray, np.ndarray] | None = None,
           throttle: float | None = None) -> Circuit:
     """The test circuit; default inputs: the k1 sweep of Fig. 70, starting empty."""
-    values = load() if values is None else values
     valve, rig = values["valve"], values["test_circuit"]
     at = valve["throttle_area"] if throttle is None else throttle
     params = np.concatenate(([rig["bulk_modulus"], rig["pump_volume"], rig["load_volume"],
-                              rig["pump_flow"], at], valve_vector(valve)))
+                              rig["pump_flow"], at], spool_valve.vector(valve)))
     tt, uu = sweep_inputs(values, at) if inputs is None else inputs
     return Circuit("flow_control_valve_3way", rhs, project, params, tt, uu,
                    np.zeros(3), np.array([1e5, 1e5, 1e-5]), STATES, OUTPUTS,
@@ -142,9 +116,9 @@ def build(values: dict[str, dict[str, Any]] | None = None,
                     "x": (0.0, valve["max_opening"])})
 
 
-def chart(areas: list[float] | None = None) -> list[tuple[float, Result]]:
+def chart(values: dict[str, dict[str, Any]],
+          areas: list[float] | None = None) -> list[tuple[float, Result]]:
     """(At, result) of the slow k1 sweep for each throttle area (Fig. 70)."""
-    values = load()
     rig = values["test_circuit"]
     runs = []
     for at in rig["throttle_areas"] if areas is None else areas:

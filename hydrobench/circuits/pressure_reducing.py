@@ -16,14 +16,10 @@ from typing import Any
 import numpy as np
 
 from hydrobench.circuits.base import Circuit, Result, input_table
-from hydrobench.circuits.parameters import (
-    DAMPING_SPEC,
-    Param,
-    load_component,
-    spool_valve_vector,
-)
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import pressure_reducing as prv
+from hydrobench.model.components import spool_valve
+from hydrobench.model.components.spec import Param
 from hydrobench.model.orifice import turbulent_flow
 from hydrobench.model.volume import pressure_rate_bounded
 
@@ -36,17 +32,7 @@ STATES = ("p2", "x")
 OUTPUTS = ("q1", "qe1", "qe2", "p1", "k2")
 
 SPEC = {
-    "valve": {
-        "spool_diameter": Param("length", "mm", positive=True),
-        "discharge_coefficient": Param("number", positive=True),
-        "jet_angle": Param("angle", "deg"),
-        "spring_rate": Param("stiffness", "N/mm", positive=True),
-        "setting": Param("pressure", "bar", "secondary set pressure", positive=True),
-        "max_opening": Param("length", "mm", positive=True),
-        "density": Param("density", "kg/m^3", positive=True),
-        "smoothing": Param("pressure", "Pa", positive=True),
-        **DAMPING_SPEC,
-    },
+    "valve": prv.SPEC,
     "test_circuit": {
         "bulk_modulus": Param("pressure", "GPa", positive=True),
         "volume": Param("volume", "l", positive=True),
@@ -60,16 +46,6 @@ SPEC = {
         "duration": Param("time", "ms", positive=True),
     },
 }
-
-
-def load() -> dict[str, dict[str, Any]]:
-    """The shipped parameter set, SI."""
-    return load_component("pressure_reducing_valve", SPEC)
-
-
-def valve_vector(valve: dict[str, Any]) -> np.ndarray:
-    """The component's parameter vector from the SI ``valve`` section."""
-    return spool_valve_vector(valve, valve["spool_diameter"])
 
 
 @kernel
@@ -109,21 +85,21 @@ def default_inputs(rig: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
         (rig["duration"], [ps2, 0.0])])
 
 
-def build(values: dict[str, dict[str, Any]] | None = None,
+def build(values: dict[str, dict[str, Any]],
           inputs: tuple[np.ndarray, np.ndarray] | None = None) -> Circuit:
-    """The test circuit, starting empty (p2 = 0) with the spring holding the valve open."""
-    values = load() if values is None else values
+    """The test circuit from the SI ``values`` of its file, starting empty (p2 = 0) with
+    the spring holding the valve open."""
     valve, rig = values["valve"], values["test_circuit"]
     params = np.concatenate(([rig["bulk_modulus"], rig["volume"], rig["load_k1"]],
-                             valve_vector(valve)))
+                             spool_valve.vector(valve)))
     tt, uu = default_inputs(rig) if inputs is None else inputs
     return Circuit("pressure_reducing_valve", rhs, project, params, tt, uu,
                    np.array([0.0, valve["max_opening"]]), np.array([1e5, 1e-5]), STATES,
                    OUTPUTS, {"p2": (0.0, np.inf), "x": (0.0, valve["max_opening"])})
 
 
-def response(realtime: bool = False) -> Result:
+def response(values: dict[str, dict[str, Any]], realtime: bool = False) -> Result:
     """The responses of p2, x and Q1 to Fig. 62's inputs, from rest."""
-    circuit = build().settled(0.2)
-    duration = load()["test_circuit"]["duration"]
+    circuit = build(values).settled(0.2)
+    duration = values["test_circuit"]["duration"]
     return circuit.realtime(duration) if realtime else circuit.offline(duration, 2001)

@@ -19,15 +19,9 @@ from typing import Any
 import numpy as np
 
 from hydrobench.circuits.base import Circuit, Result, input_table
-from hydrobench.circuits.parameters import (
-    DAMPING_SPEC,
-    Param,
-    damping_args,
-    load_component,
-    spool_valve_vector,
-)
 from hydrobench.model._jit import kernel
-from hydrobench.model.components import relief_poppet, relief_spool
+from hydrobench.model.components import relief_poppet, relief_spool, spool_valve
+from hydrobench.model.components.spec import Param
 from hydrobench.model.volume import pressure_rate_bounded
 
 SPOOL = 0
@@ -41,15 +35,6 @@ OFFSET = 3       # the valve's own parameter vector follows
 STATES = ("p1", "x")
 OUTPUTS = ("q1", "q_in", "force")
 
-_VALVE_COMMON = {
-    "discharge_coefficient": Param("number", positive=True),
-    "spring_rate": Param("stiffness", "N/mm", positive=True),
-    "setting": Param("pressure", "bar", "cracking pressure", positive=True),
-    "max_opening": Param("length", "mm", positive=True),
-    "density": Param("density", "kg/m^3", positive=True),
-    "smoothing": Param("pressure", "Pa", "dp0 of Eq. 2.14", positive=True),
-    **DAMPING_SPEC,
-}
 _CIRCUIT = {
     "bulk_modulus": Param("pressure", "GPa", positive=True),
     "volume": Param("volume", "l", positive=True),
@@ -62,41 +47,17 @@ _CIRCUIT = {
     "settings": Param("list", "bar", columns=("pressure", "")),
 }
 SPECS = {
-    SPOOL: {
-        "valve": {"spool_diameter": Param("length", "mm", positive=True),
-                  "jet_angle": Param("angle", "deg"), **_VALVE_COMMON},
-        "test_circuit": _CIRCUIT,
-    },
-    POPPET: {
-        "valve": {"seat_diameter": Param("length", "mm", positive=True),
-                  "half_angle": Param("angle", "deg", positive=True),
-                  "flange_factor": Param("number", min=0.0, max=1.0), **_VALVE_COMMON},
-        "test_circuit": {**_CIRCUIT, "flange_factors": Param("list", "", columns=("number", ""))},
-    },
+    SPOOL: {"valve": relief_spool.SPEC, "test_circuit": _CIRCUIT},
+    POPPET: {"valve": relief_poppet.SPEC,
+             "test_circuit": {**_CIRCUIT,
+                              "flange_factors": Param("list", "", columns=("number", ""))}},
 }
 FILES = {SPOOL: "relief_valve_spool", POPPET: "relief_valve_poppet"}
 
 
-def load(variant: int = SPOOL) -> dict[str, dict[str, Any]]:
-    """The shipped parameter set of the spool or poppet valve, SI."""
-    return load_component(FILES[variant], SPECS[variant])
-
-
 def valve_vector(variant: int, valve: dict[str, Any]) -> np.ndarray:
     """The component's parameter vector from the SI ``valve`` section."""
-    if variant == SPOOL:
-        return spool_valve_vector(valve, valve["spool_diameter"])
-    rho, cd, kj = valve["density"], valve["discharge_coefficient"], valve["spring_rate"]
-    d = valve["seat_diameter"]
-    damp = damping_args(valve, None, rho, cd)
-    return relief_poppet.pack(
-        seat=d, half_angle=valve["half_angle"], discharge_coefficient=cd,
-        flange=valve["flange_factor"], spring=kj,
-        preload=relief_poppet.preload_from_setting(valve["setting"], d, kj),
-        damping_kind=damp["damping_kind"], damping_area=damp["area"],
-        damping_k=damp["damping_k"], damping_c=damp["damping_c"],
-        max_opening=valve["max_opening"], density=rho, dp0=valve["smoothing"],
-        dp0_damping=valve["damping_smoothing"])
+    return spool_valve.vector(valve) if variant == SPOOL else relief_poppet.vector(valve)
 
 
 @kernel
@@ -131,10 +92,10 @@ def project(y, p) -> None:
     y[1] = min(max(y[1], 0.0), x_max)
 
 
-def build(variant: int = SPOOL, values: dict[str, dict[str, Any]] | None = None,
+def build(variant: int, values: dict[str, dict[str, Any]],
           inputs: tuple[np.ndarray, np.ndarray] | None = None, p1_0: float = 0.0) -> Circuit:
-    """The test circuit; default inputs: the flow step of Fig. 55 (test_circuit values)."""
-    values = load(variant) if values is None else values
+    """The test circuit from the SI ``values`` of its file (FILES[variant]); default
+    inputs: the flow step of Fig. 55 (test_circuit values)."""
     valve, rig = values["valve"], values["test_circuit"]
     params = np.concatenate(([rig["bulk_modulus"], rig["volume"], float(variant)],
                              valve_vector(variant, valve)))
@@ -147,10 +108,11 @@ def build(variant: int = SPOOL, values: dict[str, dict[str, Any]] | None = None,
                    STATES, OUTPUTS, {"p1": (0.0, np.inf), "x": (0.0, valve["max_opening"])})
 
 
-def step_response(variant: int = SPOOL, realtime: bool = False) -> Result:
+def step_response(variant: int, values: dict[str, dict[str, Any]],
+                  realtime: bool = False) -> Result:
     """p1 and x after the flow step of Fig. 55 (Fig. 56)."""
-    circuit = build(variant)
-    duration = load(variant)["test_circuit"]["step_duration"]
+    circuit = build(variant, values)
+    duration = values["test_circuit"]["step_duration"]
     return circuit.realtime(duration) if realtime else circuit.offline(duration, 1601)
 
 
@@ -159,7 +121,7 @@ def ramp_inputs(rig: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
     return input_table([(0.0, [rig["ramp_start_flow"]]), (rig["ramp_time"], [rig["ramp_flow"]])])
 
 
-def static_curves(variant: int = SPOOL, key: str = "setting",
+def static_curves(variant: int, values: dict[str, dict[str, Any]], key: str = "setting",
                   levels: list[float] | None = None) -> list[tuple[float, Result]]:
     """(level, result) of the slow ramp (Fig. 57) for each setting (Fig. 58).
 
@@ -167,7 +129,6 @@ def static_curves(variant: int = SPOOL, key: str = "setting",
     ``key`` is the valve parameter varied (``setting`` by default, ``flange_factor`` for
     the impulse-flange comparison); ``levels`` default to the file's list.
     """
-    values = load(variant)
     rig = values["test_circuit"]
     if levels is None:
         levels = rig["settings"] if key == "setting" else rig["flange_factors"]

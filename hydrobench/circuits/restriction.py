@@ -16,9 +16,9 @@ from typing import Any
 import numpy as np
 
 from hydrobench.circuits.base import Circuit, Result, input_table
-from hydrobench.circuits.parameters import Param, load_component
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import table_restriction as tr
+from hydrobench.model.components.spec import Param
 from hydrobench.model.volume import pressure_rate_bounded
 
 TABLE = 0
@@ -37,12 +37,7 @@ STATES = ("p",)
 OUTPUTS = ("q", "q_in", "opening")
 
 SPEC = {
-    "restriction": {
-        "flow_table": Param("table", columns=("pressure", "flow")),
-        "kv_table": Param("table", columns=("ratio", "kv")),
-        "density": Param("density", "kg/m^3", positive=True),
-        "smoothing": Param("pressure", "Pa", positive=True),
-    },
+    "restriction": tr.SPEC,
     "test_circuit": {
         "bulk_modulus": Param("pressure", "GPa", positive=True),
         "volume": Param("volume", "l", positive=True),
@@ -51,11 +46,6 @@ SPEC = {
         "kv_opening": Param("ratio", "%", min=0.0, max=1.0),
     },
 }
-
-
-def load() -> dict[str, dict[str, Any]]:
-    """The shipped parameter set, SI."""
-    return load_component("restriction_table", SPEC)
 
 
 @kernel
@@ -95,10 +85,10 @@ def parameters(variant: int, values: dict[str, dict[str, Any]]) -> np.ndarray:
     return np.concatenate((head, dp, q, s, kv))
 
 
-def build(variant: int = TABLE, values: dict[str, dict[str, Any]] | None = None,
+def build(variant: int, values: dict[str, dict[str, Any]],
           inputs: tuple[np.ndarray, np.ndarray] | None = None) -> Circuit:
-    """The circuit with the file's flow ramp (and Kv opening), starting empty."""
-    values = load() if values is None else values
+    """The circuit from the SI ``values`` of its file with the file's flow ramp (and Kv
+    opening), starting empty."""
     rig = values["test_circuit"]
     if inputs is None:
         s = rig["kv_opening"]
@@ -108,8 +98,8 @@ def build(variant: int = TABLE, values: dict[str, dict[str, Any]] | None = None,
                    np.array([1e5]), STATES, OUTPUTS, {"p": (0.0, np.inf)})
 
 
-def ramp(variant: int = TABLE, realtime: bool = False) -> Result:
+def ramp(variant: int, values: dict[str, dict[str, Any]], realtime: bool = False) -> Result:
     """The quasi-static flow ramp."""
-    circuit = build(variant)
-    duration = load()["test_circuit"]["ramp_time"]
+    circuit = build(variant, values)
+    duration = values["test_circuit"]["ramp_time"]
     return circuit.realtime(duration, every=10) if realtime else circuit.offline(duration, 801)

@@ -21,9 +21,9 @@ import numpy as np
 
 from hydrobench.circuits import relief_valve
 from hydrobench.circuits.base import Circuit, Result, input_table
-from hydrobench.circuits.parameters import Param, load_component
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import semi_empirical as se
+from hydrobench.model.components.spec import Param
 from hydrobench.model.volume import pressure_rate_bounded
 
 BE = 0
@@ -39,12 +39,7 @@ STATES = ("p1", "k")
 OUTPUTS = ("q1", "q_in")
 
 SPEC = {
-    "valve": {
-        "reference_pressure": Param("pressure", "bar", positive=True),
-        "points": Param("table", columns=("pressure", "flow")),
-        "cdyna": Param("number", positive=True),
-        "max_k": Param("orifice", "l/(min*bar^0.5)", positive=True),
-    },
+    "valve": se.RELIEF_SPEC,
     "test_circuit": {
         "bulk_modulus": Param("pressure", "GPa", positive=True),
         "volume": Param("volume", "l", positive=True),
@@ -56,12 +51,11 @@ SPEC = {
 }
 
 
-def load() -> dict[str, dict[str, Any]]:
-    """The shipped parameter set, SI, with C1 and C2 identified from its points."""
-    values = load_component("semi_empirical_relief", SPEC)
-    valve = values["valve"]
+def with_static(values: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """The SI ``values`` of the file with C1 and C2 identified from its points (Eq. 2.135)."""
+    valve = dict(values["valve"])
     valve["c1"], valve["c2"] = se.identify_static(valve["points"], valve["reference_pressure"])
-    return values
+    return {**values, "valve": valve}
 
 
 @kernel
@@ -84,11 +78,11 @@ def project(y, p) -> None:
     y[1] = min(max(y[1], 0.0), p[K_MAX])
 
 
-def build(values: dict[str, dict[str, Any]] | None = None,
+def build(values: dict[str, dict[str, Any]],
           inputs: tuple[np.ndarray, np.ndarray] | None = None, *, bulk_modulus: float | None = None,
           volume: float | None = None, y0: np.ndarray | None = None) -> Circuit:
-    """The circuit; default inputs: the file's flow step, from the settled initial flow."""
-    values = load() if values is None else values
+    """The circuit from :func:`with_static` values; default inputs: the file's flow step,
+    from the settled initial flow."""
     valve, rig = values["valve"], values["test_circuit"]
     p = np.zeros(N_PARAMS)
     p[BE] = rig["bulk_modulus"] if bulk_modulus is None else bulk_modulus
@@ -117,22 +111,23 @@ def steady_state(flow: float, p: np.ndarray) -> np.ndarray:
     return np.array([p1, flow / np.sqrt(p1)])
 
 
-def step_response(realtime: bool = False) -> Result:
-    """p1 and K after the file's flow step."""
-    circuit = build()
-    duration = load()["test_circuit"]["duration"]
+def step_response(values: dict[str, dict[str, Any]], realtime: bool = False) -> Result:
+    """p1 and K after the file's flow step (``values`` of :func:`with_static`)."""
+    circuit = build(values)
+    duration = values["test_circuit"]["duration"]
     return circuit.realtime(duration) if realtime else circuit.offline(duration, 1001)
 
 
-def identify_from_model(flows: tuple[float, float] = (10 / 60000, 40 / 60000)) -> dict[str, Any]:
+def identify_from_model(spool: dict[str, dict[str, Any]], values: dict[str, dict[str, Any]],
+                        flows: tuple[float, float] = (10 / 60000, 40 / 60000)) -> dict[str, Any]:
     """The chapter's identification (section 2.16.5) run on the physical spool valve.
 
     Two steady points of its static curve (each flow held until the valve settles) give
     C1 and C2 (Eq. 2.135) at its cracking pressure; its flow-step response gives Cdyna
     (Eq. 2.134) by least squares. Returns the identified values, the "measurements" and
-    the fitted response.
+    the fitted response. ``spool`` holds the SI values of the spool valve's file,
+    ``values`` those of this circuit's (with_static).
     """
-    spool = relief_valve.load(relief_valve.SPOOL)
     pref = spool["valve"]["setting"]
     rig = spool["test_circuit"]
     points = []
@@ -141,10 +136,10 @@ def identify_from_model(flows: tuple[float, float] = (10 / 60000, 40 / 60000)) -
                                   input_table([(0.0, [flow]), (1.0, [flow])]))
         points.append((float(held.offline(1.0, 2)["p1"][-1]), flow))
     c1, c2 = se.identify_static(points, pref)
-    step = relief_valve.step_response(relief_valve.SPOOL)
+    step = relief_valve.step_response(relief_valve.SPOOL, spool)
     times, measured = step.t, step["p1"]
-    values = load()
-    values["valve"].update(reference_pressure=pref, c1=c1, c2=c2)
+    values = {**values, "valve": {**values["valve"], "reference_pressure": pref, "c1": c1,
+                                  "c2": c2}}
     reference = relief_valve.build(relief_valve.SPOOL, spool)
     inputs = (reference.tt, reference.uu)
 

@@ -1,4 +1,4 @@
-"""Valve subcommands: ``hydrobench identify-relief`` and ``hydrobench valve-params``.
+"""Valve subcommands: ``hydrobench identify-relief``, ``valve-params``, ``valve-figures``.
 
 ``identify-relief`` runs the chapter's static identification of the semi-empirical
 relief valve (section 2.16.5, Eq. 2.135): two (or more) points of a measured p1(Q1)
@@ -7,7 +7,8 @@ characteristic at one setting pref give C1 and C2::
     hydrobench identify-relief --point 90bar,10l/min --point 105bar,40l/min --pref 80bar
 
 ``valve-params`` shows a shipped component parameter set (``config/components``) in its
-datasheet units and in SI. Every user error ends as one ``hydrobench: error:`` line
+datasheet units and in SI; ``valve-figures`` writes the chapter's figures of the test
+circuits with those sets. Every user error ends as one ``hydrobench: error:`` line
 (a HydrobenchError), never a traceback.
 """
 
@@ -55,6 +56,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     params.add_argument("name", help="component file name, e.g. relief_valve_spool")
     params.add_argument("--json", action="store_true", help="print the rows as JSON")
     params.set_defaults(func=cmd_valve_params)
+
+    figures = sub.add_parser(
+        "valve-figures", help="write the valve chapter's figures as PNG",
+        description="Run the valve chapter's test circuits with the shipped parameter sets "
+        "(config/components) and write their figures.")
+    figures.add_argument("-o", "--output", default="docs/figures", help="directory to write")
+    figures.add_argument("--only", nargs="+", metavar="FIGURE", help="just these figures")
+    figures.set_defaults(func=cmd_valve_figures)
 
 
 def parse_point(text: str) -> tuple[float, float]:
@@ -107,6 +116,7 @@ def _identify_cdyna(args: argparse.Namespace, pref: float, c1: float,
 
     from hydrobench.circuits import semi_empirical_relief as ser
     from hydrobench.circuits.base import input_table
+    from hydrobench.config.components import shipped
     from hydrobench.model.components import semi_empirical as se
 
     if not args.flow_after:
@@ -124,7 +134,7 @@ def _identify_cdyna(args: argparse.Namespace, pref: float, c1: float,
     q0 = to_si(args.flow_before, "flow", "l/min")
     q1 = to_si(args.flow_after, "flow", "l/min")
     ts = to_si(args.step_time, "time", "s")
-    values = ser.load()
+    values = ser.with_static(shipped("semi_empirical_relief"))
     values["valve"].update(reference_pressure=pref, c1=c1, c2=c2)
     inputs = input_table([(0.0, [q0]), (ts, [q0]), (ts, [q1]), (float(times[-1]) + 1.0, [q1])])
 
@@ -142,36 +152,14 @@ def _identify_cdyna(args: argparse.Namespace, pref: float, c1: float,
 
 def _component_specs() -> dict[str, dict]:
     """File name -> spec of every shipped component parameter set."""
-    from hydrobench.circuits import (
-        accumulator,
-        counterbalance,
-        directional_valve,
-        flow_control_2way,
-        flow_control_3way,
-        pressure_reducing,
-        relief_valve,
-        restriction,
-        semi_empirical_relief,
-    )
+    from hydrobench.config.components import SHIPPED
 
-    return {
-        "relief_valve_spool": relief_valve.SPECS[relief_valve.SPOOL],
-        "relief_valve_poppet": relief_valve.SPECS[relief_valve.POPPET],
-        "pressure_reducing_valve": pressure_reducing.SPEC,
-        "flow_control_valve_2way": flow_control_2way.SPEC,
-        "flow_control_valve_3way": flow_control_3way.SPEC,
-        "counterbalance_valve": counterbalance.SPEC,
-        "accumulator": accumulator.SPEC,
-        "proportional_valve": directional_valve.SPEC_SOLENOID,
-        "semi_empirical_directional": directional_valve.SPEC_CV,
-        "semi_empirical_relief": semi_empirical_relief.SPEC,
-        "restriction_table": restriction.SPEC,
-    }
+    return dict(SHIPPED)
 
 
 def cmd_valve_params(args: argparse.Namespace) -> int:
     """``hydrobench valve-params NAME``: datasheet and SI values of a parameter set."""
-    from hydrobench.circuits.parameters import COMPONENTS_DIR, describe, load
+    from hydrobench.config.components import COMPONENTS_DIR, describe, load
 
     specs = _component_specs()
     name = Path(args.name).stem
@@ -185,4 +173,17 @@ def cmd_valve_params(args: argparse.Namespace) -> int:
     width = max(len(k) for k, _, _ in rows)
     for key, datasheet, si in rows:
         print(f"{key:<{width}}  {datasheet:<24}  {si}")
+    return 0
+
+
+def cmd_valve_figures(args: argparse.Namespace) -> int:
+    """``hydrobench valve-figures``: the chapter's figures from the shipped parameter sets."""
+    from hydrobench.circuits import figures
+    from hydrobench.config.components import SHIPPED, shipped
+
+    unknown = sorted(set(args.only or ()) - set(figures.FIGURES))
+    if unknown:
+        raise ValveCommandError(f"unknown figure {', '.join(unknown)} "
+                                f"(known: {', '.join(figures.FIGURES)})")
+    figures.write(Path(args.output), {name: shipped(name) for name in SHIPPED}, args.only)
     return 0

@@ -8,11 +8,10 @@ and gauges read them) except ``fluid.min_pressure`` and
 from __future__ import annotations
 
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
+from hydrobench.config.components import PLACEABLE, component_values, relief_kind
 from hydrobench.config.errors import ConfigError
-from hydrobench.config.loader import load_yaml
 from hydrobench.config.schema import (
     MISSING,
     Check,
@@ -22,85 +21,53 @@ from hydrobench.config.schema import (
     greater_than,
     less_than,
 )
-from hydrobench.config.units import UnitError, describe_value
+from hydrobench.config.units import describe_value
 
-COMPONENT_KINDS = ("relief_spool", "relief_poppet", "accumulator", "counterbalance",
-                   "flow_control")
+COMPONENT_KINDS = tuple(PLACEABLE)
 """The chapter-2 components a bench file can place (see :func:`component_values`)."""
 
 
-def _component_spec(kind: str) -> tuple[str, str, Mapping[str, Any]]:
-    """(shipped file name, section, {key: Param}) of a placeable component."""
-    from hydrobench.circuits import accumulator, counterbalance, flow_control_2way, relief_valve
-
-    if kind == "relief_spool":
-        return "relief_valve_spool", "valve", relief_valve.SPECS[relief_valve.SPOOL]["valve"]
-    if kind == "relief_poppet":
-        return "relief_valve_poppet", "valve", relief_valve.SPECS[relief_valve.POPPET]["valve"]
-    if kind == "accumulator":
-        return "accumulator", "accumulator", accumulator.SPEC["accumulator"]
-    if kind == "counterbalance":
-        return "counterbalance_valve", "valve", counterbalance.SPEC["valve"]
-    if kind == "flow_control":
-        return "flow_control_valve_2way", "valve", flow_control_2way.SPEC["valve"]
-    raise ValueError(f"unknown component kind {kind!r}")
+def _placed(kind: str, given: Any, key: str) -> dict[str, Any]:
+    """SI values of one placed component; a ConfigError (file, key, problem) if they are bad."""
+    try:
+        return component_values(kind, given)
+    except ValueError as exc:
+        raise ConfigError("bench", key, str(exc)) from None
 
 
-def component_values(kind: str, given: str | Mapping[str, Any] | None) -> dict[str, Any]:
-    """SI values of a placed component's section (``kind`` of COMPONENT_KINDS).
+def placed_values(cfg: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
+    """SI values of the chapter-2 components the bench ``cfg`` places, for
+    :func:`hydrobench.model.params.pack`.
 
-    ``given`` is a component file name (``config/components/<name>.yaml``), a path to a
-    component file, an inline mapping of the section's keys, or None for the shipped
-    file. Raises ValueError with the file, the key and the problem.
+    Keys: ``supply.relief_valve`` (a spool or poppet relief valve), ``supply.accumulator``
+    (both only with a pump), ``lines.a`` and ``lines.b`` (the line's counterbalance or
+    flow control valve); a key is absent where nothing is placed.
     """
-    from hydrobench.circuits.parameters import _convert
-
-    name, section, params = _component_spec(kind)
-    raw, where = _raw_section(name if given is None else given, section)
-    problems = [f"{where}{key}: unknown parameter" for key in raw if key not in params]
-    values: dict[str, Any] = {}
-    for key, param in params.items():
-        if raw.get(key) is None:
-            if param.optional:
-                values[key] = None
-            else:
-                problems.append(f"{where}{key}: missing")
-            continue
-        try:
-            values[key] = _convert(raw[key], param)
-        except UnitError as exc:
-            problems.append(f"{where}{key}: {exc}")
-    if problems:
-        raise ValueError("; ".join(problems))
-    return values
-
-
-def relief_kind(given: str | Mapping[str, Any]) -> str:
-    """'relief_poppet' for parameters with a seat_diameter, else 'relief_spool'."""
-    raw, _ = _raw_section(given, "valve")
-    return "relief_poppet" if "seat_diameter" in raw else "relief_spool"
-
-
-def _raw_section(given: str | Mapping[str, Any], section: str) -> tuple[Mapping[str, Any], str]:
-    """(raw mapping, message prefix) of a component file's ``section`` or an inline mapping."""
-    from hydrobench.circuits.parameters import COMPONENTS_DIR
-
-    if isinstance(given, str):
-        path = Path(given)
-        if path.suffix not in (".yaml", ".yml"):
-            path = COMPONENTS_DIR / f"{given}.yaml"
-        if not path.is_file():
-            raise ValueError(f"no component file {path}")
-        try:
-            data = load_yaml(str(path))
-        except ConfigError as exc:
-            raise ValueError(str(exc)) from None
-        raw = data.get(section) if isinstance(data, Mapping) else None
-        where = f"{path}: {section}."
-        if not isinstance(raw, Mapping):
-            raise ValueError(f"{path} has no '{section}' section")
-        return raw, where
-    return given, ""
+    placed: dict[str, dict[str, Any]] = {}
+    supply = cfg["supply"]
+    if supply["type"] != "ideal":
+        relief = supply.get("relief_valve") or {"model": "static"}
+        if relief["model"] != "static":
+            placed["supply.relief_valve"] = _placed(f"relief_{relief['model']}",
+                                                    relief["parameters"],
+                                                    "supply.relief_valve.parameters")
+        if supply.get("accumulator") is not None:
+            section = supply["accumulator"]
+            values = _placed("accumulator", section["parameters"],
+                             "supply.accumulator.parameters")
+            v0 = section["initial_oil_volume"]
+            if v0 is not None and v0 >= values["volume"]:
+                raise ConfigError("bench", "supply.accumulator.initial_oil_volume",
+                                  f"must be below the accumulator's volume "
+                                  f"{values['volume']:g} m^3")
+            placed["supply.accumulator"] = values
+    for name, line in (cfg.get("lines") or {}).items():
+        for kind in ("counterbalance", "flow_control"):
+            if line.get(kind) is not None:
+                placed[f"lines.{name}"] = _placed(kind, line[kind]["parameters"],
+                                                  f"lines.{name}.{kind}.parameters")
+                break
+    return placed
 
 
 class ComponentField(Field):

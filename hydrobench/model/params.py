@@ -1,21 +1,27 @@
 """Pack a validated bench configuration (nested dict of SI values) into kernel arrays.
 
-The configuration schema lives in :mod:`hydrobench.config.bench`; this module
-only turns its SI values into the flat vectors of :mod:`layout`, deriving the
-quantities the equations use (areas, K values, leakage conductances, pump flow).
+The configuration schema lives in :mod:`hydrobench.config.bench`, which also reads the
+placed components' parameter sets (``config.bench.placed_values``); this module only
+turns SI values into the flat vectors of :mod:`layout`, deriving the quantities the
+equations use (areas, K values, leakage conductances, pump flow).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from hydrobench.config.errors import ConfigError
 from hydrobench.model import layout as L
 from hydrobench.model.components import accumulator as acc
+from hydrobench.model.components import (
+    counterbalance,
+    relief_poppet,
+    spool_valve,
+)
 from hydrobench.model.cylinder import piston_areas
 from hydrobench.model.friction import LUGRE, STRIBECK
 from hydrobench.model.motor import leakage_conductance
@@ -86,81 +92,59 @@ def edge_array(valve: dict[str, Any], density: float) -> np.ndarray:
     return np.array(rows, dtype=np.float64)
 
 
-def _component(kind: str, given: Any, key: str) -> dict[str, Any]:
-    """SI values of a placed component; a ConfigError (file, key, problem) if they are bad."""
-    from hydrobench.config.bench import component_values
-
-    try:
-        return component_values(kind, given)
-    except ValueError as exc:
-        raise ConfigError("bench", key, str(exc)) from None
-
-
-def _pack_relief(p: np.ndarray, relief: dict[str, Any]) -> None:
+def _pack_relief(p: np.ndarray, model: str, values: Mapping[str, Any]) -> None:
     """The dynamic relief valve's block (spool Eq. 2.61-2.74 or poppet Eq. 2.31-2.60)."""
-    from hydrobench.circuits import relief_valve
-
-    if relief["model"] == "static":
-        return
-    variant = relief_valve.SPOOL if relief["model"] == "spool" else relief_valve.POPPET
-    values = _component(f"relief_{relief['model']}", relief["parameters"],
-                        "supply.relief_valve.parameters")
-    block = relief_valve.valve_vector(variant, values)
-    p[L.PRV_MODEL] = L.PRV_SPOOL if variant == relief_valve.SPOOL else L.PRV_POPPET
+    if model == "spool":
+        block = spool_valve.vector(values)
+        p[L.PRV_MODEL] = L.PRV_SPOOL
+    else:
+        block = relief_poppet.vector(values)
+        p[L.PRV_MODEL] = L.PRV_POPPET
     p[L.PRV_BLOCK:L.PRV_BLOCK + block.size] = block
 
 
-def _pack_accumulator(p: np.ndarray, y: np.ndarray, section: dict[str, Any] | None,
-                      p_gauge: float) -> None:
-    """The accumulator's block (Eq. 2.120-2.124) and its initial oil volume, m^3.
+def _pack_accumulator(p: np.ndarray, y: np.ndarray, values: Mapping[str, Any],
+                      v0: float | None, p_gauge: float) -> None:
+    """The accumulator's block (Eq. 2.120-2.124) and its initial oil volume ``v0`` m^3.
 
     Default start: charged to ``p_gauge`` Pa, i.e. V_oil from Eq. 2.124 inverted.
     """
-    from hydrobench.circuits import accumulator as circuit
-
-    if section is None:
-        return
-    values = _component("accumulator", section["parameters"], "supply.accumulator.parameters")
-    block = circuit.accumulator_vector(values)
+    block = acc.vector(values)
     block[acc.P_ATM] = p[L.P_ATM]
     p[L.ACC_ON] = 1.0
     p[L.ACC_BLOCK:L.ACC_BLOCK + block.size] = block
-    v0 = section["initial_oil_volume"]
     if v0 is None:
         p0_abs = block[acc.P_GAS0] + block[acc.P_ATM]
         p_abs = max(p_gauge + block[acc.P_ATM], p0_abs)
         v0 = block[acc.V_MAX] * (1.0 - (p0_abs / p_abs) ** (1.0 / block[acc.KAPPA]))
-    if v0 >= block[acc.V_MAX]:
-        raise ConfigError("bench", "supply.accumulator.initial_oil_volume",
-                          f"must be below the accumulator's volume {block[acc.V_MAX]:g} m^3")
     y[L.V_ACC] = v0
 
 
-def _pack_line(p: np.ndarray, base: int, line: dict[str, Any], name: str) -> None:
+def _pack_line(p: np.ndarray, base: int, line: dict[str, Any],
+               values: Mapping[str, Any] | None) -> None:
     """A counterbalance (Eq. 2.105-2.109) or flow control valve (Eq. 2.88-2.100) block."""
-    from hydrobench.circuits import counterbalance, flow_control_2way
-
     p[base + L.LINE_VOLUME] = line["line_volume"]
+    if values is None:
+        return
     if line["counterbalance"] is not None:
-        values = _component("counterbalance", line["counterbalance"]["parameters"],
-                            f"lines.{name}.counterbalance.parameters")
-        block = counterbalance.valve_vector(values)
+        block = counterbalance.vector(values)
         p[base + L.LINE_KIND] = L.LINE_COUNTERBALANCE
-    elif line["flow_control"] is not None:
-        section = line["flow_control"]
-        values = _component("flow_control", section["parameters"],
-                            f"lines.{name}.flow_control.parameters")
-        block = flow_control_2way.valve_vector(values)
+    else:
+        block = spool_valve.vector(values)
         p[base + L.LINE_KIND] = L.LINE_FLOW_CONTROL
         p[base + L.LINE_THROTTLE] = values["throttle_area"]
-        p[base + L.LINE_METER_OUT] = 1.0 if section["orientation"] == "meter_out" else 0.0
-    else:
-        return
+        meter_out = line["flow_control"]["orientation"] == "meter_out"
+        p[base + L.LINE_METER_OUT] = 1.0 if meter_out else 0.0
     p[base + L.LINE_COMP:base + L.LINE_COMP + block.size] = block
 
 
-def pack(cfg: dict[str, Any]) -> PackedBench:
-    """Pack the SI bench configuration ``cfg`` into parameter, edge and state arrays."""
+def pack(cfg: dict[str, Any], placed: Mapping[str, Mapping[str, Any]]) -> PackedBench:
+    """Pack the SI bench configuration ``cfg`` into parameter, edge and state arrays.
+
+    ``placed`` holds the SI values of the components the bench places, keyed
+    ``supply.relief_valve``, ``supply.accumulator``, ``lines.a``, ``lines.b``
+    (``hydrobench.config.bench.placed_values``).
+    """
     p = np.zeros(L.N_PARAMS)
     fluid = cfg["fluid"]
     p_atm = fluid["atmospheric_pressure"]
@@ -251,13 +235,16 @@ def pack(cfg: dict[str, Any]) -> PackedBench:
     y[L.PS] = p_supply
     y[L.QPC] = 0.0
     if mode != IDEAL:
-        _pack_relief(p, supply.get("relief_valve") or {"model": "static"})
-        _pack_accumulator(p, y, supply.get("accumulator"), supply["pressure"])
+        if "supply.relief_valve" in placed:
+            _pack_relief(p, supply["relief_valve"]["model"], placed["supply.relief_valve"])
+        if "supply.accumulator" in placed:
+            _pack_accumulator(p, y, placed["supply.accumulator"],
+                              supply["accumulator"]["initial_oil_volume"], supply["pressure"])
     lines = cfg.get("lines")
     if lines is not None:
         for base, name, node, chamber in ((L.LINE_A, "a", L.PNA, L.PA),
                                           (L.LINE_B, "b", L.PNB, L.PB)):
-            _pack_line(p, base, lines[name], name)
+            _pack_line(p, base, lines[name], placed.get(f"lines.{name}"))
             if p[base + L.LINE_KIND] != L.LINE_NONE:
                 y[node] = y[chamber]
     return PackedBench(params=p, edges=edges, initial_state=y, actuator=actuator)

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import root
 
+from hydrobench.config.bench import placed_values
 from hydrobench.model import layout as L
 from hydrobench.model.bench import bench_rhs
 from hydrobench.model.errors import HydrobenchError
@@ -60,7 +61,7 @@ class Plant:
     def __init__(self, bench: dict[str, Any], *, drive: int = L.DRIVE_VALVE,
                  held_pressures: tuple[float, float] | None = None,
                  initial_command: float = 0.0) -> None:
-        packed = pack(bench)
+        packed = pack(bench, placed_values(bench))
         self.actuator = packed.actuator
         params = packed.params.copy()
         state = packed.initial_state.copy()

@@ -26,10 +26,13 @@ completes the model.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
 from hydrobench.model._jit import kernel
+from hydrobench.model.components.spec import Param
 from hydrobench.model.orifice import DEFAULT_SMOOTHING_PA, turbulent_flow
 
 K_PORT = 0       # Cq Av sqrt(2/rho) of the port, m^3/(s Pa^0.5)
@@ -39,6 +42,18 @@ KAPPA = 3        # polytropic exponent, 1.0 .. 1.4
 P_ATM = 4        # atmospheric pressure, Pa absolute
 DP0 = 5          # smoothing of the port orifice (Eq. 2.14), Pa
 N_PARAMS = 6
+
+SPEC = {
+    "volume": Param("volume", "l", positive=True),
+    "precharge": Param("pressure", "bar", min=0.0),
+    "kappa": Param("number", min=1.0, max=1.4),
+    "port_diameter": Param("length", "mm", positive=True),
+    "flow_coefficient": Param("number", positive=True),
+    "density": Param("density", "kg/m^3", positive=True),
+    "atmospheric_pressure": Param("pressure", "bar", positive=True),
+    "smoothing": Param("pressure", "Pa", positive=True),
+}
+"""The accumulator section of a component file (config/components/accumulator.yaml)."""
 
 
 def port_coefficient(flow_coefficient: float, diameter: float, density: float) -> float:
@@ -54,6 +69,15 @@ def pack(*, port_k: float, volume: float, precharge: float, kappa: float,
     p[K_PORT], p[V_MAX], p[P_GAS0], p[KAPPA] = port_k, volume, precharge, kappa
     p[P_ATM], p[DP0] = atmospheric_pressure, dp0
     return p
+
+
+def vector(values: Mapping[str, Any]) -> np.ndarray:
+    """The accumulator's parameter vector from its SI section (:data:`SPEC`)."""
+    k = port_coefficient(values["flow_coefficient"], values["port_diameter"],
+                         values["density"])
+    return pack(port_k=k, volume=values["volume"], precharge=values["precharge"],
+                kappa=values["kappa"], atmospheric_pressure=values["atmospheric_pressure"],
+                dp0=values["smoothing"])
 
 
 @kernel

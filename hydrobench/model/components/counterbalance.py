@@ -45,12 +45,15 @@ Boundaries 0 <= x <= x_max.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import damping
 from hydrobench.model.components.geometry import poppet_cone_area, poppet_diff_area
+from hydrobench.model.components.spec import Param, valve_keys
 from hydrobench.model.orifice import DEFAULT_SMOOTHING_PA, turbulent_flow
 
 SEAT = 0         # seat diameter d, m
@@ -69,6 +72,14 @@ DP0 = 12         # Pa
 DP0_DAMP = 13    # Pa
 K_CHECK = 14     # check valve (p2 -> p1) K, m^3/(s Pa^0.5); 0 = none
 N_PARAMS = 15
+
+SPEC = {"seat_diameter": Param("length", "mm", positive=True),
+        "poppet_diameter": Param("length", "mm", positive=True),
+        "half_angle": Param("angle", "deg", positive=True),
+        "pilot_ratio": Param("number", positive=True),
+        **valve_keys("cracking pressure without pilot or back pressure"), **damping.SPEC,
+        "check_k": Param("orifice", "l/(min*bar^0.5)", min=0.0)}
+"""The valve section of a component file (config/components/counterbalance_valve.yaml)."""
 
 
 @kernel
@@ -95,6 +106,20 @@ def pack(*, seat: float, poppet: float, half_angle: float, discharge_coefficient
     p[X_MAX], p[DENSITY], p[DP0], p[DP0_DAMP] = max_opening, density, dp0, dp0_damping
     p[K_CHECK] = check_k
     return p
+
+
+def vector(valve: Mapping[str, Any]) -> np.ndarray:
+    """The valve's parameter vector from its SI section (:data:`SPEC`)."""
+    d, big, rho, cd, kj = (valve["seat_diameter"], valve["poppet_diameter"], valve["density"],
+                           valve["discharge_coefficient"], valve["spring_rate"])
+    damp = damping.arguments(valve, big, rho, cd)
+    return pack(seat=d, poppet=big, half_angle=valve["half_angle"], discharge_coefficient=cd,
+                pilot_area=valve["pilot_ratio"] * load_area(d, big), spring=kj,
+                preload=preload_from_setting(valve["setting"], d, big, kj),
+                damping_kind=damp["damping_kind"], damping_k=damp["damping_k"],
+                damping_c=damp["damping_c"], max_opening=valve["max_opening"], density=rho,
+                check_k=valve["check_k"], dp0=valve["smoothing"],
+                dp0_damping=valve["damping_smoothing"])
 
 
 @kernel

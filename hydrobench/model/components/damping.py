@@ -41,8 +41,11 @@ oppose the motion, which fixes ``+ c v``. With the mass neglected, v = F / c.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any
 
 from hydrobench.model._jit import kernel
+from hydrobench.model.components.spec import Param, Spec
 from hydrobench.model.orifice import turbulent_flow
 
 ORIFICE = 0
@@ -52,6 +55,27 @@ PISTON = 1
 
 KINDS = {"orifice": ORIFICE, "piston": PISTON}
 """Damping names as written in the component files, to their codes."""
+
+SPEC: Spec = {
+    "damping": Param("choice", choices=("orifice", "piston"),
+                     doc="damping orifice (Eq. 2.42-2.46) or damping piston (Eq. 2.47-2.50)"),
+    "damping_diameter": Param("length", "mm", "diameter of the damped chamber or piston "
+                              "(spool valves: the spool's own end if left out)",
+                              positive=True, optional=True),
+    "damping_orifice_diameter": Param("length", "mm", "damping orifice (orifice damping)",
+                                      positive=True, optional=True),
+    "damping_gap": Param("length", "um", "radial clearance h of the damping piston",
+                         positive=True, optional=True),
+    "damping_length": Param("length", "mm", "gap length l of the damping piston",
+                            positive=True, optional=True),
+    "damping_eccentricity": Param("length", "um", "eccentricity e of the damping piston",
+                                  min=0.0, optional=True),
+    "viscosity": Param("viscosity", "mPa*s", "dynamic viscosity of the oil (piston damping)",
+                       positive=True, optional=True),
+    "damping_smoothing": Param("pressure", "Pa", "dp0 of Eq. 2.14 for the damping orifice",
+                               positive=True),
+}
+"""The damping keys every pressure-valve section shares."""
 
 
 def orifice_coefficient(discharge_coefficient: float, diameter: float, density: float) -> float:
@@ -126,3 +150,30 @@ def bounded_velocity(v: float, x: float, x_max: float) -> float:
     if v > 0.0 and x > x_max - STOP_BAND:
         return v * max(x_max - x, 0.0) / STOP_BAND
     return v
+
+
+def arguments(values: Mapping[str, Any], default_diameter: float | None, density: float,
+              discharge_coefficient: float, where: str = "valve") -> dict[str, float]:
+    """Keyword arguments (damping_kind, area, damping_k, damping_c) of a valve's ``pack``
+    from the SI damping keys of :data:`SPEC`; ``default_diameter`` m is the damped end's.
+
+    Raises ValueError naming the keys the chosen damping lacks.
+    """
+    diameter = values.get("damping_diameter") or default_diameter
+    if diameter is None:
+        raise ValueError(f"{where}.damping_diameter is needed")
+    area = math.pi * diameter * diameter / 4.0
+    kind = KINDS[values["damping"]]
+    if kind == ORIFICE:
+        if values.get("damping_orifice_diameter") is None:
+            raise ValueError(f"{where}.damping_orifice_diameter is needed for orifice damping")
+        k0 = orifice_coefficient(discharge_coefficient, values["damping_orifice_diameter"],
+                                 density)
+        return {"damping_kind": kind, "area": area, "damping_k": k0, "damping_c": 0.0}
+    needed = ("damping_gap", "damping_length", "viscosity")
+    missing = [f"{where}.{k}" for k in needed if values.get(k) is None]
+    if missing:
+        raise ValueError(f"piston damping needs {', '.join(missing)}")
+    c = piston_coefficient(area, diameter, values["damping_gap"], values["damping_length"],
+                           values.get("damping_eccentricity") or 0.0, values["viscosity"])
+    return {"damping_kind": kind, "area": area, "damping_k": 0.0, "damping_c": c}

@@ -23,11 +23,14 @@ qP = qPA + qPB, qT = qAT + qBT; an asymmetric valve simply has different edge ro
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
 from hydrobench.model._jit import kernel
 from hydrobench.model.components.geometry import SHAPES, edge_area
+from hydrobench.model.components.spec import EDGE_KEYS, Param
 from hydrobench.model.orifice import turbulent_flow
 
 SHAPE = 0        # geometry shape code (geometry.SHAPES)
@@ -41,11 +44,26 @@ N_EDGE = 6
 PA, PB, AT, BT = 0, 1, 2, 3
 EDGE_NAMES = ("PA", "PB", "AT", "BT")
 
+SPEC = {
+    **{f"edge_{name}": Param("edge") for name in EDGE_NAMES},
+    "density": Param("density", "kg/m^3", positive=True),
+    "smoothing": Param("pressure", "Pa", positive=True),
+}
+"""The valve section of a component file (config/components/proportional_valve.yaml)."""
+
 
 def edge_row(shape: str, g1: float, g2: float = 0.0, lap: float = 0.0,
              discharge_coefficient: float = 0.61, k_leak: float = 0.0) -> list[float]:
     """One row of the edge table from a shape name and its SI parameters."""
     return [float(SHAPES[shape]), g1, g2, lap, discharge_coefficient, k_leak]
+
+
+def edge_row_of(edge: Mapping[str, Any]) -> list[float]:
+    """The row of an SI edge mapping {shape, its geometry (spec.EDGE_KEYS), overlap,
+    discharge_coefficient, leakage}."""
+    g = [edge[key] for key in EDGE_KEYS[edge["shape"]]]
+    return edge_row(edge["shape"], g[0], g[1] if len(g) > 1 else 0.0, edge.get("overlap", 0.0),
+                    edge.get("discharge_coefficient", 0.61), edge.get("leakage", 0.0))
 
 
 def edge_table(rows: list[list[float]]) -> np.ndarray:

@@ -47,32 +47,25 @@ from __future__ import annotations
 import math
 
 from hydrobench.model._jit import kernel
-from hydrobench.model.components import damping
-from hydrobench.model.components.spool_valve import (  # noqa: F401 (the shared layout)
-    C_DAMP,
-    CD,
-    DAMPING,
-    DENSITY,
-    DP0,
-    DP0_DAMP,
-    K_DAMP,
-    N_PARAMS,
-    PRELOAD,
-    SPRING,
-    THETA,
-    X_MAX,
-    D,
-    pack,
-    preload_from_setting,
-)
+from hydrobench.model.components import spool_valve as sv
+from hydrobench.model.components.spec import Param
 from hydrobench.model.orifice import turbulent_flow
+
+X_MAX, DP0 = sv.X_MAX, sv.DP0
+pack, preload_from_setting = sv.pack, sv.preload_from_setting
+"""The shared spool-valve layout (:mod:`spool_valve`)."""
+
+SPEC = {**sv.spec("compensator_diameter", "compensator pressure drop"),
+        "throttle_area": Param("area", "mm^2", positive=True)}
+"""The valve section of a component file (config/components/flow_control_valve_2way.yaml)."""
+
 
 
 @kernel
 def edge_coefficients(x: float, throttle: float, p):
     """(kx, kt) in m^3/(s Pa^0.5) of the compensator edge and of the throttle At m^2."""
-    root = math.sqrt(2.0 / p[DENSITY])
-    return p[CD] * math.pi * p[D] * max(x, 0.0) * root, p[CD] * throttle * root
+    root = math.sqrt(2.0 / p[sv.DENSITY])
+    return p[sv.CD] * math.pi * p[sv.D] * max(x, 0.0) * root, p[sv.CD] * throttle * root
 
 
 @kernel
@@ -98,16 +91,12 @@ def flow(x: float, throttle: float, ps: float, p2: float, p) -> float:
 @kernel
 def net_force(x: float, throttle: float, ps: float, p2: float, p) -> float:
     """Opening force kj (x0 - x) - Fr - (p1 - p2) pi D^2/4 in N (Eq. 2.98, 2.100)."""
-    area = math.pi * p[D] * p[D] / 4.0
     p1 = intermediate_pressure(x, throttle, ps, p2, p)
-    fr = 2.0 * p[CD] * math.pi * p[D] * max(x, 0.0) * math.cos(p[THETA]) * (ps - p1)
-    return p[SPRING] * (p[PRELOAD] - x) - fr - (p1 - p2) * area
+    fr = sv.flow_force(x, ps - p1, p)
+    return p[sv.SPRING] * (p[sv.PRELOAD] - x) - fr - (p1 - p2) * sv.end_area(p)
 
 
 @kernel
 def velocity(x: float, throttle: float, ps: float, p2: float, p) -> float:
     """Compensator velocity x' in m/s (Eq. 2.100), held at the stops 0 and x_max."""
-    area = math.pi * p[D] * p[D] / 4.0
-    v = damping.spool_velocity(net_force(x, throttle, ps, p2, p), int(p[DAMPING]), area,
-                               p[K_DAMP], p[C_DAMP], p[DP0_DAMP])
-    return damping.bounded_velocity(v, x, p[X_MAX])
+    return sv.damped_velocity(net_force(x, throttle, ps, p2, p), x, p)

@@ -29,52 +29,41 @@ from __future__ import annotations
 import math
 
 from hydrobench.model._jit import kernel
-from hydrobench.model.components import damping
-from hydrobench.model.components.spool_valve import (  # noqa: F401 (the shared layout)
-    C_DAMP,
-    CD,
-    DAMPING,
-    DENSITY,
-    DP0,
-    DP0_DAMP,
-    K_DAMP,
-    N_PARAMS,
-    PRELOAD,
-    SPRING,
-    THETA,
-    X_MAX,
-    D,
-    pack,
-    preload_from_setting,
-)
+from hydrobench.model.components import spool_valve as sv
+from hydrobench.model.components.spec import Param
 from hydrobench.model.orifice import turbulent_flow
+
+X_MAX, DP0 = sv.X_MAX, sv.DP0
+pack, preload_from_setting = sv.pack, sv.preload_from_setting
+"""The shared spool-valve layout (:mod:`spool_valve`)."""
+
+SPEC = {**sv.spec("compensator_diameter", "set pressure drop"),
+        "throttle_area": Param("area", "mm^2", positive=True)}
+"""The valve section of a component file (config/components/flow_control_valve_3way.yaml)."""
+
 
 
 @kernel
 def throttle_flow(throttle: float, p1: float, p2: float, p) -> float:
     """Q1 in m^3/s through the main throttle of area At m^2 (Eq. 2.102)."""
-    return turbulent_flow(p[CD] * throttle * math.sqrt(2.0 / p[DENSITY]), p1 - p2, p[DP0])
+    return turbulent_flow(p[sv.CD] * throttle * math.sqrt(2.0 / p[sv.DENSITY]), p1 - p2,
+                          p[DP0])
 
 
 @kernel
 def bypass_flow(x: float, p1: float, p) -> float:
     """Qt in m^3/s through the compensator edge to tank (Eq. 2.103)."""
-    k = p[CD] * math.pi * p[D] * max(x, 0.0) * math.sqrt(2.0 / p[DENSITY])
-    return turbulent_flow(k, p1, p[DP0])
+    return sv.edge_flow(x, p1, p)
 
 
 @kernel
 def net_force(x: float, p1: float, p2: float, p) -> float:
     """Opening force (p1 - p2) A - kj (x0 + x) - Fr in N (Eq. 2.101)."""
-    area = math.pi * p[D] * p[D] / 4.0
-    fr = 2.0 * p[CD] * math.pi * p[D] * max(x, 0.0) * math.cos(p[THETA]) * p1
-    return (p1 - p2) * area - p[SPRING] * (p[PRELOAD] + x) - fr
+    fr = sv.flow_force(x, p1, p)
+    return (p1 - p2) * sv.end_area(p) - p[sv.SPRING] * (p[sv.PRELOAD] + x) - fr
 
 
 @kernel
 def velocity(x: float, p1: float, p2: float, p) -> float:
     """Compensator velocity x' in m/s (Eq. 2.101), held at the stops 0 and x_max."""
-    area = math.pi * p[D] * p[D] / 4.0
-    v = damping.spool_velocity(net_force(x, p1, p2, p), int(p[DAMPING]), area, p[K_DAMP],
-                               p[C_DAMP], p[DP0_DAMP])
-    return damping.bounded_velocity(v, x, p[X_MAX])
+    return sv.damped_velocity(net_force(x, p1, p2, p), x, p)

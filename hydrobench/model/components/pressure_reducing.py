@@ -34,49 +34,32 @@ The set pressure (Eq. 2.84 at x = 0, x' = 0) is ``p2_set = kj x0 / (pi D^2/4)``.
 
 from __future__ import annotations
 
-import math
-
 from hydrobench.model._jit import kernel
-from hydrobench.model.components import damping
-from hydrobench.model.components.spool_valve import (  # noqa: F401 (the shared layout)
-    C_DAMP,
-    CD,
-    DAMPING,
-    DENSITY,
-    DP0,
-    DP0_DAMP,
-    K_DAMP,
-    N_PARAMS,
-    PRELOAD,
-    SPRING,
-    THETA,
-    X_MAX,
-    D,
-    pack,
-    preload_from_setting,
-)
-from hydrobench.model.orifice import turbulent_flow
+from hydrobench.model.components import spool_valve as sv
+
+X_MAX, DP0 = sv.X_MAX, sv.DP0
+pack, preload_from_setting = sv.pack, sv.preload_from_setting
+"""The shared spool-valve layout (:mod:`spool_valve`)."""
+
+SPEC = sv.spec("spool_diameter", "secondary set pressure")
+"""The valve section of a component file (config/components/pressure_reducing_valve.yaml)."""
+
 
 
 @kernel
 def main_flow(x: float, p1: float, p2: float, p) -> float:
     """Q1 in m^3/s from supply p1 to secondary p2 (Pa) at opening ``x`` m (Eq. 2.81)."""
-    k = p[CD] * math.pi * p[D] * max(x, 0.0) * math.sqrt(2.0 / p[DENSITY])
-    return turbulent_flow(k, p1 - p2, p[DP0])
+    return sv.edge_flow(x, p1 - p2, p)
 
 
 @kernel
 def net_force(x: float, p1: float, p2: float, p) -> float:
     """Opening force kj (x0 - x) - Fr - p2 pi D^2/4 in N (Eq. 2.84)."""
-    area = math.pi * p[D] * p[D] / 4.0
-    fr = 2.0 * p[CD] * math.pi * p[D] * max(x, 0.0) * math.cos(p[THETA]) * (p1 - p2)
-    return p[SPRING] * (p[PRELOAD] - x) - fr - p2 * area
+    fr = sv.flow_force(x, p1 - p2, p)
+    return p[sv.SPRING] * (p[sv.PRELOAD] - x) - fr - p2 * sv.end_area(p)
 
 
 @kernel
 def velocity(x: float, p1: float, p2: float, p) -> float:
     """Spool velocity x' in m/s (Eq. 2.86), held at the stops 0 and x_max."""
-    area = math.pi * p[D] * p[D] / 4.0
-    v = damping.spool_velocity(net_force(x, p1, p2, p), int(p[DAMPING]), area, p[K_DAMP],
-                               p[C_DAMP], p[DP0_DAMP])
-    return damping.bounded_velocity(v, x, p[X_MAX])
+    return sv.damped_velocity(net_force(x, p1, p2, p), x, p)

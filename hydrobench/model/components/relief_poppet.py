@@ -47,12 +47,15 @@ on a chamber of area A_d balances the net force (see ``damping``). Boundaries
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import damping
 from hydrobench.model.components.geometry import poppet_cone_area, poppet_diff_area
+from hydrobench.model.components.spec import Param, valve_keys
 from hydrobench.model.orifice import DEFAULT_SMOOTHING_PA, turbulent_flow
 
 SEAT = 0         # seat diameter d, m
@@ -70,6 +73,12 @@ DENSITY = 11     # kg/m^3
 DP0 = 12         # Pa
 DP0_DAMP = 13    # Pa
 N_PARAMS = 14
+
+SPEC = {"seat_diameter": Param("length", "mm", positive=True),
+        "half_angle": Param("angle", "deg", positive=True),
+        "flange_factor": Param("number", min=0.0, max=1.0),
+        **valve_keys("cracking pressure"), **damping.SPEC}
+"""The valve section of a component file (config/components/relief_valve_poppet.yaml)."""
 
 
 def preload_from_setting(setting: float, seat: float, spring: float) -> float:
@@ -90,6 +99,20 @@ def pack(*, seat: float, half_angle: float, discharge_coefficient: float, flange
                                                       damping_c)
     p[X_MAX], p[DENSITY], p[DP0], p[DP0_DAMP] = max_opening, density, dp0, dp0_damping
     return p
+
+
+def vector(valve: Mapping[str, Any]) -> np.ndarray:
+    """The valve's parameter vector from its SI section (:data:`SPEC`)."""
+    rho, cd, kj = valve["density"], valve["discharge_coefficient"], valve["spring_rate"]
+    d = valve["seat_diameter"]
+    damp = damping.arguments(valve, None, rho, cd)
+    return pack(seat=d, half_angle=valve["half_angle"], discharge_coefficient=cd,
+                flange=valve["flange_factor"], spring=kj,
+                preload=preload_from_setting(valve["setting"], d, kj),
+                damping_kind=damp["damping_kind"], damping_area=damp["area"],
+                damping_k=damp["damping_k"], damping_c=damp["damping_c"],
+                max_opening=valve["max_opening"], density=rho, dp0=valve["smoothing"],
+                dp0_damping=valve["damping_smoothing"])
 
 
 @kernel

@@ -38,60 +38,37 @@ which is how a datasheet's setting fixes x0 (:func:`preload_from_setting`).
 
 from __future__ import annotations
 
-import math
-
 from hydrobench.model._jit import kernel
-from hydrobench.model.components import damping
-from hydrobench.model.components.spool_valve import (  # noqa: F401 (the shared layout)
-    C_DAMP,
-    CD,
-    DAMPING,
-    DENSITY,
-    DP0,
-    DP0_DAMP,
-    K_DAMP,
-    N_PARAMS,
-    PRELOAD,
-    SPRING,
-    THETA,
-    X_MAX,
-    D,
-    pack,
-    preload_from_setting,
-)
-from hydrobench.model.orifice import turbulent_flow
+from hydrobench.model.components import spool_valve as sv
+
+X_MAX, DP0 = sv.X_MAX, sv.DP0
+pack, preload_from_setting = sv.pack, sv.preload_from_setting
+"""The shared spool-valve layout (:mod:`spool_valve`)."""
+
+SPEC = sv.spec("spool_diameter", "cracking pressure")
+"""The valve section of a component file (config/components/relief_valve_spool.yaml)."""
+
 
 
 @kernel
 def main_flow(x: float, dp: float, p) -> float:
     """Q1 in m^3/s through the main edge at opening ``x`` m and p1 - p_tank ``dp`` Pa (2.67)."""
-    k = p[CD] * math.pi * p[D] * max(x, 0.0) * math.sqrt(2.0 / p[DENSITY])
-    return turbulent_flow(k, dp, p[DP0])
+    return sv.edge_flow(x, dp, p)
 
 
 @kernel
 def spring_force(x: float, p) -> float:
     """Fj = kj (x + x0) in N (Eq. 2.63)."""
-    return p[SPRING] * (x + p[PRELOAD])
-
-
-@kernel
-def flow_force(x: float, dp: float, p) -> float:
-    """Fr = 2 Cd pi D x cos(theta) dp in N, closing (Eq. 2.64)."""
-    return 2.0 * p[CD] * math.pi * p[D] * max(x, 0.0) * math.cos(p[THETA]) * dp
+    return p[sv.SPRING] * (x + p[sv.PRELOAD])
 
 
 @kernel
 def net_force(x: float, dp: float, p) -> float:
     """Opening force p1 A - Fj - Fr in N that the damping must balance (Eq. 2.72)."""
-    area = math.pi * p[D] * p[D] / 4.0
-    return dp * area - spring_force(x, p) - flow_force(x, dp, p)
+    return dp * sv.end_area(p) - spring_force(x, p) - sv.flow_force(x, dp, p)
 
 
 @kernel
 def velocity(x: float, dp: float, p) -> float:
     """Spool velocity x' in m/s (Eq. 2.73-2.74), held at the stops 0 and x_max."""
-    area = math.pi * p[D] * p[D] / 4.0
-    v = damping.spool_velocity(net_force(x, dp, p), int(p[DAMPING]), area, p[K_DAMP],
-                               p[C_DAMP], p[DP0_DAMP])
-    return damping.bounded_velocity(v, x, p[X_MAX])
+    return sv.damped_velocity(net_force(x, dp, p), x, p)

@@ -56,12 +56,32 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from hydrobench.model._jit import kernel
+from hydrobench.model.components.spec import Param
 from hydrobench.model.errors import HydrobenchError
 from hydrobench.model.orifice import smooth_step, turbulent_flow
 
 
 class IdentificationError(HydrobenchError, ValueError):
     """The data cannot identify the semi-empirical parameters; ``str()`` says why."""
+
+
+DIRECTIONAL_SPEC = {
+    "nominal_flow": Param("flow", "l/min", positive=True),
+    "nominal_pressure_drop": Param("pressure", "bar", positive=True),
+    "nominal_voltage": Param("voltage", "V", positive=True),
+    "phase_lag_frequency": Param("frequency", "Hz", positive=True),
+    "density": Param("density", "kg/m^3", positive=True),
+    "smoothing": Param("pressure", "Pa", positive=True),
+}
+"""The Cv valve's section (config/components/semi_empirical_directional.yaml)."""
+
+RELIEF_SPEC = {
+    "reference_pressure": Param("pressure", "bar", positive=True),
+    "points": Param("table", columns=("pressure", "flow")),
+    "cdyna": Param("number", positive=True),
+    "max_k": Param("orifice", "l/(min*bar^0.5)", positive=True),
+}
+"""The C1-C2-Cdyna relief valve's section (config/components/semi_empirical_relief.yaml)."""
 
 
 @kernel

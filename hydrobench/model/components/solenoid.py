@@ -28,9 +28,24 @@ end stops in ``hydrobench.model.cylinder``: a spool at a stop and pushed into it
 from __future__ import annotations
 
 from hydrobench.model._jit import kernel
+from hydrobench.model.components.spec import Param
 
 CONTACT_TOL = 1e-12
 """m: a spool this close to a stop counts as touching it."""
+
+SPEC = {
+    "resistance": Param("resistance", "ohm", positive=True),
+    "inductance": Param("inductance", "mH", positive=True),
+    "force_constant": Param("force_constant", "N/A", positive=True),
+    "spool_mass": Param("mass", "kg", positive=True),
+    "spring_rate": Param("stiffness", "N/mm", positive=True),
+    "damping_diameter": Param("length", "mm", positive=True),
+    "damping_gap": Param("length", "um", positive=True),
+    "damping_length": Param("length", "mm", positive=True),
+    "viscosity": Param("viscosity", "mPa*s", positive=True),
+    "max_stroke": Param("length", "mm", positive=True),
+}
+"""The solenoid section of a component file (config/components/proportional_valve.yaml)."""
 
 
 @kernel

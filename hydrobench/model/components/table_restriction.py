@@ -23,7 +23,16 @@ import math
 import numpy as np
 
 from hydrobench.model._jit import kernel
+from hydrobench.model.components.spec import Param
 from hydrobench.model.orifice import smooth_step, turbulent_flow
+
+SPEC = {
+    "flow_table": Param("table", columns=("pressure", "flow")),
+    "kv_table": Param("table", columns=("ratio", "kv")),
+    "density": Param("density", "kg/m^3", positive=True),
+    "smoothing": Param("pressure", "Pa", positive=True),
+}
+"""The restriction section of a component file (config/components/restriction_table.yaml)."""
 
 KV_REFERENCE_DENSITY = 1000.0
 """kg/m^3: Kv is rated with water."""

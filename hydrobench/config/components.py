@@ -1,8 +1,11 @@
 """Component parameter files (``config/components/*.yaml``): datasheet units in, SI out.
 
 A file holds sections of ``key: value`` pairs written as datasheets write them
-(``8 mm``, ``20 N/mm``, ``100 bar``, ``0.8 mm``, ``69 deg``); each circuit declares the
-keys it needs with their kind and datasheet unit (:class:`Param`). Kinds known to
+(``8 mm``, ``20 N/mm``, ``100 bar``, ``0.8 mm``, ``69 deg``); each component declares
+the keys of its section with their kind and datasheet unit beside its kernels
+(:class:`~hydrobench.model.components.spec.Param`, e.g. ``relief_spool.SPEC``), each test
+circuit the keys of its ``test_circuit`` section. :data:`SHIPPED` names the spec of every
+shipped file, :func:`shipped` reads one in SI. Kinds known to
 :mod:`hydrobench.config.units` are converted by its ``to_si``; the few kinds a valve
 needs beyond the bench's (spring rate, area, viscosity, coil data, Kv) are converted
 here. Problems are reported as one :class:`~hydrobench.config.errors.ConfigError`
@@ -15,15 +18,17 @@ import math
 import os
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from hydrobench.config.errors import ConfigError, Issue
 from hydrobench.config.loader import load_yaml
 from hydrobench.config.units import KINDS, UnitError, describe_value, from_si, to_si
+from hydrobench.model.components.spec import EDGE_COMMON, EDGE_KEYS, Param
+
+__all__ = ["COMPONENTS_DIR", "EXTRA_KINDS", "Param", "SHIPPED", "component_values", "convert",
+           "datasheet_value", "describe", "load", "load_component", "quantity_to_si",
+           "relief_kind", "shipped"]
 
 COMPONENTS_DIR = Path(os.environ.get("HYDROBENCH_COMPONENTS_DIR")
                       or Path(__file__).resolve().parents[2] / "config" / "components")
@@ -42,28 +47,6 @@ EXTRA_KINDS: dict[str, dict[str, float]] = {
 """Quantity kinds beyond hydrobench.config.units, unit -> SI factor (first unit is SI)."""
 
 _QUANTITY = re.compile(r"\s*([+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?)\s*(.*?)\s*\Z")
-
-
-@dataclass(frozen=True)
-class Param:
-    """One parameter: its kind, the datasheet unit of plain numbers, bounds, a description.
-
-    ``kind`` is a units kind, an EXTRA_KINDS kind, ``"choice"`` (with ``choices``),
-    ``"table"`` (a list of [a, b] pairs of the kinds in ``columns``), ``"list"`` (a list
-    of quantities of the kind ``columns[0]`` in the datasheet unit ``unit``) or ``"edge"``
-    (a control edge's geometry, see :data:`EDGE_KEYS`). An ``optional`` parameter may be
-    left out and is then None.
-    """
-
-    kind: str
-    unit: str | None = None
-    doc: str = ""
-    positive: bool = False
-    min: float | None = None
-    max: float | None = None
-    choices: tuple[str, ...] = ()
-    columns: tuple[str, str] = ("", "")
-    optional: bool = False
 
 
 def _extra_to_si(value: Any, kind: str, unit: str | None) -> float:
@@ -96,30 +79,17 @@ def quantity_to_si(value: Any, kind: str, unit: str | None = None) -> float:
     return to_si(value, kind, unit)
 
 
-EDGE_KEYS: dict[str, dict[str, tuple[str, str]]] = {
-    "sharp_spool": {"diameter": ("length", "mm")},
-    "poppet_cone": {"diameter": ("length", "mm"), "angle": ("angle", "deg")},
-    "seat_cone": {"diameter": ("length", "mm"), "angle": ("angle", "deg")},
-    "triangular": {"grooves": ("number", ""), "angle": ("angle", "deg")},
-    "rectangular": {"grooves": ("number", ""), "width": ("length", "mm")},
-    "circular": {"holes": ("number", ""), "diameter": ("length", "mm")},
-}
-"""The geometric keys of each edge shape (chapter Eq. 2.30-2.35), in the order (g1, g2)."""
-_EDGE_COMMON = {"overlap": ("length", "mm"), "discharge_coefficient": ("number", ""),
-                "leakage": ("orifice", "l/(min*bar^0.5)")}
-
-
 def _edge(value: Any) -> dict[str, Any]:
     """An edge mapping {shape, its geometry, overlap, discharge_coefficient, leakage} in SI."""
     if not isinstance(value, dict) or value.get("shape") not in EDGE_KEYS:
         raise UnitError(f"expected a mapping with shape: one of {', '.join(EDGE_KEYS)}")
     keys = EDGE_KEYS[value["shape"]]
-    unknown = set(value) - set(keys) - set(_EDGE_COMMON) - {"shape"}
+    unknown = set(value) - set(keys) - set(EDGE_COMMON) - {"shape"}
     if unknown:
         raise UnitError(f"unknown keys for a {value['shape']} edge: {', '.join(sorted(unknown))}"
                         f" (expected {', '.join(keys)})")
     edge: dict[str, Any] = {"shape": value["shape"]}
-    for key, (kind, unit) in {**keys, **_EDGE_COMMON}.items():
+    for key, (kind, unit) in {**keys, **EDGE_COMMON}.items():
         if key not in value:
             if key in keys:
                 raise UnitError(f"a {value['shape']} edge needs {key}")
@@ -128,22 +98,12 @@ def _edge(value: Any) -> dict[str, Any]:
     return edge
 
 
-def edge_row(edge: Mapping[str, Any]) -> list[float]:
-    """The row (shape, g1, g2, lap, Cd, K_leak) of ``directional``'s edge table."""
-    from hydrobench.model.components import directional
-
-    g = [edge[key] for key in EDGE_KEYS[edge["shape"]]]
-    return directional.edge_row(edge["shape"], g[0], g[1] if len(g) > 1 else 0.0,
-                                edge.get("overlap", 0.0), edge.get("discharge_coefficient", 0.61),
-                                edge.get("leakage", 0.0))
-
-
 def _table_value(value: Any, kind: str) -> float:
     """One table entry in SI; a plain number is taken in the kind's SI unit."""
     return quantity_to_si(value, kind)
 
 
-def _convert(value: Any, param: Param) -> Any:
+def convert(value: Any, param: Param) -> Any:
     """The SI value of one raw YAML value; raise UnitError with the problem text."""
     if param.kind == "choice":
         if value not in param.choices:
@@ -207,7 +167,7 @@ def load(path: str | Path, spec: Mapping[str, Mapping[str, Param]]) -> dict[str,
                     issues.append(Issue(file, f"{section}.{key}", "missing"))
                 continue
             try:
-                values[key] = _convert(raw[key], param)
+                values[key] = convert(raw[key], param)
             except UnitError as exc:
                 issues.append(Issue(file, f"{section}.{key}", str(exc)))
         result[section] = values
@@ -254,68 +214,105 @@ def describe(values: Mapping[str, Mapping[str, Any]],
     return rows
 
 
-DAMPING_SPEC: dict[str, Param] = {
-    "damping": Param("choice", choices=("orifice", "piston"),
-                     doc="damping orifice (Eq. 2.42-2.46) or damping piston (Eq. 2.47-2.50)"),
-    "damping_diameter": Param("length", "mm", "diameter of the damped chamber or piston "
-                              "(spool valves: the spool's own end if left out)",
-                              positive=True, optional=True),
-    "damping_orifice_diameter": Param("length", "mm", "damping orifice (orifice damping)",
-                                      positive=True, optional=True),
-    "damping_gap": Param("length", "um", "radial clearance h of the damping piston",
-                         positive=True, optional=True),
-    "damping_length": Param("length", "mm", "gap length l of the damping piston",
-                            positive=True, optional=True),
-    "damping_eccentricity": Param("length", "um", "eccentricity e of the damping piston",
-                                  min=0.0, optional=True),
-    "viscosity": Param("viscosity", "mPa*s", "dynamic viscosity of the oil (piston damping)",
-                       positive=True, optional=True),
-    "damping_smoothing": Param("pressure", "Pa", "dp0 of Eq. 2.14 for the damping orifice",
-                               positive=True),
+def _shipped_specs() -> dict[str, dict[str, Mapping[str, Param]]]:
+    """File name -> {section: spec} of every shipped component parameter set."""
+    from hydrobench.circuits import (
+        accumulator,
+        counterbalance,
+        directional_valve,
+        flow_control_2way,
+        flow_control_3way,
+        pressure_reducing,
+        relief_valve,
+        restriction,
+        semi_empirical_relief,
+    )
+
+    return {
+        "relief_valve_spool": relief_valve.SPECS[relief_valve.SPOOL],
+        "relief_valve_poppet": relief_valve.SPECS[relief_valve.POPPET],
+        "pressure_reducing_valve": pressure_reducing.SPEC,
+        "flow_control_valve_2way": flow_control_2way.SPEC,
+        "flow_control_valve_3way": flow_control_3way.SPEC,
+        "counterbalance_valve": counterbalance.SPEC,
+        "accumulator": accumulator.SPEC,
+        "proportional_valve": directional_valve.SPEC_SOLENOID,
+        "semi_empirical_directional": directional_valve.SPEC_CV,
+        "semi_empirical_relief": semi_empirical_relief.SPEC,
+        "restriction_table": restriction.SPEC,
+    }
+
+
+SHIPPED = _shipped_specs()
+"""File name (``config/components/<name>.yaml``) -> {section: spec} of its sections."""
+
+
+def shipped(name: str) -> dict[str, dict[str, Any]]:
+    """The shipped parameter set ``name`` (a key of :data:`SHIPPED`) in SI."""
+    return load_component(name, SHIPPED[name])
+
+
+PLACEABLE = {
+    "relief_spool": ("relief_valve_spool", "valve"),
+    "relief_poppet": ("relief_valve_poppet", "valve"),
+    "accumulator": ("accumulator", "accumulator"),
+    "counterbalance": ("counterbalance_valve", "valve"),
+    "flow_control": ("flow_control_valve_2way", "valve"),
 }
-"""The damping keys every pressure-valve section shares."""
+"""The chapter-2 components a bench file can place: kind -> (shipped file, section)."""
 
 
-def damping_args(values: Mapping[str, Any], default_diameter: float | None, density: float,
-                 discharge_coefficient: float, where: str = "valve") -> dict[str, float]:
-    """Keyword arguments (damping_kind, area, damping_k, damping_c) for a valve's pack().
+def component_values(kind: str, given: str | Mapping[str, Any] | None) -> dict[str, Any]:
+    """SI values of a placed component's section (``kind`` of :data:`PLACEABLE`).
 
-    Raises ValueError naming the keys the chosen damping lacks.
+    ``given`` is a component file name (``config/components/<name>.yaml``), a path to a
+    component file, an inline mapping of the section's keys, or None for the shipped
+    file. Raises ValueError with the file, the key and the problem.
     """
-    from hydrobench.model.components import damping
+    if kind not in PLACEABLE:
+        raise ValueError(f"unknown component kind {kind!r}")
+    name, section = PLACEABLE[kind]
+    params = SHIPPED[name][section]
+    raw, where = _raw_section(name if given is None else given, section)
+    problems = [f"{where}{key}: unknown parameter" for key in raw if key not in params]
+    values: dict[str, Any] = {}
+    for key, param in params.items():
+        if raw.get(key) is None:
+            if param.optional:
+                values[key] = None
+            else:
+                problems.append(f"{where}{key}: missing")
+            continue
+        try:
+            values[key] = convert(raw[key], param)
+        except UnitError as exc:
+            problems.append(f"{where}{key}: {exc}")
+    if problems:
+        raise ValueError("; ".join(problems))
+    return values
 
-    diameter = values.get("damping_diameter") or default_diameter
-    if diameter is None:
-        raise ValueError(f"{where}.damping_diameter is needed")
-    area = math.pi * diameter * diameter / 4.0
-    kind = damping.KINDS[values["damping"]]
-    if kind == damping.ORIFICE:
-        if values.get("damping_orifice_diameter") is None:
-            raise ValueError(f"{where}.damping_orifice_diameter is needed for orifice damping")
-        k0 = damping.orifice_coefficient(discharge_coefficient,
-                                         values["damping_orifice_diameter"], density)
-        return {"damping_kind": kind, "area": area, "damping_k": k0, "damping_c": 0.0}
-    needed = ("damping_gap", "damping_length", "viscosity")
-    missing = [f"{where}.{k}" for k in needed if values.get(k) is None]
-    if missing:
-        raise ValueError(f"piston damping needs {', '.join(missing)}")
-    c = damping.piston_coefficient(area, diameter, values["damping_gap"],
-                                   values["damping_length"],
-                                   values.get("damping_eccentricity") or 0.0,
-                                   values["viscosity"])
-    return {"damping_kind": kind, "area": area, "damping_k": 0.0, "damping_c": c}
+
+def relief_kind(given: str | Mapping[str, Any]) -> str:
+    """'relief_poppet' for parameters with a seat_diameter, else 'relief_spool'."""
+    raw, _ = _raw_section(given, "valve")
+    return "relief_poppet" if "seat_diameter" in raw else "relief_spool"
 
 
-def spool_valve_vector(valve: Mapping[str, Any], diameter: float) -> np.ndarray:
-    """Parameter vector (model.components.spool_valve layout) of a spool-type pressure or
-    flow valve from its SI ``valve`` section; ``diameter`` is its spool's, m."""
-    from hydrobench.model.components import spool_valve
-
-    rho, cd, kj = valve["density"], valve["discharge_coefficient"], valve["spring_rate"]
-    damp = damping_args(valve, diameter, rho, cd)
-    return spool_valve.pack(
-        diameter=diameter, discharge_coefficient=cd, jet_angle=valve["jet_angle"], spring=kj,
-        preload=spool_valve.preload_from_setting(valve["setting"], diameter, kj),
-        damping_kind=damp["damping_kind"], damping_k=damp["damping_k"],
-        damping_c=damp["damping_c"], max_opening=valve["max_opening"], density=rho,
-        dp0=valve["smoothing"], dp0_damping=valve["damping_smoothing"])
+def _raw_section(given: str | Mapping[str, Any], section: str) -> tuple[Mapping[str, Any], str]:
+    """(raw mapping, message prefix) of a component file's ``section`` or an inline mapping."""
+    if isinstance(given, str):
+        path = Path(given)
+        if path.suffix not in (".yaml", ".yml"):
+            path = COMPONENTS_DIR / f"{given}.yaml"
+        if not path.is_file():
+            raise ValueError(f"no component file {path}")
+        try:
+            data = load_yaml(str(path))
+        except ConfigError as exc:
+            raise ValueError(str(exc)) from None
+        raw = data.get(section) if isinstance(data, Mapping) else None
+        where = f"{path}: {section}."
+        if not isinstance(raw, Mapping):
+            raise ValueError(f"{path} has no '{section}' section")
+        return raw, where
+    return given, ""
