@@ -22,6 +22,7 @@ import numpy as np
 from hydrobench.circuits.base import Circuit, Result, input_table
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import accumulator as acc
+from hydrobench.model.components import spec as S
 from hydrobench.model.components.spec import Param
 from hydrobench.model.orifice import turbulent_flow
 from hydrobench.model.supply import relief_flow
@@ -39,14 +40,9 @@ OUTPUTS = ("q_acc", "p_gas", "v_gas", "q_relief", "q_consumer", "q_pump")
 SPEC = {
     "accumulator": acc.SPEC,
     "test_circuit": {
-        "bulk_modulus": Param("pressure", "GPa", positive=True),
-        "line_volume": Param("volume", "l", positive=True),
-        "pump_flow": Param("flow", "l/min", min=0.0),
-        "relief_cracking": Param("pressure", "bar", positive=True),
-        "relief_full_flow": Param("pressure", "bar", positive=True),
-        "consumer_k": Param("orifice", "l/(min*bar^0.5)", min=0.0),
-        "charge_until": Param("time", "s", positive=True),
-        "duration": Param("time", "s", positive=True),
+        "bulk_modulus": S.BULK_MODULUS, "line_volume": S.VOLUME, "pump_flow": S.FLOW_OR_ZERO,
+        "relief_cracking": S.PRESSURE, "relief_full_flow": S.PRESSURE,
+        "consumer_k": S.ORIFICE_OR_ZERO, "charge_until": S.DURATION, "duration": S.DURATION,
         "kappas": Param("list", "", columns=("number", "")),
     },
 }
@@ -66,12 +62,8 @@ def rhs(t, y, p, tt, uu, dy, out) -> None:
     dy[0] = pressure_rate_bounded(p[BE], p[V_LINE], q_pump - q_acc - q_relief - q_c, 0.0,
                                   y[0], 0.0)
     dy[1] = q_acc
-    out[0] = q_acc
-    out[1] = acc.gas_pressure(v_oil, ap)
-    out[2] = acc.gas_volume(v_oil, ap)
-    out[3] = q_relief
-    out[4] = q_c
-    out[5] = q_pump
+    p_gas, v_gas = acc.gas_pressure(v_oil, ap), acc.gas_volume(v_oil, ap)
+    out[0], out[1], out[2], out[3], out[4], out[5] = q_acc, p_gas, v_gas, q_relief, q_c, q_pump
 
 
 @kernel

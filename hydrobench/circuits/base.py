@@ -20,10 +20,41 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from hydrobench.circuits.stepper import REALTIME_STEP, integrate
+from hydrobench.model._jit import kernel
 from hydrobench.model.errors import HydrobenchError
+from hydrobench.model.orifice import turbulent_flow
+from hydrobench.model.volume import pressure_rate_bounded
 
 STEP_RISE = 1e-6
 """s: a step input is a ramp this short, so that the table stays a function of time."""
+
+
+@kernel
+def outlet_volume(bulk_modulus: float, volume: float, q1: float, k1: float, k2: float,
+                  p2_state: float, dp0: float):
+    """(p2' in Pa/s, Qe1, Qe2 in m^3/s) of the chapter's secondary volume (Eq. 2.75-2.76).
+
+    ``p2' = Be / V (Q1 - Qe1 - Qe2)``, ``Qe1 = k1 sqrt(p2)``, ``Qe2 = k2 sqrt(p2)``: the
+    valve's flow ``q1`` in, a load orifice k1 and a consumer k2 (m^3/(s Pa^0.5)) to tank;
+    ``p2_state`` is the state (held at p2 >= 0).
+    """
+    p2 = max(p2_state, 0.0)
+    qe1 = turbulent_flow(k1, p2, dp0)
+    qe2 = turbulent_flow(k2, p2, dp0)
+    rate = pressure_rate_bounded(bulk_modulus, volume, q1 - qe1 - qe2, 0.0, p2_state, 0.0)
+    return rate, qe1, qe2
+
+
+def sweep_chart(build: Callable[..., Circuit], sweep_inputs: Callable[..., tuple],
+                values: dict, areas: Sequence[float] | None = None) -> list[tuple[float, Result]]:
+    """(At, result) of a flow control valve's slow sweep for each throttle area At m^2
+    (default: the file's ``throttle_areas``), each from the valve settled at its start."""
+    rig = values["test_circuit"]
+    runs = []
+    for at in rig["throttle_areas"] if areas is None else areas:
+        circuit = build(values, sweep_inputs(values, at), throttle=at).settled(0.2)
+        runs.append((at, circuit.offline(rig["ramp_time"], 801, max_step=0.01)))
+    return runs
 
 
 class CircuitError(HydrobenchError):

@@ -26,6 +26,7 @@ import numpy as np
 from hydrobench.circuits.base import Circuit, Result, input_table
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import counterbalance as cbv
+from hydrobench.model.components import spec as S
 from hydrobench.model.components.spec import Param
 from hydrobench.model.cylinder import acceleration
 from hydrobench.model.volume import pressure_rate_bounded
@@ -52,22 +53,16 @@ OUTPUTS = ("q1", "p3", "force")
 SPEC = {
     "valve": cbv.SPEC,
     "test_circuit": {
-        "bulk_modulus": Param("pressure", "GPa", positive=True),
-        "held_load_pressure": Param("pressure", "bar", min=0.0),
-        "held_back_pressure": Param("pressure", "bar", min=0.0),
-        "pilot_max": Param("pressure", "bar", positive=True),
-        "pilot_ramp_time": Param("time", "s", positive=True),
-        "bore": Param("length", "mm", positive=True),
-        "stroke": Param("length", "mm", positive=True),
-        "dead_volume": Param("volume", "l", positive=True),
+        "bulk_modulus": S.BULK_MODULUS, "held_load_pressure": S.GAUGE_PRESSURE,
+        "held_back_pressure": S.GAUGE_PRESSURE, "pilot_max": S.PRESSURE,
+        "pilot_ramp_time": S.DURATION, "bore": S.LENGTH, "stroke": S.LENGTH,
+        "dead_volume": S.VOLUME,
         "mass": Param("mass", "kg", positive=True),
         "viscous": Param("viscous", "N*s/m", min=0.0),
         "initial_position": Param("length", "mm", min=0.0),
-        "lowering_pilot": Param("pressure", "bar", min=0.0),
+        "lowering_pilot": S.GAUGE_PRESSURE,
         "hold_until": Param("time", "s", min=0.0),
-        "pilot_rise": Param("time", "s", positive=True),
-        "lower_until": Param("time", "s", positive=True),
-        "duration": Param("time", "s", positive=True),
+        "pilot_rise": S.DURATION, "lower_until": S.DURATION, "duration": S.DURATION,
     },
 }
 
@@ -96,9 +91,7 @@ def rhs(t, y, p, tt, uu, dy, out) -> None:
         dy[2] = acceleration(y[1], y[2], net, p[MASS], p[STROKE])
         volume = p[V0] + area * y[1]
         dy[3] = pressure_rate_bounded(p[BE], volume, -q1, area * y[2], y[3], 0.0)
-    out[0] = q1
-    out[1] = p3
-    out[2] = cbv.net_force(x, p1, p2, p3, vp)
+    out[0], out[1], out[2] = q1, p3, cbv.net_force(x, p1, p2, p3, vp)
 
 
 @kernel

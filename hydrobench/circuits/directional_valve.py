@@ -29,6 +29,7 @@ import numpy as np
 from hydrobench.circuits.base import Circuit, Result, input_table
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import damping, directional, semi_empirical, solenoid
+from hydrobench.model.components import spec as S
 from hydrobench.model.components.spec import Param
 from hydrobench.model.orifice import turbulent_flow
 from hydrobench.model.valve import SPOOL_LIMIT_V
@@ -63,13 +64,10 @@ STATES = ("i", "x", "v", "u", "pa", "pb")
 OUTPUTS = ("qa", "qb", "qp", "qt", "q_load", "u_in")
 
 _CIRCUIT = {
-    "bulk_modulus": Param("pressure", "GPa", positive=True),
-    "supply_pressure": Param("pressure", "bar", positive=True),
-    "volume_a": Param("volume", "l", positive=True),
-    "volume_b": Param("volume", "l", positive=True),
-    "load_k": Param("orifice", "l/(min*bar^0.5)", positive=True),
+    "bulk_modulus": S.BULK_MODULUS, "supply_pressure": S.PRESSURE, "volume_a": S.VOLUME,
+    "volume_b": S.VOLUME, "load_k": S.ORIFICE,
     "steps": Param("table", columns=("time", "voltage")),
-    "duration": Param("time", "ms", positive=True),
+    "duration": S.DURATION_MS,
 }
 SPEC_SOLENOID = {"solenoid": solenoid.SPEC, "valve": directional.SPEC, "test_circuit": _CIRCUIT}
 SPEC_CV = {"valve": semi_empirical.DIRECTIONAL_SPEC, "test_circuit": _CIRCUIT}
@@ -145,12 +143,7 @@ def rhs(t, y, p, tt, uu, dy, out) -> None:
     q_load = turbulent_flow(p[K_LOAD], pa - pb, p[DP0])
     dy[4] = pressure_rate_bounded(p[BE], p[VA], qa - q_load, 0.0, y[4], 0.0)
     dy[5] = pressure_rate_bounded(p[BE], p[VB], qb + q_load, 0.0, y[5], 0.0)
-    out[0] = qa
-    out[1] = qb
-    out[2] = qp
-    out[3] = qt
-    out[4] = q_load
-    out[5] = u_in
+    out[0], out[1], out[2], out[3], out[4], out[5] = qa, qb, qp, qt, q_load, u_in
 
 
 @kernel

@@ -44,6 +44,9 @@ Values = Mapping[str, dict[str, dict[str, Any]]]
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:
+    """Grid every axis, lay out and write the figure to ``path``."""
+    for ax in fig.axes:
+        ax.grid(True, alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -67,8 +70,6 @@ def relief_valve_step(out: Path, values: Values) -> Path:
         axes[2, col].plot(t, r["x"] * 1e3, color="C2")
         axes[2, col].set_ylabel("opening x (mm)")
         axes[2, col].set_xlabel("time (ms)")
-    for ax in axes.flat:
-        ax.grid(True, alpha=0.3)
     return _save(fig, out / "relief_valve_step.png")
 
 
@@ -93,7 +94,6 @@ def relief_valve_static(out: Path, values: Values) -> Path:
     axes[2].set(xlabel="Q1 (l/min)", ylabel="p1 (bar)",
                 title="poppet with impulse flange (Eq. 2.57-2.60)")
     for ax in axes:
-        ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
     return _save(fig, out / "relief_valve_static.png")
 
@@ -118,8 +118,6 @@ def pressure_reducing_valve(out: Path, values: Values) -> Path:
     axes[3].set_ylabel("flow (l/min)")
     axes[3].set_xlabel("time (ms)")
     axes[3].legend()
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
     return _save(fig, out / "pressure_reducing_valve.png")
 
 
@@ -131,7 +129,6 @@ def flow_control_2way_chart(out: Path, values: Values) -> Path:
         ax.plot((ps - r["p2"]) / BAR, r["q1"] / LPM, label=f"At = {at * 1e6:g} mm^2")
     ax.set(xlabel="ps - p2 (bar)", ylabel="Q1 (l/min)",
            title="two-way flow control valve, static chart (Fig. 66)")
-    ax.grid(True, alpha=0.3)
     ax.legend()
     return _save(fig, out / "flow_control_2way_chart.png")
 
@@ -154,8 +151,6 @@ def flow_control_2way_step(out: Path, values: Values) -> Path:
     axes[2].set_ylabel("flow (l/min)")
     axes[2].set_xlabel("time (ms)")
     axes[2].legend()
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
     return _save(fig, out / "flow_control_2way_step.png")
 
 
@@ -171,7 +166,6 @@ def flow_control_3way_chart(out: Path, values: Values) -> Path:
     axes[1].set(xlabel="load pressure p2 (bar)", ylabel="p1 - p2 (bar)",
                 title="pressure drop held by the compensator")
     for ax in axes:
-        ax.grid(True, alpha=0.3)
         ax.legend()
     return _save(fig, out / "flow_control_3way_chart.png")
 
@@ -194,8 +188,6 @@ def counterbalance_valve(out: Path, values: Values) -> Path:
     axes[1, 1].plot(load.t, load["x"] * 1e3 * 1000, color="C3", label="opening x (um)")
     axes[1, 1].set(xlabel="time (s)", ylabel="z (mm), x (um)")
     axes[1, 1].legend()
-    for ax in axes.flat:
-        ax.grid(True, alpha=0.3)
     return _save(fig, out / "counterbalance_valve.png")
 
 
@@ -214,7 +206,6 @@ def accumulator_charge(out: Path, values: Values) -> Path:
     axes[2].set(xlabel="gas volume (l)", ylabel="gas pressure (bar)",
                 title="p V^kappa = const (Eq. 2.123-2.124)")
     for ax in axes:
-        ax.grid(True, alpha=0.3)
         ax.legend()
     return _save(fig, out / "accumulator.png")
 
@@ -243,7 +234,6 @@ def proportional_valve(out: Path, values: Values) -> Path:
     axes[1, 0].set(xlabel="time (ms)", ylabel="QA (l/min)", title="port flow QA")
     axes[1, 1].set(xlabel="time (ms)", ylabel="pA - pB (bar)", title="load pressure")
     for ax in axes.flat:
-        ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
     return _save(fig, out / "proportional_valve.png")
 
@@ -282,8 +272,6 @@ def orifice_geometries(out: Path, values: Values) -> Path:
     s, kv = zip(*values["kv_table"], strict=True)
     axes[2].plot(np.array(s) * 100, kv, "o-")
     axes[2].set(xlabel="opening (%)", ylabel="Kv (m^3/h)", title="Kv table (50 % in the ramp)")
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
     return _save(fig, out / "orifice_geometries.png")
 
 
@@ -317,7 +305,6 @@ def semi_empirical_relief_figure(out: Path, values: Values) -> Path:
     axes[2].set(xlabel="time (ms)", ylabel="p1 (bar)",
                 title="chapter's valve (C1, C2), flow step 10 -> 30 l/min")
     for ax in axes:
-        ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
     return _save(fig, out / "semi_empirical_relief.png")
 

@@ -17,13 +17,12 @@ from typing import Any
 
 import numpy as np
 
-from hydrobench.circuits.base import Circuit, Result, input_table
+from hydrobench.circuits.base import Circuit, Result, input_table, outlet_volume, sweep_chart
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import flow_control_2way as fcv
+from hydrobench.model.components import spec as S
 from hydrobench.model.components import spool_valve
 from hydrobench.model.components.spec import Param
-from hydrobench.model.orifice import turbulent_flow
-from hydrobench.model.volume import pressure_rate_bounded
 
 BE = 0
 VOLUME = 1
@@ -37,17 +36,11 @@ OUTPUTS = ("q1", "p1", "qe1", "qe2")
 SPEC = {
     "valve": fcv.SPEC,
     "test_circuit": {
-        "bulk_modulus": Param("pressure", "GPa", positive=True),
-        "volume": Param("volume", "l", positive=True),
-        "supply_pressure": Param("pressure", "bar", positive=True),
+        "bulk_modulus": S.BULK_MODULUS, "volume": S.VOLUME, "supply_pressure": S.PRESSURE,
         "throttle_areas": Param("list", "mm^2", columns=("area", "")),
-        "sweep_p2_high": Param("pressure", "bar", positive=True),
-        "sweep_p2_low": Param("pressure", "bar", positive=True),
-        "ramp_time": Param("time", "s", positive=True),
-        "step_k1": Param("orifice", "l/(min*bar^0.5)", positive=True),
-        "step_k2": Param("orifice", "l/(min*bar^0.5)", min=0.0),
-        "step_time": Param("time", "ms", min=0.0),
-        "step_duration": Param("time", "ms", positive=True),
+        "sweep_p2_high": S.PRESSURE, "sweep_p2_low": S.PRESSURE, "ramp_time": S.DURATION,
+        "step_k1": S.ORIFICE, "step_k2": S.ORIFICE_OR_ZERO, "step_time": S.INSTANT_MS,
+        "step_duration": S.DURATION_MS,
     },
 }
 
@@ -61,14 +54,10 @@ def rhs(t, y, p, tt, uu, dy, out) -> None:
     k1 = np.interp(t, tt, uu[0])
     k2 = np.interp(t, tt, uu[1])
     q1 = fcv.flow(x, p[THROTTLE], p[PS], p2, vp)
-    qe1 = turbulent_flow(k1, p2, vp[fcv.DP0])
-    qe2 = turbulent_flow(k2, p2, vp[fcv.DP0])
-    dy[0] = pressure_rate_bounded(p[BE], p[VOLUME], q1 - qe1 - qe2, 0.0, y[0], 0.0)
+    dy[0], qe1, qe2 = outlet_volume(p[BE], p[VOLUME], q1, k1, k2, y[0], vp[fcv.DP0])
     dy[1] = fcv.velocity(x, p[THROTTLE], p[PS], p2, vp)
-    out[0] = q1
-    out[1] = fcv.intermediate_pressure(x, p[THROTTLE], p[PS], p2, vp)
-    out[2] = qe1
-    out[3] = qe2
+    p1 = fcv.intermediate_pressure(x, p[THROTTLE], p[PS], p2, vp)
+    out[0], out[1], out[2], out[3] = q1, p1, qe1, qe2
 
 
 @kernel
@@ -102,12 +91,6 @@ def step_response(values: dict[str, dict[str, Any]], realtime: bool = False) -> 
     return circuit.realtime(duration) if realtime else circuit.offline(duration, 1201)
 
 
-def nominal_flow(valve: dict[str, Any], throttle: float) -> float:
-    """Qn = Cd At sqrt(2 dp_set / rho) in m^3/s, the flow the compensator aims at."""
-    return (valve["discharge_coefficient"] * throttle
-            * math.sqrt(2.0 * valve["setting"] / valve["density"]))
-
-
 def sweep_inputs(values: dict[str, dict[str, Any]], throttle: float,
                  points: int = 41) -> tuple[np.ndarray, np.ndarray]:
     """The static sweep of Fig. 66; the second input (k2) stays zero.
@@ -117,7 +100,7 @@ def sweep_inputs(values: dict[str, dict[str, Any]], throttle: float,
     sweep_p2_low, so that ps - p2 covers both the open compensator and its control range.
     """
     rig = values["test_circuit"]
-    qn = nominal_flow(values["valve"], throttle)
+    qn = spool_valve.compensated_flow(values["valve"], throttle)
     start, end, duration = rig["sweep_p2_high"], rig["sweep_p2_low"], rig["ramp_time"]
     rows = [(0.0, [0.0, 0.0])]
     t_open = 0.2 * duration
@@ -130,9 +113,4 @@ def sweep_inputs(values: dict[str, dict[str, Any]], throttle: float,
 def chart(values: dict[str, dict[str, Any]],
           areas: list[float] | None = None) -> list[tuple[float, Result]]:
     """(At, result) of the slow k1 sweep for each throttle area (Fig. 66)."""
-    rig = values["test_circuit"]
-    runs = []
-    for at in rig["throttle_areas"] if areas is None else areas:
-        circuit = build(values, sweep_inputs(values, at), throttle=at).settled(0.2)
-        runs.append((at, circuit.offline(rig["ramp_time"], 801, max_step=0.01)))
-    return runs
+    return sweep_chart(build, sweep_inputs, values, areas)

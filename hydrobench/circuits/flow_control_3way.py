@@ -19,9 +19,10 @@ from typing import Any
 
 import numpy as np
 
-from hydrobench.circuits.base import Circuit, Result, input_table
+from hydrobench.circuits.base import Circuit, Result, input_table, sweep_chart
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import flow_control_3way as fcv
+from hydrobench.model.components import spec as S
 from hydrobench.model.components import spool_valve
 from hydrobench.model.components.spec import Param
 from hydrobench.model.orifice import turbulent_flow
@@ -40,14 +41,10 @@ OUTPUTS = ("q1", "qt", "qe1")
 SPEC = {
     "valve": fcv.SPEC,
     "test_circuit": {
-        "bulk_modulus": Param("pressure", "GPa", positive=True),
-        "pump_volume": Param("volume", "l", positive=True),
-        "load_volume": Param("volume", "l", positive=True),
-        "pump_flow": Param("flow", "l/min", min=0.0),
+        "bulk_modulus": S.BULK_MODULUS, "pump_volume": S.VOLUME, "load_volume": S.VOLUME,
+        "pump_flow": S.FLOW_OR_ZERO,
         "throttle_areas": Param("list", "mm^2", columns=("area", "")),
-        "sweep_p2_low": Param("pressure", "bar", positive=True),
-        "sweep_p2_high": Param("pressure", "bar", positive=True),
-        "ramp_time": Param("time", "s", positive=True),
+        "sweep_p2_low": S.PRESSURE, "sweep_p2_high": S.PRESSURE, "ramp_time": S.DURATION,
     },
 }
 
@@ -67,9 +64,7 @@ def rhs(t, y, p, tt, uu, dy, out) -> None:
     dy[0] = pressure_rate_bounded(p[BE], p[V1], p[QP] - q1 - qe - qt, 0.0, y[0], 0.0)
     dy[1] = pressure_rate_bounded(p[BE], p[V2], q1 - qe1, 0.0, y[1], 0.0)
     dy[2] = fcv.velocity(x, p1, p2, vp)
-    out[0] = q1
-    out[1] = qt
-    out[2] = qe1
+    out[0], out[1], out[2] = q1, qt, qe1
 
 
 @kernel
@@ -80,12 +75,6 @@ def project(y, p) -> None:
     y[2] = min(max(y[2], 0.0), p[OFFSET + fcv.X_MAX])
 
 
-def nominal_flow(valve: dict[str, Any], throttle: float) -> float:
-    """Qn = Cd At sqrt(2 dp_set / rho) in m^3/s, the flow the compensator aims at."""
-    return (valve["discharge_coefficient"] * throttle
-            * math.sqrt(2.0 * valve["setting"] / valve["density"]))
-
-
 def sweep_inputs(values: dict[str, dict[str, Any]], throttle: float,
                  points: int = 41) -> tuple[np.ndarray, np.ndarray]:
     """k1 = Qn / sqrt(p2_target), p2_target linear from sweep_p2_low to sweep_p2_high.
@@ -93,7 +82,7 @@ def sweep_inputs(values: dict[str, dict[str, Any]], throttle: float,
     The second input (k2 or Qe) stays zero.
     """
     rig = values["test_circuit"]
-    qn = nominal_flow(values["valve"], throttle)
+    qn = spool_valve.compensated_flow(values["valve"], throttle)
     start, end, duration = rig["sweep_p2_low"], rig["sweep_p2_high"], rig["ramp_time"]
     rows = []
     for t in np.linspace(0.0, duration, points):
@@ -119,9 +108,4 @@ def build(values: dict[str, dict[str, Any]],
 def chart(values: dict[str, dict[str, Any]],
           areas: list[float] | None = None) -> list[tuple[float, Result]]:
     """(At, result) of the slow k1 sweep for each throttle area (Fig. 70)."""
-    rig = values["test_circuit"]
-    runs = []
-    for at in rig["throttle_areas"] if areas is None else areas:
-        circuit = build(values, sweep_inputs(values, at), throttle=at).settled(0.2)
-        runs.append((at, circuit.offline(rig["ramp_time"], 801, max_step=0.01)))
-    return runs
+    return sweep_chart(build, sweep_inputs, values, areas)

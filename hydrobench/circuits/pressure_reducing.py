@@ -15,13 +15,11 @@ from typing import Any
 
 import numpy as np
 
-from hydrobench.circuits.base import Circuit, Result, input_table
+from hydrobench.circuits.base import Circuit, Result, input_table, outlet_volume
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import pressure_reducing as prv
+from hydrobench.model.components import spec as S
 from hydrobench.model.components import spool_valve
-from hydrobench.model.components.spec import Param
-from hydrobench.model.orifice import turbulent_flow
-from hydrobench.model.volume import pressure_rate_bounded
 
 BE = 0
 VOLUME = 1
@@ -34,16 +32,10 @@ OUTPUTS = ("q1", "qe1", "qe2", "p1", "k2")
 SPEC = {
     "valve": prv.SPEC,
     "test_circuit": {
-        "bulk_modulus": Param("pressure", "GPa", positive=True),
-        "volume": Param("volume", "l", positive=True),
-        "supply_pressure": Param("pressure", "bar", positive=True),
-        "supply_step": Param("pressure", "bar", positive=True),
-        "load_k1": Param("orifice", "l/(min*bar^0.5)", min=0.0),
-        "consumer_k2": Param("orifice", "l/(min*bar^0.5)", min=0.0),
-        "k2_on": Param("time", "ms", min=0.0),
-        "k2_off": Param("time", "ms", min=0.0),
-        "supply_step_time": Param("time", "ms", min=0.0),
-        "duration": Param("time", "ms", positive=True),
+        "bulk_modulus": S.BULK_MODULUS, "volume": S.VOLUME, "supply_pressure": S.PRESSURE,
+        "supply_step": S.PRESSURE, "load_k1": S.ORIFICE_OR_ZERO, "consumer_k2": S.ORIFICE_OR_ZERO,
+        "k2_on": S.INSTANT_MS, "k2_off": S.INSTANT_MS, "supply_step_time": S.INSTANT_MS,
+        "duration": S.DURATION_MS,
     },
 }
 
@@ -57,15 +49,9 @@ def rhs(t, y, p, tt, uu, dy, out) -> None:
     p1 = np.interp(t, tt, uu[0])
     k2 = np.interp(t, tt, uu[1])
     q1 = prv.main_flow(x, p1, p2, vp)
-    qe1 = turbulent_flow(p[K1], p2, vp[prv.DP0])
-    qe2 = turbulent_flow(k2, p2, vp[prv.DP0])
-    dy[0] = pressure_rate_bounded(p[BE], p[VOLUME], q1 - qe1 - qe2, 0.0, y[0], 0.0)
+    dy[0], qe1, qe2 = outlet_volume(p[BE], p[VOLUME], q1, p[K1], k2, y[0], vp[prv.DP0])
     dy[1] = prv.velocity(x, p1, p2, vp)
-    out[0] = q1
-    out[1] = qe1
-    out[2] = qe2
-    out[3] = p1
-    out[4] = k2
+    out[0], out[1], out[2], out[3], out[4] = q1, qe1, qe2, p1, k2
 
 
 @kernel

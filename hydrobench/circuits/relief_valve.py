@@ -21,6 +21,7 @@ import numpy as np
 from hydrobench.circuits.base import Circuit, Result, input_table
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import relief_poppet, relief_spool, spool_valve
+from hydrobench.model.components import spec as S
 from hydrobench.model.components.spec import Param
 from hydrobench.model.volume import pressure_rate_bounded
 
@@ -36,14 +37,9 @@ STATES = ("p1", "x")
 OUTPUTS = ("q1", "q_in", "force")
 
 _CIRCUIT = {
-    "bulk_modulus": Param("pressure", "GPa", positive=True),
-    "volume": Param("volume", "l", positive=True),
-    "step_flow": Param("flow", "l/min", positive=True),
-    "step_time": Param("time", "ms", min=0.0),
-    "step_duration": Param("time", "ms", positive=True),
-    "ramp_start_flow": Param("flow", "l/min", min=0.0),
-    "ramp_flow": Param("flow", "l/min", positive=True),
-    "ramp_time": Param("time", "s", positive=True),
+    "bulk_modulus": S.BULK_MODULUS, "volume": S.VOLUME, "step_flow": S.FLOW,
+    "step_time": S.INSTANT_MS, "step_duration": S.DURATION_MS, "ramp_start_flow": S.FLOW_OR_ZERO,
+    "ramp_flow": S.FLOW, "ramp_time": S.DURATION,
     "settings": Param("list", "bar", columns=("pressure", "")),
 }
 SPECS = {
@@ -78,9 +74,7 @@ def rhs(t, y, p, tt, uu, dy, out) -> None:
     q_in = np.interp(t, tt, uu[0])
     dy[0] = pressure_rate_bounded(p[BE], p[VOLUME], q_in - q1, 0.0, y[0], 0.0)
     dy[1] = v
-    out[0] = q1
-    out[1] = q_in
-    out[2] = force
+    out[0], out[1], out[2] = q1, q_in, force
 
 
 @kernel

@@ -17,6 +17,7 @@ import numpy as np
 
 from hydrobench.circuits.base import Circuit, Result, input_table
 from hydrobench.model._jit import kernel
+from hydrobench.model.components import spec as S
 from hydrobench.model.components import table_restriction as tr
 from hydrobench.model.components.spec import Param
 from hydrobench.model.volume import pressure_rate_bounded
@@ -39,10 +40,8 @@ OUTPUTS = ("q", "q_in", "opening")
 SPEC = {
     "restriction": tr.SPEC,
     "test_circuit": {
-        "bulk_modulus": Param("pressure", "GPa", positive=True),
-        "volume": Param("volume", "l", positive=True),
-        "ramp_flow": Param("flow", "l/min", positive=True),
-        "ramp_time": Param("time", "s", positive=True),
+        "bulk_modulus": S.BULK_MODULUS, "volume": S.VOLUME, "ramp_flow": S.FLOW,
+        "ramp_time": S.DURATION,
         "kv_opening": Param("ratio", "%", min=0.0, max=1.0),
     },
 }
@@ -64,9 +63,7 @@ def rhs(t, y, p, tt, uu, dy, out) -> None:
     else:
         q = tr.kv_flow(opening, pressure, s_tab, kv_tab, p[DENSITY], p[DP0])
     dy[0] = pressure_rate_bounded(p[BE], p[VOLUME], q_in - q, 0.0, y[0], 0.0)
-    out[0] = q
-    out[1] = q_in
-    out[2] = opening
+    out[0], out[1], out[2] = q, q_in, opening
 
 
 @kernel

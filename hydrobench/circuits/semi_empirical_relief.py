@@ -23,7 +23,7 @@ from hydrobench.circuits import relief_valve
 from hydrobench.circuits.base import Circuit, Result, input_table
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import semi_empirical as se
-from hydrobench.model.components.spec import Param
+from hydrobench.model.components import spec as S
 from hydrobench.model.volume import pressure_rate_bounded
 
 BE = 0
@@ -41,12 +41,8 @@ OUTPUTS = ("q1", "q_in")
 SPEC = {
     "valve": se.RELIEF_SPEC,
     "test_circuit": {
-        "bulk_modulus": Param("pressure", "GPa", positive=True),
-        "volume": Param("volume", "l", positive=True),
-        "initial_flow": Param("flow", "l/min", min=0.0),
-        "step_flow": Param("flow", "l/min", min=0.0),
-        "step_time": Param("time", "ms", min=0.0),
-        "duration": Param("time", "ms", positive=True),
+        "bulk_modulus": S.BULK_MODULUS, "volume": S.VOLUME, "initial_flow": S.FLOW_OR_ZERO,
+        "step_flow": S.FLOW_OR_ZERO, "step_time": S.INSTANT_MS, "duration": S.DURATION_MS,
     },
 }
 
@@ -67,8 +63,7 @@ def rhs(t, y, p, tt, uu, dy, out) -> None:
     q_in = np.interp(t, tt, uu[0])
     dy[0] = pressure_rate_bounded(p[BE], p[VOLUME], q_in - q1, 0.0, y[0], 0.0)
     dy[1] = se.relief_k_rate(y[1], p1, p[PREF], p[C1], p[C2], p[CDYNA], p[K_MAX])
-    out[0] = q1
-    out[1] = q_in
+    out[0], out[1] = q1, q_in
 
 
 @kernel

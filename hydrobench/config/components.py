@@ -21,6 +21,17 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from hydrobench.circuits.accumulator import SPEC as ACCUMULATOR_SPEC
+from hydrobench.circuits.counterbalance import SPEC as COUNTERBALANCE_SPEC
+from hydrobench.circuits.directional_valve import SPEC_CV as CV_SPEC
+from hydrobench.circuits.directional_valve import SPEC_SOLENOID as SOLENOID_SPEC
+from hydrobench.circuits.flow_control_2way import SPEC as FLOW_CONTROL_2WAY_SPEC
+from hydrobench.circuits.flow_control_3way import SPEC as FLOW_CONTROL_3WAY_SPEC
+from hydrobench.circuits.pressure_reducing import SPEC as REDUCING_SPEC
+from hydrobench.circuits.relief_valve import POPPET, SPOOL
+from hydrobench.circuits.relief_valve import SPECS as RELIEF_SPECS
+from hydrobench.circuits.restriction import SPEC as RESTRICTION_SPEC
+from hydrobench.circuits.semi_empirical_relief import SPEC as SEMI_EMPIRICAL_RELIEF_SPEC
 from hydrobench.config.errors import ConfigError, Issue
 from hydrobench.config.loader import load_yaml
 from hydrobench.config.units import KINDS, UnitError, describe_value, from_si, to_si
@@ -214,37 +225,21 @@ def describe(values: Mapping[str, Mapping[str, Any]],
     return rows
 
 
-def _shipped_specs() -> dict[str, dict[str, Mapping[str, Param]]]:
-    """File name -> {section: spec} of every shipped component parameter set."""
-    from hydrobench.circuits import (
-        accumulator,
-        counterbalance,
-        directional_valve,
-        flow_control_2way,
-        flow_control_3way,
-        pressure_reducing,
-        relief_valve,
-        restriction,
-        semi_empirical_relief,
-    )
-
-    return {
-        "relief_valve_spool": relief_valve.SPECS[relief_valve.SPOOL],
-        "relief_valve_poppet": relief_valve.SPECS[relief_valve.POPPET],
-        "pressure_reducing_valve": pressure_reducing.SPEC,
-        "flow_control_valve_2way": flow_control_2way.SPEC,
-        "flow_control_valve_3way": flow_control_3way.SPEC,
-        "counterbalance_valve": counterbalance.SPEC,
-        "accumulator": accumulator.SPEC,
-        "proportional_valve": directional_valve.SPEC_SOLENOID,
-        "semi_empirical_directional": directional_valve.SPEC_CV,
-        "semi_empirical_relief": semi_empirical_relief.SPEC,
-        "restriction_table": restriction.SPEC,
-    }
-
-
-SHIPPED = _shipped_specs()
-"""File name (``config/components/<name>.yaml``) -> {section: spec} of its sections."""
+SHIPPED: dict[str, dict[str, Mapping[str, Param]]] = {
+    "relief_valve_spool": RELIEF_SPECS[SPOOL],
+    "relief_valve_poppet": RELIEF_SPECS[POPPET],
+    "pressure_reducing_valve": REDUCING_SPEC,
+    "flow_control_valve_2way": FLOW_CONTROL_2WAY_SPEC,
+    "flow_control_valve_3way": FLOW_CONTROL_3WAY_SPEC,
+    "counterbalance_valve": COUNTERBALANCE_SPEC,
+    "accumulator": ACCUMULATOR_SPEC,
+    "proportional_valve": SOLENOID_SPEC,
+    "semi_empirical_directional": CV_SPEC,
+    "semi_empirical_relief": SEMI_EMPIRICAL_RELIEF_SPEC,
+    "restriction_table": RESTRICTION_SPEC,
+}
+"""File name (``config/components/<name>.yaml``) -> {section: spec}: each component's
+section (its spec in model.components) and its test circuit's (in circuits)."""
 
 
 def shipped(name: str) -> dict[str, dict[str, Any]]:

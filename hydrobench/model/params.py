@@ -34,6 +34,25 @@ _OPENS_POSITIVE = {"PA": True, "PB": False, "AT": False, "BT": True}
 _SUPPLY_MODES = {"ideal": IDEAL, "pump": FIXED_PUMP, "pressure_controlled": PRESSURE_CONTROLLED}
 
 
+_CYLINDER_KEYS = ((L.STROKE, "stroke"), (L.V0_A, "dead_volume_a"), (L.V0_B, "dead_volume_b"),
+                  (L.MASS, "mass"), (L.LOAD, "load_force"), (L.CYL_LEAK, "internal_leakage"))
+_FRICTION_KEYS = ((L.FS, "static_force"), (L.FC, "coulomb_force"), (L.VS, "stribeck_velocity"),
+                  (L.VISCOUS, "viscous"), (L.V_SGN, "sign_velocity"),
+                  (L.FC_PRESSURE, "pressure_coefficient"), (L.SIGMA0, "sigma0"),
+                  (L.SIGMA1, "sigma1"))
+_MOTOR_KEYS = ((L.DISPLACEMENT, "displacement"), (L.INERTIA, "inertia"),
+               (L.ROT_VISCOUS, "viscous"), (L.LOAD_TORQUE, "load_torque"),
+               (L.ETA_HM, "hydromechanical_efficiency"), (L.LINE_V_A, "line_volume_a"),
+               (L.LINE_V_B, "line_volume_b"))
+"""(parameter index, SI key) of the values packed as they are."""
+
+
+def _copy(p: np.ndarray, section: Mapping[str, Any], keys: tuple[tuple[int, str], ...]) -> None:
+    """p[index] = section[key] for each (index, key)."""
+    for index, key in keys:
+        p[index] = section[key]
+
+
 @dataclass(frozen=True)
 class PackedBench:
     """The arrays the kernels take, plus the initial state."""
@@ -188,38 +207,20 @@ def pack(cfg: dict[str, Any], placed: Mapping[str, Mapping[str, Any]]) -> Packed
         p[L.ACTUATOR] = 0.0
         p[L.AREA_A] = area_a
         p[L.AREA_B] = area_b
-        p[L.STROKE] = cyl["stroke"]
-        p[L.V0_A] = cyl["dead_volume_a"]
-        p[L.V0_B] = cyl["dead_volume_b"]
-        p[L.MASS] = cyl["mass"]
-        p[L.LOAD] = cyl["load_force"]
-        p[L.CYL_LEAK] = cyl["internal_leakage"]
+        _copy(p, cyl, _CYLINDER_KEYS)
         x0 = cyl["initial_position"]
         y[L.X] = cyl["stroke"] / 2.0 if x0 is None else x0
         fr = cfg["friction"]
         p[L.FRICTION_MODEL] = LUGRE if fr["model"] == "lugre" else STRIBECK
-        p[L.FS] = fr["static_force"]
-        p[L.FC] = fr["coulomb_force"]
-        p[L.VS] = fr["stribeck_velocity"]
-        p[L.VISCOUS] = fr["viscous"]
-        p[L.V_SGN] = fr["sign_velocity"]
-        p[L.FC_PRESSURE] = fr["pressure_coefficient"]
-        p[L.SIGMA0] = fr["sigma0"]
-        p[L.SIGMA1] = fr["sigma1"]
+        _copy(p, fr, _FRICTION_KEYS)
         init = cyl
     else:
         mot = cfg["motor"]
         p[L.ACTUATOR] = 1.0
-        p[L.DISPLACEMENT] = mot["displacement"]
-        p[L.INERTIA] = mot["inertia"]
-        p[L.ROT_VISCOUS] = mot["viscous"]
-        p[L.LOAD_TORQUE] = mot["load_torque"]
+        _copy(p, mot, _MOTOR_KEYS)
         p[L.MOTOR_LEAK] = leakage_conductance(mot["displacement"], mot["nominal_speed"],
                                               mot["nominal_pressure_drop"],
                                               mot["volumetric_efficiency"])
-        p[L.ETA_HM] = mot["hydromechanical_efficiency"]
-        p[L.LINE_V_A] = mot["line_volume_a"]
-        p[L.LINE_V_B] = mot["line_volume_b"]
         y[L.X] = mot["initial_angle"]
         init = mot
         p[L.SIGMA0] = 1.0

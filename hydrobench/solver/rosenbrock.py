@@ -279,12 +279,7 @@ def advance_fixed(y, t: float, t_end: float, h_max: float, u_in: float, p, edges
         return OK, t, 0
     n = max(1, int(math.ceil(span / h_max - 1e-9)))
     h = span / n
-    scales = difference_scales()
-    work = np.empty((8, L.N_STATE))
-    active = active_states(p)
-    jac = np.empty((L.N_STATE, L.N_DYN))
-    w = np.empty((L.N_DYN, L.N_DYN))
-    piv = np.empty(L.N_DYN, dtype=np.int64)
+    scales, work, active, jac, w, piv = _workspace(p)
     y_new = np.empty(L.N_STATE)
     for step in range(n):
         if not rodas3_step(y, h, u_in, p, edges, scales, work, jac, w, piv, out, y_new,
@@ -298,6 +293,15 @@ def advance_fixed(y, t: float, t_end: float, h_max: float, u_in: float, p, edges
             return status, t + (step + 1) * h, step + 1
     bench_rhs(y, u_in, p, edges, f, out)
     return OK, t_end, n
+
+
+@kernel
+def _workspace(p):
+    """(difference scales, stage work rows, active states, Jacobian, iteration matrix,
+    pivots) of the RODAS3 steps of the bench ``p``."""
+    return (difference_scales(), np.empty((8, L.N_STATE)), active_states(p),
+            np.empty((L.N_STATE, L.N_DYN)), np.empty((L.N_DYN, L.N_DYN)),
+            np.empty(L.N_DYN, dtype=np.int64))
 
 
 @kernel
@@ -320,12 +324,7 @@ def _dense_segment(y, t: float, t_end: float, u_in: float, h_try: float, h_max: 
     """Adaptive RODAS3 from t to t_end at command u_in, writing the interpolated state
     and outputs at ``out_times[first:last]`` (all inside (t, t_end]) from ``row`` on.
     Returns (status, time reached, next step, accepted, rejected, next row)."""
-    scales = difference_scales()
-    work = np.empty((8, L.N_STATE))
-    active = active_states(p)
-    jac = np.empty((L.N_STATE, L.N_DYN))
-    w = np.empty((L.N_DYN, L.N_DYN))
-    piv = np.empty(L.N_DYN, dtype=np.int64)
+    scales, work, active, jac, w, piv = _workspace(p)
     out = np.empty(L.N_OUT)
     y_new = np.empty(L.N_STATE)
     y_old = np.empty(L.N_STATE)

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from hydrobench.model._jit import kernel
+from hydrobench.model.components import spec as S
 from hydrobench.model.components.spec import Param
 from hydrobench.model.orifice import DEFAULT_SMOOTHING_PA, turbulent_flow
 
@@ -44,14 +45,10 @@ DP0 = 5          # smoothing of the port orifice (Eq. 2.14), Pa
 N_PARAMS = 6
 
 SPEC = {
-    "volume": Param("volume", "l", positive=True),
-    "precharge": Param("pressure", "bar", min=0.0),
+    "volume": S.VOLUME, "precharge": S.GAUGE_PRESSURE,
     "kappa": Param("number", min=1.0, max=1.4),
-    "port_diameter": Param("length", "mm", positive=True),
-    "flow_coefficient": Param("number", positive=True),
-    "density": Param("density", "kg/m^3", positive=True),
-    "atmospheric_pressure": Param("pressure", "bar", positive=True),
-    "smoothing": Param("pressure", "Pa", positive=True),
+    "port_diameter": S.LENGTH, "flow_coefficient": S.COEFFICIENT, "density": S.DENSITY,
+    "atmospheric_pressure": S.PRESSURE, "smoothing": S.SMOOTHING,
 }
 """The accumulator section of a component file (config/components/accumulator.yaml)."""
 

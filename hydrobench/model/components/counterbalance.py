@@ -52,6 +52,7 @@ import numpy as np
 
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import damping
+from hydrobench.model.components import spec as S
 from hydrobench.model.components.geometry import poppet_cone_area, poppet_diff_area
 from hydrobench.model.components.spec import Param, valve_keys
 from hydrobench.model.orifice import DEFAULT_SMOOTHING_PA, turbulent_flow
@@ -73,12 +74,12 @@ DP0_DAMP = 13    # Pa
 K_CHECK = 14     # check valve (p2 -> p1) K, m^3/(s Pa^0.5); 0 = none
 N_PARAMS = 15
 
-SPEC = {"seat_diameter": Param("length", "mm", positive=True),
-        "poppet_diameter": Param("length", "mm", positive=True),
+SPEC = {"seat_diameter": S.LENGTH,
+        "poppet_diameter": S.LENGTH,
         "half_angle": Param("angle", "deg", positive=True),
-        "pilot_ratio": Param("number", positive=True),
+        "pilot_ratio": S.COEFFICIENT,
         **valve_keys("cracking pressure without pilot or back pressure"), **damping.SPEC,
-        "check_k": Param("orifice", "l/(min*bar^0.5)", min=0.0)}
+        "check_k": S.ORIFICE_OR_ZERO}
 """The valve section of a component file (config/components/counterbalance_valve.yaml)."""
 
 

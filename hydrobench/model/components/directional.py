@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from hydrobench.model._jit import kernel
+from hydrobench.model.components import spec as S
 from hydrobench.model.components.geometry import SHAPES, edge_area
 from hydrobench.model.components.spec import EDGE_KEYS, Param
 from hydrobench.model.orifice import turbulent_flow
@@ -46,8 +47,7 @@ EDGE_NAMES = ("PA", "PB", "AT", "BT")
 
 SPEC = {
     **{f"edge_{name}": Param("edge") for name in EDGE_NAMES},
-    "density": Param("density", "kg/m^3", positive=True),
-    "smoothing": Param("pressure", "Pa", positive=True),
+    "density": S.DENSITY, "smoothing": S.SMOOTHING,
 }
 """The valve section of a component file (config/components/proportional_valve.yaml)."""
 

@@ -54,6 +54,7 @@ import numpy as np
 
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import damping
+from hydrobench.model.components import spec as S
 from hydrobench.model.components.geometry import poppet_cone_area, poppet_diff_area
 from hydrobench.model.components.spec import Param, valve_keys
 from hydrobench.model.orifice import DEFAULT_SMOOTHING_PA, turbulent_flow
@@ -74,7 +75,7 @@ DP0 = 12         # Pa
 DP0_DAMP = 13    # Pa
 N_PARAMS = 14
 
-SPEC = {"seat_diameter": Param("length", "mm", positive=True),
+SPEC = {"seat_diameter": S.LENGTH,
         "half_angle": Param("angle", "deg", positive=True),
         "flange_factor": Param("number", min=0.0, max=1.0),
         **valve_keys("cracking pressure"), **damping.SPEC}

@@ -56,6 +56,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from hydrobench.model._jit import kernel
+from hydrobench.model.components import spec as S
 from hydrobench.model.components.spec import Param
 from hydrobench.model.errors import HydrobenchError
 from hydrobench.model.orifice import smooth_step, turbulent_flow
@@ -66,20 +67,17 @@ class IdentificationError(HydrobenchError, ValueError):
 
 
 DIRECTIONAL_SPEC = {
-    "nominal_flow": Param("flow", "l/min", positive=True),
-    "nominal_pressure_drop": Param("pressure", "bar", positive=True),
+    "nominal_flow": S.FLOW, "nominal_pressure_drop": S.PRESSURE,
     "nominal_voltage": Param("voltage", "V", positive=True),
     "phase_lag_frequency": Param("frequency", "Hz", positive=True),
-    "density": Param("density", "kg/m^3", positive=True),
-    "smoothing": Param("pressure", "Pa", positive=True),
+    "density": S.DENSITY, "smoothing": S.SMOOTHING,
 }
 """The Cv valve's section (config/components/semi_empirical_directional.yaml)."""
 
 RELIEF_SPEC = {
-    "reference_pressure": Param("pressure", "bar", positive=True),
+    "reference_pressure": S.PRESSURE,
     "points": Param("table", columns=("pressure", "flow")),
-    "cdyna": Param("number", positive=True),
-    "max_k": Param("orifice", "l/(min*bar^0.5)", positive=True),
+    "cdyna": S.COEFFICIENT, "max_k": S.ORIFICE,
 }
 """The C1-C2-Cdyna relief valve's section (config/components/semi_empirical_relief.yaml)."""
 

@@ -28,6 +28,7 @@ end stops in ``hydrobench.model.cylinder``: a spool at a stop and pushed into it
 from __future__ import annotations
 
 from hydrobench.model._jit import kernel
+from hydrobench.model.components import spec as S
 from hydrobench.model.components.spec import Param
 
 CONTACT_TOL = 1e-12
@@ -39,11 +40,11 @@ SPEC = {
     "force_constant": Param("force_constant", "N/A", positive=True),
     "spool_mass": Param("mass", "kg", positive=True),
     "spring_rate": Param("stiffness", "N/mm", positive=True),
-    "damping_diameter": Param("length", "mm", positive=True),
+    "damping_diameter": S.LENGTH,
     "damping_gap": Param("length", "um", positive=True),
-    "damping_length": Param("length", "mm", positive=True),
+    "damping_length": S.LENGTH,
     "viscosity": Param("viscosity", "mPa*s", positive=True),
-    "max_stroke": Param("length", "mm", positive=True),
+    "max_stroke": S.LENGTH,
 }
 """The solenoid section of a component file (config/components/proportional_valve.yaml)."""
 

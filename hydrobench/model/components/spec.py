@@ -62,5 +62,23 @@ def valve_keys(setting_doc: str) -> Spec:
         "setting": Param("pressure", "bar", setting_doc, positive=True),
         "max_opening": Param("length", "mm", positive=True),
         "density": Param("density", "kg/m^3", positive=True),
-        "smoothing": Param("pressure", "Pa", "dp0 of Eq. 2.14", positive=True),
+        "smoothing": SMOOTHING,
     }
+
+
+PRESSURE = Param("pressure", "bar", positive=True)
+GAUGE_PRESSURE = Param("pressure", "bar", min=0.0)
+BULK_MODULUS = Param("pressure", "GPa", positive=True)
+SMOOTHING = Param("pressure", "Pa", "dp0 of Eq. 2.14", positive=True)
+VOLUME = Param("volume", "l", positive=True)
+LENGTH = Param("length", "mm", positive=True)
+DENSITY = Param("density", "kg/m^3", positive=True)
+COEFFICIENT = Param("number", positive=True)
+FLOW = Param("flow", "l/min", positive=True)
+FLOW_OR_ZERO = Param("flow", "l/min", min=0.0)
+ORIFICE = Param("orifice", "l/(min*bar^0.5)", positive=True)
+ORIFICE_OR_ZERO = Param("orifice", "l/(min*bar^0.5)", min=0.0)
+DURATION = Param("time", "s", positive=True)
+DURATION_MS = Param("time", "ms", positive=True)
+INSTANT_MS = Param("time", "ms", min=0.0)
+"""The parameters many sections share, in their datasheet units."""

@@ -24,6 +24,7 @@ import numpy as np
 
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import damping
+from hydrobench.model.components import spec as S
 from hydrobench.model.components.spec import Param, Spec, valve_keys
 from hydrobench.model.orifice import DEFAULT_SMOOTHING_PA, turbulent_flow
 
@@ -66,7 +67,7 @@ def pack(*, diameter: float, discharge_coefficient: float, jet_angle: float, spr
 def spec(diameter_key: str, setting_doc: str) -> Spec:
     """The parameter section of a spool valve whose spool diameter is ``diameter_key``."""
     return {
-        diameter_key: Param("length", "mm", positive=True),
+        diameter_key: S.LENGTH,
         "jet_angle": Param("angle", "deg"),
         **valve_keys(setting_doc),
         **damping.SPEC,
@@ -88,6 +89,13 @@ def vector(valve: Mapping[str, Any]) -> np.ndarray:
                 damping_kind=damp["damping_kind"], damping_k=damp["damping_k"],
                 damping_c=damp["damping_c"], max_opening=valve["max_opening"], density=rho,
                 dp0=valve["smoothing"], dp0_damping=valve["damping_smoothing"])
+
+
+def compensated_flow(valve: Mapping[str, Any], throttle: float) -> float:
+    """Qn = Cd At sqrt(2 dp_set / rho) in m^3/s, the flow a compensator set to the section's
+    ``setting`` Pa holds through a throttle of ``throttle`` m^2 (Eq. 2.93, 2.102)."""
+    return (valve["discharge_coefficient"] * throttle
+            * math.sqrt(2.0 * valve["setting"] / valve["density"]))
 
 
 @kernel

@@ -23,14 +23,14 @@ import math
 import numpy as np
 
 from hydrobench.model._jit import kernel
+from hydrobench.model.components import spec as S
 from hydrobench.model.components.spec import Param
 from hydrobench.model.orifice import smooth_step, turbulent_flow
 
 SPEC = {
     "flow_table": Param("table", columns=("pressure", "flow")),
     "kv_table": Param("table", columns=("ratio", "kv")),
-    "density": Param("density", "kg/m^3", positive=True),
-    "smoothing": Param("pressure", "Pa", positive=True),
+    "density": S.DENSITY, "smoothing": S.SMOOTHING,
 }
 """The restriction section of a component file (config/components/restriction_table.yaml)."""
 
