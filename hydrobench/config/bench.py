@@ -16,12 +16,14 @@ from hydrobench.config.schema import (
     MISSING,
     Check,
     Field,
+    ListField,
     Section,
     _BadValueError,
     greater_than,
     less_than,
 )
 from hydrobench.config.units import describe_value
+from hydrobench.model import layout as L
 
 COMPONENT_KINDS = tuple(PLACEABLE)
 """The chapter-2 components a bench file can place (see :func:`component_values`)."""
@@ -213,6 +215,25 @@ CYLINDER = Section({
     "internal_leakage": Field("leakage", 0, unit="m^3/(s*Pa)", min=0,
                               doc="leakage conductance A -> B across the piston seal",
                               source="tight seals"),
+    "load_table": Section({
+        "position": ListField("length", 2, L.LOAD_MAX_POINTS, required=True, unit="mm",
+                              min=0, doc="piston positions x_i, increasing"),
+        "force": ListField("force", 2, L.LOAD_MAX_POINTS, required=True, unit="kN",
+                           doc="load F_i at x_i, opposing extension, added to load_force"),
+        "mass": ListField("mass", 2, L.LOAD_MAX_POINTS, unit="kg", min=0, min_exclusive=True,
+                          doc="equivalent mass m_i at x_i (replaces mass), e.g. a boom's "
+                              "inertia reduced to the rod"),
+        "scale": Field("number", 1.0, doc="factor on the force table (a handle for fit)",
+                       source="the table as given"),
+    }, optional=True, doc="load along the stroke F(x), linear between points, held beyond "
+                          "(hydrobench.model.load)",
+       checks=(Check(lambda t: len(t["force"]) == len(t["position"]), "force",
+                     "needs one value per position", ("position",)),
+               Check(lambda t: t["mass"] is None or len(t["mass"]) == len(t["position"]),
+                     "mass", "needs one value per position", ("position",)),
+               Check(lambda t: all(b > a for a, b in zip(t["position"][:-1], t["position"][1:],
+                                                          strict=True)),
+                     "position", "must increase"))),
     "initial_position": Field("length", unit="mm", min=0,
                               doc="piston position at t = 0 (default mid-stroke)"),
     "initial_pressure_a": Field("pressure", unit="bar",

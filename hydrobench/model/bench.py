@@ -10,6 +10,8 @@ Placed chapter-2 components (off by default, see :mod:`hydrobench.model.placed`)
 dynamic relief valve on the supply, a bladder accumulator on the pump line
 (Eq. 2.120-2.124, its flow leaves the supply line's Eq. 2.23), and per cylinder line a
 counterbalance or 2-way flow control valve behind a line node of its own (Eq. 2.23).
+The cylinder's load may follow a table along the stroke, with an equivalent mass
+(:mod:`hydrobench.model.load`).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from hydrobench.model.cylinder import (
     project_end_stops,
 )
 from hydrobench.model.friction import LUGRE, lugre, stribeck_force
+from hydrobench.model.load import table_load
 from hydrobench.model.motor import motor_flow, motor_torque
 from hydrobench.model.placed import line_component, line_max_opening, relief, relief_max_opening
 from hydrobench.model.supply import (
@@ -102,7 +105,12 @@ def bench_rhs(y, u_in: float, p, edges, dy, out) -> None:
                                  p[L.SIGMA1])
         else:
             friction = stribeck_force(v, p[L.FS], fc, p[L.VS], p[L.VISCOUS], p[L.V_SGN])
-        accel = acceleration(x, v, effort - friction - p[L.LOAD], p[L.MASS], p[L.STROKE])
+        if p[L.LOAD_POINTS] == 0.0:
+            accel = acceleration(x, v, effort - friction - p[L.LOAD], p[L.MASS], p[L.STROKE])
+        else:
+            f_load, mass, dmass = table_load(x, p)
+            accel = acceleration(x, v, effort - friction - f_load - 0.5 * dmass * v * v, mass,
+                                 p[L.STROKE])
     else:
         v_a = p[L.LINE_V_A]
         v_b = p[L.LINE_V_B]

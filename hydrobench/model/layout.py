@@ -66,7 +66,13 @@ ACC_BLOCK = 66    # the accumulator's own vector (components.accumulator)
 ACC_SIZE = 6
 LINE_A = 72       # first parameter of line A's component (see LINE_* offsets)
 LINE_B = 91       # first parameter of line B's component
-N_PARAMS = 110
+LOAD_POINTS = 110  # points of the load table F(x) (0: constant load only), model.load
+LOAD_MASS_ON = 111  # 1: the table's equivalent mass m(x) replaces MASS
+LOAD_TABLE = 112   # x_i (m), F_i (N), m_i (kg), LOAD_MAX_POINTS each
+LOAD_MAX_POINTS = 32
+VALVE_COMP_DP = 208  # Pa: pressure drop a load-sensing compensator holds over the
+                     # P edges (0: no compensator), model.valve.valve_flows
+N_PARAMS = 209
 
 # offsets inside a line block (LINE_A + ..., LINE_B + ...)
 LINE_KIND = 0       # LINE_NONE, LINE_COUNTERBALANCE or LINE_FLOW_CONTROL

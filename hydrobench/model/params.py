@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from hydrobench.model import layout as L
+from hydrobench.model import load
 from hydrobench.model.components import accumulator as acc
 from hydrobench.model.components import (
     counterbalance,
@@ -208,6 +209,10 @@ def pack(cfg: dict[str, Any], placed: Mapping[str, Mapping[str, Any]]) -> Packed
         p[L.AREA_A] = area_a
         p[L.AREA_B] = area_b
         _copy(p, cyl, _CYLINDER_KEYS)
+        table = cyl.get("load_table")
+        if table is not None:
+            load.pack_table(p, table["position"], table["force"], table["mass"],
+                            table["scale"])
         x0 = cyl["initial_position"]
         y[L.X] = cyl["stroke"] / 2.0 if x0 is None else x0
         fr = cfg["friction"]
