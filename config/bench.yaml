@@ -19,6 +19,7 @@ valve:
   dynamics: first_order        # slides "Spool system dynamics"
   tau: 4.34 ms                 # datasheet step 0->100 % in 10 ms read as 90 %: 10 ms / ln 10
   overlap: 0 V                 # zero lap, as the 3-point K table assumes
+  centre: closed               # closed | float | open | tandem (hydrobench.model.valve)
 
 actuator: cylinder
 

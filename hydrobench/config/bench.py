@@ -24,6 +24,7 @@ from hydrobench.config.schema import (
 )
 from hydrobench.config.units import describe_value
 from hydrobench.model import layout as L
+from hydrobench.model.valve import CENTRES
 
 COMPONENT_KINDS = tuple(PLACEABLE)
 """The chapter-2 components a bench file can place (see :func:`component_values`)."""
@@ -190,6 +191,20 @@ VALVE = Section({
     "overlap": Field("voltage", 0, unit="V", min=-10, max=10,
                      doc="lap of every edge in volts of spool travel (Eq. 2.111-2.112)",
                      source="zero-lapped, as the slides' 3-point K table assumes"),
+    "centre": Field("choice", "closed", choices=CENTRES,
+                    doc="neutral position: closed, float (A, B to tank), open (P, A, B, T "
+                        "joined) or tandem (P to tank), hydrobench.model.valve",
+                    source="closed centre, the course valve (slides)"),
+    "centre_lap": Field("voltage", 1.0, unit="V", min=0, max=10,
+                        doc="underlap of the centre connections (float, open) or opening of "
+                            "the tandem P->T path at 0 V (chapter Eq. 2.112)",
+                        source="typical: the centre connection closes within 10 % of the "
+                               "spool stroke"),
+    "compensator_pressure_drop": Field(
+        "pressure", unit="bar", min=0, min_exclusive=True,
+        doc="pressure-compensated (load-sensing) valve: the drop its compensator holds over "
+            "the P edges while the supply margin allows it; none if left out",
+        source="none, the course valve (slides)"),
     "edges": Section({"pa": _EDGE, "pb": _EDGE, "at": _EDGE, "bt": _EDGE}, optional=True,
                      doc="per-edge values for an asymmetric valve"),
 })

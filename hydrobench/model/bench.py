@@ -79,7 +79,8 @@ def bench_rhs(y, u_in: float, p, edges, dy, out) -> None:
     kind_b = int(p[L.LINE_B + L.LINE_KIND]) if drive == L.DRIVE_VALVE else L.LINE_NONE
     port_a = y[L.PNA] if kind_a != L.LINE_NONE else p_a
     port_b = y[L.PNB] if kind_b != L.LINE_NONE else p_b
-    q_a, q_b, q_p, q_t = valve_flows(spool, p_s, port_a, port_b, p_tank, edges, p[L.DP0])
+    q_a, q_b, q_p, q_t = valve_flows(spool, p_s, port_a, port_b, p_tank, edges, p[L.DP0],
+                                     p[L.VALVE_COMP_DP])
     line_a = q_a
     line_b = q_b
     dxa = 0.0

@@ -28,7 +28,12 @@ from hydrobench.model.friction import LUGRE, STRIBECK
 from hydrobench.model.motor import leakage_conductance
 from hydrobench.model.orifice import k_from_nominal
 from hydrobench.model.supply import FIRST_ORDER, FIXED_PUMP, IDEAL, INTEGRATOR, PRESSURE_CONTROLLED
-from hydrobench.model.valve import edge_table, geometric_edge_table
+from hydrobench.model.valve import (
+    CENTRE_EDGES,
+    centre_path_table,
+    edge_table,
+    geometric_edge_table,
+)
 
 EDGE_NAMES = ("PA", "PB", "AT", "BT")
 _OPENS_POSITIVE = {"PA": True, "PB": False, "AT": False, "BT": True}
@@ -81,16 +86,21 @@ def edge_array(valve: dict[str, Any], density: float) -> np.ndarray:
     """Table of the edges PA, PB, AT, BT (valve.edge_coefficient): K(U) samples and lap.
 
     An edge takes the datasheet's 3-point table, its own K values, or its geometry
-    (Eq. 2.30-2.36 with the oil ``density`` in kg/m^3).
+    (Eq. 2.30-2.36 with the oil ``density`` in kg/m^3). The centre type (valve.CENTRES)
+    underlaps its centre edges by ``centre_lap`` V unless an edge has its own overlap; a
+    tandem centre adds the P->T path as a fifth row.
     """
     from hydrobench.model.components.geometry import SHAPES
 
     k_full, k_zero = valve_k_values(valve)
-    shared = {"k_zero": k_zero, "k_full": k_full, "overlap": valve["overlap"]}
+    centre = valve.get("centre") or "closed"
+    centre_lap = valve.get("centre_lap") or 0.0
     custom = valve.get("edges") or {}
     rows = []
     for name in EDGE_NAMES:
         given = custom.get(name.lower()) or {}
+        lap = -centre_lap if name in CENTRE_EDGES[centre] else valve["overlap"]
+        shared = {"k_zero": k_zero, "k_full": k_full, "overlap": lap}
         edge = {key: given[key] if given.get(key) is not None else value
                 for key, value in shared.items()}
         geometry = given.get("geometry")
@@ -109,6 +119,8 @@ def edge_array(valve: dict[str, Any], density: float) -> np.ndarray:
         else:
             rows.append(edge_table(edge["k_zero"], edge["k_full"], _OPENS_POSITIVE[name],
                                    edge["overlap"]))
+    if centre == "tandem":
+        rows.append(centre_path_table(k_full, centre_lap))
     return np.array(rows, dtype=np.float64)
 
 
@@ -180,6 +192,7 @@ def pack(cfg: dict[str, Any], placed: Mapping[str, Mapping[str, Any]]) -> Packed
     p[L.SPOOL_OMEGA] = 2.0 * math.pi * valve["natural_frequency"]
     p[L.SPOOL_ZETA] = valve["damping"]
     edges = edge_array(valve, cfg["fluid"]["density"])
+    p[L.VALVE_COMP_DP] = valve.get("compensator_pressure_drop") or 0.0
 
     supply = cfg["supply"]
     mode = _SUPPLY_MODES[supply["type"]]

@@ -32,6 +32,26 @@ as an option, second order ``U'' = w^2 (U_in - U) - 2 zeta w U'``; the spool
 position is limited to +-10 V after the dynamics (slides "Wiring the signals 2").
 The time constant follows from the -45 deg frequency of the valve's Bode plot,
 ``tau = 1/(2 pi f_-45)`` (Eq. 2.128).
+
+Centre types (the spool's neutral position), each opening its centre connections
+by the underlap ``L`` V (chapter Eq. 2.112: the edge opens at U = -L instead of 0)::
+
+    closed   all four edges lapped as configured (P, A, B, T blocked)
+    float    AT and BT underlapped by L: A and B to tank, P blocked
+    open     all four edges underlapped by L: P, A, B and T joined
+    tandem   a P->T path K_PT(U) = K10 max(L - |U|, 0) / 10 V, A and B blocked
+
+An edge's own ``overlap`` (valve.edges) overrides its centre lap. The tandem path is
+tabulated like the edges (exact for L a multiple of 0.5 V).
+
+Pressure-compensated (load-sensing) valve, a static compensator upstream of the
+metering edges (its spool as the chapter's 2-way compensator, Eq. 2.88-2.96, taken as fast
+against the bench)::
+
+    Q_PA = K_PA(U) sqrt(dp_c)          while pP - pA >= dp_c  (flow set by opening, dp_c)
+    Q_PA = K_PA(U) sqrt(pP - pA)       below that margin: the plain orifice (Eq. 2.13)
+
+and likewise Q_PB; the return edges AT, BT are not compensated.
 """
 
 from __future__ import annotations
@@ -75,21 +95,35 @@ def edge_coefficient(u: float, edges, i: int, opens_positive: bool) -> float:
 
 
 @kernel
-def valve_flows(u: float, p_p: float, p_a: float, p_b: float, p_t: float, edges, dp0: float):
+def valve_flows(u: float, p_p: float, p_a: float, p_b: float, p_t: float, edges, dp0: float,
+                dp_comp: float):
     """Port flows (qA, qB, qP, qT) in m^3/s of the four-edge valve at spool ``u`` V.
 
     ``edges`` is the (4, EDGE_SAMPLES + 1) table of :func:`edge_coefficient`, one row per
-    edge in the order PA, PB, AT, BT. Pressures in Pa.
+    edge in the order PA, PB, AT, BT, and for a tandem centre a fifth row, the P->T path
+    (:func:`centre_path_table`). Pressures in Pa. ``dp_comp`` > 0 Pa: a pressure
+    compensator holds the drop over the P edges at ``min(pP - p_port, dp_comp)``
+    (module docstring); 0: none.
     """
     k_pa = edge_coefficient(u, edges, 0, True)
     k_pb = edge_coefficient(u, edges, 1, False)
     k_at = edge_coefficient(u, edges, 2, False)
     k_bt = edge_coefficient(u, edges, 3, True)
-    q_pa = turbulent_flow(k_pa, p_p - p_a, dp0)
-    q_pb = turbulent_flow(k_pb, p_p - p_b, dp0)
+    dp_pa = p_p - p_a
+    dp_pb = p_p - p_b
+    if dp_comp > 0.0:
+        dp_pa = min(dp_pa, dp_comp)
+        dp_pb = min(dp_pb, dp_comp)
+    q_pa = turbulent_flow(k_pa, dp_pa, dp0)
+    q_pb = turbulent_flow(k_pb, dp_pb, dp0)
     q_at = turbulent_flow(k_at, p_a - p_t, dp0)
     q_bt = turbulent_flow(k_bt, p_b - p_t, dp0)
+    if edges.shape[0] > 4:
+        q_pt = turbulent_flow(edge_coefficient(u, edges, 4, True), p_p - p_t, dp0)
+        return q_pa - q_at, q_pb - q_bt, q_pa + q_pb + q_pt, q_at + q_bt + q_pt
     return q_pa - q_at, q_pb - q_bt, q_pa + q_pb, q_at + q_bt
+
+
 
 
 @kernel
@@ -111,6 +145,21 @@ def edge_table(k_zero: float, k_full: float, opens_positive: bool, lap: float = 
     points = [0.0, k_zero, k_full] if opens_positive else [k_full, k_zero, 0.0]
     samples = np.interp(sample_positions(), [-SPOOL_LIMIT_V, 0.0, SPOOL_LIMIT_V], points)
     return [*samples.tolist(), lap]
+
+
+CENTRES = ("closed", "float", "open", "tandem")
+"""The 4/3 valve's centre types."""
+
+
+CENTRE_EDGES = {"closed": (), "float": ("AT", "BT"), "open": ("PA", "PB", "AT", "BT"),
+                "tandem": ()}
+"""The edges each centre type underlaps."""
+
+
+def centre_path_table(k_full: float, lap: float) -> list[float]:
+    """Row of the tandem centre's P->T path: K10 max(lap - |U|, 0) / 10 V, lap in V."""
+    samples = k_full * np.maximum(lap - np.abs(sample_positions()), 0.0) / SPOOL_LIMIT_V
+    return [*samples.tolist(), 0.0]
 
 
 def geometric_edge_table(shape: int, g1: float, g2: float, max_opening: float,
