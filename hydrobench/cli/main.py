@@ -9,72 +9,71 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import sys
 from collections.abc import Sequence
-from pathlib import Path
+from importlib import import_module
 
 from hydrobench.model.errors import HydrobenchError
 
 
-def prepare_output(path: Path, overwrite: bool) -> None:
-    """Make room for a bag directory at ``path``."""
-    if path.exists():
-        if not overwrite:
-            raise HydrobenchError(f"{path} exists; remove it or pass --overwrite")
-        if not (path / "metadata.yaml").exists() and any(path.iterdir()):
-            raise HydrobenchError(f"{path} exists and is not a bag; not overwriting it")
-        shutil.rmtree(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-
-
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Run a scenario offline into an MCAP bag (and optionally a plot)."""
-    from hydrobench.config.scenario import load_scenario
-    from hydrobench.io import BagWriter
-    from hydrobench.io.samples import write_sample
-    from hydrobench.simulation.offline import run
+    from hydrobench.simulation.runs import simulate
 
-    scenario = load_scenario(args.scenario)
-    if args.input:
-        from hydrobench.simulation.measured_input import prepare_input
-
-        scenario, run = prepare_input(scenario, args.input, args.map, supply=args.input_supply)
-    out = Path(args.output)
-    prepare_output(out, args.overwrite)
-    actuator = scenario.actuator
-    with BagWriter(out, custom_data={"hydrobench.scenario": scenario.name}) as writer:
-        def sink(t_ns: int, sample, setpoint) -> None:  # noqa: ANN001
-            write_sample(writer, t_ns, sample, actuator, setpoint)
-
-        recording = run(scenario, sink=sink, method=args.method,
-                        progress=False if args.quiet else None)
+    run = simulate(args.scenario, method=args.method, input=args.input, input_map=args.map,
+                   input_supply=args.input_supply, bag=args.output, overwrite=args.overwrite,
+                   progress=False if args.quiet else None)
+    scenario = run.scenario
     if args.plot:
-        from hydrobench.analysis.run_plot import plot_bag
+        from hydrobench.analysis.run_plot import plot_recording
 
-        plot_bag(out, args.plot, title=f"{scenario.name}: {scenario.description}".strip(": "),
-                 p_atm=scenario.bench["fluid"]["atmospheric_pressure"])
+        plot_recording(scenario, run.recording, args.plot)
     summary = {
-        "scenario": scenario.file, "bag": str(out), "plot": args.plot,
-        "duration_s": scenario.duration, "samples": len(recording["time"]),
+        "scenario": scenario.file, "bag": str(run.bag), "plot": args.plot,
+        "duration_s": scenario.duration, "samples": len(run.time),
     }
     if args.json:
         print(json.dumps(summary))
     elif not args.quiet:
-        print(f"wrote {out} ({summary['samples']} samples of {scenario.duration:g} s)"
+        print(f"wrote {run.bag} ({summary['samples']} samples of {scenario.duration:g} s)"
               + (f" and {args.plot}" if args.plot else ""))
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of every subcommand."""
+VERB_GROUPS = {
+    "graph": ("run", "node"),
+    "data": ("import", "compare", "info"),
+    "replay": ("replay",),
+    "control": ("tune", "step-metrics", "thumb-rules", "bode", "natural-frequency",
+                "volume-orifice", "sensitivity", "fit"),
+    "valves": ("identify-relief", "valve-params", "valve-figures"),
+    "hil": ("hil",),
+    "fmu": ("export-fmu",),
+}
+"""The verbs each module of ``hydrobench.cli`` registers, in the order of ``--help``: a
+verb's run imports only its own module (test_cli_startup checks the table)."""
+
+
+def _groups_for(argv: Sequence[str] | None) -> list[str]:
+    """The command groups to register: the verb's own, or all of them (``--help``)."""
+    words = [a for a in (sys.argv[1:] if argv is None else argv) if not a.startswith("-")]
+    if words and words[0] == "simulate":
+        return []
+    for group, verbs in VERB_GROUPS.items():
+        if words and words[0] in verbs:
+            return [group]
+    return list(VERB_GROUPS)
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The argument parser of ``argv``'s subcommand (of every one without a verb)."""
     parser = argparse.ArgumentParser(prog="hydrobench",
                                      description="Emulated fluid-power test bench.")
     sub = parser.add_subparsers(dest="command", required=True)
     sim = sub.add_parser("simulate", help="run a scenario offline into an MCAP bag")
     sim.add_argument("scenario", help="scenario YAML file")
     sim.add_argument("-o", "--output", required=True, help="bag directory to write")
-    sim.add_argument("--plot", help="also write a PNG of pA, pB, x and the command")
+    sim.add_argument("--plot", help="also write a PNG of the scenario's panels (its plot: key)")
     sim.add_argument("--method", choices=("fixed", "adaptive"),
                      help="integrator (default: the bench file's solver.method)")
     sim.add_argument("--overwrite", action="store_true", help="replace an existing bag")
@@ -85,27 +84,14 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--input-supply", action="store_true",
                      help="also impose the measurement's supply pressure")
     sim.set_defaults(func=cmd_simulate)
-    for register in _extensions():
-        register(sub)
+    for group in _groups_for(argv):
+        import_module(f"hydrobench.cli.{group}").register(sub)
     return parser
-
-
-def _extensions():  # noqa: ANN202
-    """``register(subparsers)`` functions of the command groups kept in their own modules."""
-    from hydrobench.cli import control as cli_control
-    from hydrobench.cli import data as cli_data
-    from hydrobench.cli import graph as cli_graph
-    from hydrobench.cli import hil as cli_hil
-    from hydrobench.cli import replay as cli_replay
-    from hydrobench.cli import valves as cli_valves
-
-    return [cli_graph.register, cli_data.register, cli_replay.register, cli_control.register,
-            cli_valves.register, cli_hil.register]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hydrobench`` command."""
-    parser = build_parser()
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))
