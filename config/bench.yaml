@@ -20,6 +20,8 @@ valve:
   tau: 4.34 ms                 # datasheet step 0->100 % in 10 ms read as 90 %: 10 ms / ln 10
   overlap: 0 V                 # zero lap, as the 3-point K table assumes
   centre: closed               # closed | float | open | tandem (hydrobench.model.valve)
+  # centre_lap: 1 V            # underlap of the centre connections (Eq. 2.112)
+  # compensator_pressure_drop: 10 bar  # a pressure-compensated (load-sensing) valve
 
 actuator: cylinder
 
@@ -31,6 +33,11 @@ cylinder:                      # paper: CD70F40/25-300
   dead_volume_b: 97 cm^3
   mass: 25 kg                  # paper Table 1
   load_force: 0 N
+  # load_table:                # a load along the stroke, added to load_force (model.load):
+  #   position: [0, 150, 300]  # mm, increasing
+  #   force: [2, 3, 4]         # kN, opposing extension, linear between points
+  #   mass: [300, 250, 200]    # kg, optional equivalent mass m(x), replaces mass
+  #   scale: 1                 # factor on the forces (a handle for fit)
   internal_leakage: 0 m^3/(s*Pa)
   # initial_position: 150 mm   # default mid-stroke
 
