@@ -51,7 +51,7 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 
 figures: $(STAMP)
-	$(BIN)/python -m hydrobench.circuits.figures -o docs/figures
+	$(BIN)/hydrobench valve-figures -o docs/figures
 
 # The dependency graph in docs/architecture.md, drawn from the code.
 architecture: $(STAMP)

@@ -20,9 +20,10 @@ from typing import Any
 import numpy as np
 
 from hydrobench.circuits.base import Circuit, Result, input_table
-from hydrobench.circuits.parameters import Param, load_component
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import accumulator as acc
+from hydrobench.model.components import spec as S
+from hydrobench.model.components.spec import Param
 from hydrobench.model.orifice import turbulent_flow
 from hydrobench.model.supply import relief_flow
 from hydrobench.model.volume import pressure_rate_bounded
@@ -37,42 +38,14 @@ STATES = ("p_line", "v_oil")
 OUTPUTS = ("q_acc", "p_gas", "v_gas", "q_relief", "q_consumer", "q_pump")
 
 SPEC = {
-    "accumulator": {
-        "volume": Param("volume", "l", positive=True),
-        "precharge": Param("pressure", "bar", min=0.0),
-        "kappa": Param("number", min=1.0, max=1.4),
-        "port_diameter": Param("length", "mm", positive=True),
-        "flow_coefficient": Param("number", positive=True),
-        "density": Param("density", "kg/m^3", positive=True),
-        "atmospheric_pressure": Param("pressure", "bar", positive=True),
-        "smoothing": Param("pressure", "Pa", positive=True),
-    },
+    "accumulator": acc.SPEC,
     "test_circuit": {
-        "bulk_modulus": Param("pressure", "GPa", positive=True),
-        "line_volume": Param("volume", "l", positive=True),
-        "pump_flow": Param("flow", "l/min", min=0.0),
-        "relief_cracking": Param("pressure", "bar", positive=True),
-        "relief_full_flow": Param("pressure", "bar", positive=True),
-        "consumer_k": Param("orifice", "l/(min*bar^0.5)", min=0.0),
-        "charge_until": Param("time", "s", positive=True),
-        "duration": Param("time", "s", positive=True),
+        "bulk_modulus": S.BULK_MODULUS, "line_volume": S.VOLUME, "pump_flow": S.FLOW_OR_ZERO,
+        "relief_cracking": S.PRESSURE, "relief_full_flow": S.PRESSURE,
+        "consumer_k": S.ORIFICE_OR_ZERO, "charge_until": S.DURATION, "duration": S.DURATION,
         "kappas": Param("list", "", columns=("number", "")),
     },
 }
-
-
-def load() -> dict[str, dict[str, Any]]:
-    """The shipped parameter set, SI."""
-    return load_component("accumulator", SPEC)
-
-
-def accumulator_vector(values: dict[str, Any]) -> np.ndarray:
-    """The component's parameter vector from the SI ``accumulator`` section."""
-    k = acc.port_coefficient(values["flow_coefficient"], values["port_diameter"],
-                             values["density"])
-    return acc.pack(port_k=k, volume=values["volume"], precharge=values["precharge"],
-                    kappa=values["kappa"], atmospheric_pressure=values["atmospheric_pressure"],
-                    dp0=values["smoothing"])
 
 
 @kernel
@@ -89,12 +62,8 @@ def rhs(t, y, p, tt, uu, dy, out) -> None:
     dy[0] = pressure_rate_bounded(p[BE], p[V_LINE], q_pump - q_acc - q_relief - q_c, 0.0,
                                   y[0], 0.0)
     dy[1] = q_acc
-    out[0] = q_acc
-    out[1] = acc.gas_pressure(v_oil, ap)
-    out[2] = acc.gas_volume(v_oil, ap)
-    out[3] = q_relief
-    out[4] = q_c
-    out[5] = q_pump
+    p_gas, v_gas = acc.gas_pressure(v_oil, ap), acc.gas_volume(v_oil, ap)
+    out[0], out[1], out[2], out[3], out[4], out[5] = q_acc, p_gas, v_gas, q_relief, q_c, q_pump
 
 
 @kernel
@@ -106,14 +75,14 @@ def project(y, p) -> None:
     y[0] = max(y[0], 0.0)
 
 
-def build(values: dict[str, dict[str, Any]] | None = None,
+def build(values: dict[str, dict[str, Any]],
           inputs: tuple[np.ndarray, np.ndarray] | None = None) -> Circuit:
-    """The circuit, starting empty (line at 0 bar, no oil in the accumulator)."""
-    values = load() if values is None else values
+    """The circuit from the SI ``values`` of its file, starting empty (line at 0 bar, no
+    oil in the accumulator)."""
     rig = values["test_circuit"]
     gain = rig["pump_flow"] / (rig["relief_full_flow"] - rig["relief_cracking"])
     params = np.concatenate(([rig["bulk_modulus"], rig["line_volume"], rig["relief_cracking"],
-                              gain], accumulator_vector(values["accumulator"])))
+                              gain], acc.vector(values["accumulator"])))
     if inputs is None:
         q, k, switch = rig["pump_flow"], rig["consumer_k"], rig["charge_until"]
         inputs = input_table([(0.0, [q, 0.0]), (switch, [q, 0.0]), (switch, [0.0, k]),
@@ -123,11 +92,11 @@ def build(values: dict[str, dict[str, Any]] | None = None,
                    {"p_line": (0.0, np.inf), "v_oil": (0.0, values["accumulator"]["volume"])})
 
 
-def charge_discharge(kappa: float | None = None, realtime: bool = False) -> Result:
+def charge_discharge(values: dict[str, dict[str, Any]], kappa: float | None = None,
+                     realtime: bool = False) -> Result:
     """Charge and discharge with the file's kappa or the one given."""
-    values = load()
     if kappa is not None:
-        values["accumulator"]["kappa"] = kappa
+        values = {**values, "accumulator": {**values["accumulator"], "kappa": kappa}}
     circuit = build(values)
     duration = values["test_circuit"]["duration"]
     if realtime:

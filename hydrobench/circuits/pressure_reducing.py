@@ -15,17 +15,11 @@ from typing import Any
 
 import numpy as np
 
-from hydrobench.circuits.base import Circuit, Result, input_table
-from hydrobench.circuits.parameters import (
-    DAMPING_SPEC,
-    Param,
-    load_component,
-    spool_valve_vector,
-)
+from hydrobench.circuits.base import Circuit, Result, input_table, outlet_volume
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import pressure_reducing as prv
-from hydrobench.model.orifice import turbulent_flow
-from hydrobench.model.volume import pressure_rate_bounded
+from hydrobench.model.components import spec as S
+from hydrobench.model.components import spool_valve
 
 BE = 0
 VOLUME = 1
@@ -36,40 +30,14 @@ STATES = ("p2", "x")
 OUTPUTS = ("q1", "qe1", "qe2", "p1", "k2")
 
 SPEC = {
-    "valve": {
-        "spool_diameter": Param("length", "mm", positive=True),
-        "discharge_coefficient": Param("number", positive=True),
-        "jet_angle": Param("angle", "deg"),
-        "spring_rate": Param("stiffness", "N/mm", positive=True),
-        "setting": Param("pressure", "bar", "secondary set pressure", positive=True),
-        "max_opening": Param("length", "mm", positive=True),
-        "density": Param("density", "kg/m^3", positive=True),
-        "smoothing": Param("pressure", "Pa", positive=True),
-        **DAMPING_SPEC,
-    },
+    "valve": prv.SPEC,
     "test_circuit": {
-        "bulk_modulus": Param("pressure", "GPa", positive=True),
-        "volume": Param("volume", "l", positive=True),
-        "supply_pressure": Param("pressure", "bar", positive=True),
-        "supply_step": Param("pressure", "bar", positive=True),
-        "load_k1": Param("orifice", "l/(min*bar^0.5)", min=0.0),
-        "consumer_k2": Param("orifice", "l/(min*bar^0.5)", min=0.0),
-        "k2_on": Param("time", "ms", min=0.0),
-        "k2_off": Param("time", "ms", min=0.0),
-        "supply_step_time": Param("time", "ms", min=0.0),
-        "duration": Param("time", "ms", positive=True),
+        "bulk_modulus": S.BULK_MODULUS, "volume": S.VOLUME, "supply_pressure": S.PRESSURE,
+        "supply_step": S.PRESSURE, "load_k1": S.ORIFICE_OR_ZERO, "consumer_k2": S.ORIFICE_OR_ZERO,
+        "k2_on": S.INSTANT_MS, "k2_off": S.INSTANT_MS, "supply_step_time": S.INSTANT_MS,
+        "duration": S.DURATION_MS,
     },
 }
-
-
-def load() -> dict[str, dict[str, Any]]:
-    """The shipped parameter set, SI."""
-    return load_component("pressure_reducing_valve", SPEC)
-
-
-def valve_vector(valve: dict[str, Any]) -> np.ndarray:
-    """The component's parameter vector from the SI ``valve`` section."""
-    return spool_valve_vector(valve, valve["spool_diameter"])
 
 
 @kernel
@@ -81,15 +49,9 @@ def rhs(t, y, p, tt, uu, dy, out) -> None:
     p1 = np.interp(t, tt, uu[0])
     k2 = np.interp(t, tt, uu[1])
     q1 = prv.main_flow(x, p1, p2, vp)
-    qe1 = turbulent_flow(p[K1], p2, vp[prv.DP0])
-    qe2 = turbulent_flow(k2, p2, vp[prv.DP0])
-    dy[0] = pressure_rate_bounded(p[BE], p[VOLUME], q1 - qe1 - qe2, 0.0, y[0], 0.0)
+    dy[0], qe1, qe2 = outlet_volume(p[BE], p[VOLUME], q1, p[K1], k2, y[0], vp[prv.DP0])
     dy[1] = prv.velocity(x, p1, p2, vp)
-    out[0] = q1
-    out[1] = qe1
-    out[2] = qe2
-    out[3] = p1
-    out[4] = k2
+    out[0], out[1], out[2], out[3], out[4] = q1, qe1, qe2, p1, k2
 
 
 @kernel
@@ -109,21 +71,21 @@ def default_inputs(rig: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
         (rig["duration"], [ps2, 0.0])])
 
 
-def build(values: dict[str, dict[str, Any]] | None = None,
+def build(values: dict[str, dict[str, Any]],
           inputs: tuple[np.ndarray, np.ndarray] | None = None) -> Circuit:
-    """The test circuit, starting empty (p2 = 0) with the spring holding the valve open."""
-    values = load() if values is None else values
+    """The test circuit from the SI ``values`` of its file, starting empty (p2 = 0) with
+    the spring holding the valve open."""
     valve, rig = values["valve"], values["test_circuit"]
     params = np.concatenate(([rig["bulk_modulus"], rig["volume"], rig["load_k1"]],
-                             valve_vector(valve)))
+                             spool_valve.vector(valve)))
     tt, uu = default_inputs(rig) if inputs is None else inputs
     return Circuit("pressure_reducing_valve", rhs, project, params, tt, uu,
                    np.array([0.0, valve["max_opening"]]), np.array([1e5, 1e-5]), STATES,
                    OUTPUTS, {"p2": (0.0, np.inf), "x": (0.0, valve["max_opening"])})
 
 
-def response(realtime: bool = False) -> Result:
+def response(values: dict[str, dict[str, Any]], realtime: bool = False) -> Result:
     """The responses of p2, x and Q1 to Fig. 62's inputs, from rest."""
-    circuit = build().settled(0.2)
-    duration = load()["test_circuit"]["duration"]
+    circuit = build(values).settled(0.2)
+    duration = values["test_circuit"]["duration"]
     return circuit.realtime(duration) if realtime else circuit.offline(duration, 2001)

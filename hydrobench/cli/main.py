@@ -46,7 +46,7 @@ VERB_GROUPS = {
     "replay": ("replay",),
     "control": ("tune", "step-metrics", "thumb-rules", "bode", "natural-frequency",
                 "volume-orifice", "sensitivity", "fit"),
-    "valves": ("identify-relief", "valve-params"),
+    "valves": ("identify-relief", "valve-params", "valve-figures"),
     "hil": ("hil",),
     "fmu": ("export-fmu",),
 }

@@ -26,10 +26,14 @@ completes the model.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
 from hydrobench.model._jit import kernel
+from hydrobench.model.components import spec as S
+from hydrobench.model.components.spec import Param
 from hydrobench.model.orifice import DEFAULT_SMOOTHING_PA, turbulent_flow
 
 K_PORT = 0       # Cq Av sqrt(2/rho) of the port, m^3/(s Pa^0.5)
@@ -39,6 +43,14 @@ KAPPA = 3        # polytropic exponent, 1.0 .. 1.4
 P_ATM = 4        # atmospheric pressure, Pa absolute
 DP0 = 5          # smoothing of the port orifice (Eq. 2.14), Pa
 N_PARAMS = 6
+
+SPEC = {
+    "volume": S.VOLUME, "precharge": S.GAUGE_PRESSURE,
+    "kappa": Param("number", min=1.0, max=1.4),
+    "port_diameter": S.LENGTH, "flow_coefficient": S.COEFFICIENT, "density": S.DENSITY,
+    "atmospheric_pressure": S.PRESSURE, "smoothing": S.SMOOTHING,
+}
+"""The accumulator section of a component file (config/components/accumulator.yaml)."""
 
 
 def port_coefficient(flow_coefficient: float, diameter: float, density: float) -> float:
@@ -54,6 +66,15 @@ def pack(*, port_k: float, volume: float, precharge: float, kappa: float,
     p[K_PORT], p[V_MAX], p[P_GAS0], p[KAPPA] = port_k, volume, precharge, kappa
     p[P_ATM], p[DP0] = atmospheric_pressure, dp0
     return p
+
+
+def vector(values: Mapping[str, Any]) -> np.ndarray:
+    """The accumulator's parameter vector from its SI section (:data:`SPEC`)."""
+    k = port_coefficient(values["flow_coefficient"], values["port_diameter"],
+                         values["density"])
+    return pack(port_k=k, volume=values["volume"], precharge=values["precharge"],
+                kappa=values["kappa"], atmospheric_pressure=values["atmospheric_pressure"],
+                dp0=values["smoothing"])
 
 
 @kernel
