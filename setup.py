@@ -24,6 +24,7 @@ def _data_files() -> list[tuple[str, list[str]]]:
         (f'share/{PACKAGE}/config', _files('config/*.yaml')),
         (f'share/{PACKAGE}/config/scenarios', _files('config/scenarios/*.yaml')),
         (f'share/{PACKAGE}/config/components', _files('config/components/*.yaml')),
+        (f'share/{PACKAGE}/config/layouts', _files('config/layouts/*')),
         (f'share/{PACKAGE}/launch', _files('launch/*.py')),
     ]
     return [(dest, files) for dest, files in groups if files]
@@ -39,6 +40,7 @@ setup(
     package_data={PACKAGE: ['py.typed', '**/*.yaml']},
     data_files=_data_files(),
     install_requires=[
+        'foxglove-sdk',
         'h5py',
         'matplotlib',
         'mcap',

@@ -36,6 +36,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     run.add_argument('--faults', help='YAML file with a faults: list to inject in the plant '
                      '(sensor noise/bias/quantization/delay/dropout/frozen, command delay, '
                      'stuck spool, supply drop, pump failure)')
+    run.add_argument('--foxglove', nargs='?', type=int, const=8765, metavar='PORT',
+                     help='serve the bench topics live to Foxglove on ws://HOST:PORT '
+                     '(default port 8765; docs/live_view.md)')
+    run.add_argument('--foxglove-host', default='127.0.0.1', metavar='HOST',
+                     help='address the live view binds (default 127.0.0.1, this machine only; '
+                     '0.0.0.0 opens it to the network)')
+    run.add_argument('--foxglove-wait', action='store_true',
+                     help='start the run only once a Foxglove client shows the joint state')
     run.set_defaults(func=cmd_run)
 
     node = sub.add_parser(
@@ -59,6 +67,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         from hydrobench.hil.spec import faults_json, load_fault_file
 
         overrides = {'plant': {'faults': faults_json(load_fault_file(args.faults))}}
+    if args.foxglove is not None:
+        overrides.setdefault('plant', {}).update(
+            foxglove_port=args.foxglove, foxglove_host=args.foxglove_host,
+            foxglove_wait=args.foxglove_wait)
     result = run_graph(scenario, Path(args.output), args.mode, overwrite=args.overwrite,
                        external_controller=args.external_controller, log_dir=args.log_dir,
                        timeout=args.timeout, overrides=overrides)

@@ -36,6 +36,7 @@ from std_msgs.msg import Float64, UInt64
 
 from hydrobench.io import topics as T
 from hydrobench.nodes import common as C
+from hydrobench.nodes.foxglove_view import declare_live_view
 
 COMMAND_LIMIT_V = 10.0
 BURST_GAP_NS = C.NS
@@ -127,6 +128,7 @@ class PlantNode(C.BenchNode):
         depth = C.LOCKSTEP_DEPTH if self.lockstep else None
         qos = C.bench_qos(1000)  # a reader may fall 1 s behind without losing a sample
         self.sensors = C.SampleMessages(self, self.plant.actuator, qos)
+        self.view = declare_live_view(self, self.plant.actuator, self.lockstep)
         self.clock_pub = self.create_publisher(ClockMsg, T.CLOCK_TOPIC.name, qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS.name, 10)
         self.command_sub = self.create_subscription(
@@ -199,7 +201,8 @@ class PlantNode(C.BenchNode):
         now = time.monotonic_ns()
         ok = (self.sensors.joint.get_subscription_count() >= self.expect_subscribers
               and C.matched(self.sensors.sensor_publishers, self.expect_sensor_subscribers)
-              and self.command_sub.get_publisher_count() >= self.expect_command_publishers)
+              and self.command_sub.get_publisher_count() >= self.expect_command_publishers
+              and (self.view is None or self.view.ready()))
         if ok:
             self.ready_since_ns = self.ready_since_ns or now
             if now - self.ready_since_ns < 50_000_000:
@@ -248,6 +251,9 @@ class PlantNode(C.BenchNode):
         now = time.monotonic_ns()
         value = C.cdr_float64(raw)
         self.received += 1
+        if self.view is not None:  # lockstep: the k-th command belongs to tick k
+            self.view.command(raw, (self.received - 1) * self.period_ns if self.lockstep
+                              else self.get_clock().now().nanoseconds)
         if self.awaiting_reply:
             self.round_trip.add(now - self.published_at_ns)
             self.awaiting_reply = False
@@ -339,6 +345,8 @@ class PlantNode(C.BenchNode):
             if sample is None:
                 return
         self.sensors.publish(sample, t_ns)
+        if self.view is not None:
+            self.view.tick(sample, t_ns)
         self.published_at_ns = time.monotonic_ns()
         self.awaiting_reply = True
         self.window_ticks += 1
@@ -624,6 +632,8 @@ class PlantNode(C.BenchNode):
         else:
             array.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(array)
+        if self.view is not None:
+            self.view.diagnostics(array, C.stamp_to_ns(array.header.stamp))
         self.window_ticks = 0
         self.window_late = 0
 
