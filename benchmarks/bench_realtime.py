@@ -17,6 +17,10 @@ thread, so the plant's figures read as ratios against it.
 Targets: no tick later than one period, p99 < 300 us, CPU < 30 %. Not a test: run it as
 ``python benchmarks/bench_realtime.py --duration 60`` (DDS stays on localhost). The plant
 asks for SCHED_FIFO 50 as it does by default (``--priority 0``: normal scheduling).
+
+``--foxglove``: the plant runs twice, without the live view and then serving it
+(``foxglove_port``) to a Foxglove protocol client that subscribes every channel before
+tick 0 (``foxglove_wait``); both columns stand beside the bare loop's.
 """
 
 from __future__ import annotations
@@ -117,8 +121,27 @@ def baseline(duration: float, rate: float, priority: int) -> dict[str, float]:
     }
 
 
-def run(duration: float, rate: float, priority: int) -> dict[str, float]:
-    """One benchmark run; the figures as a dict."""
+def client(url: str, duration: float, out: str) -> int:
+    """The live view's client: every channel until the plant ends; message counts to ``out``."""
+    sys.path.insert(0, str(REPO / 'test'))
+    from foxglove_client import collect
+
+    got = collect(url, None, timeout=duration + 120.0, connect_timeout=60.0)
+    Path(out).write_text(json.dumps({t: len(m) for t, m in got.messages.items()}))
+    return 0
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+def run(duration: float, rate: float, priority: int, foxglove: bool = False
+        ) -> dict[str, float]:
+    """One benchmark run (``foxglove``: with the live view and a client); the figures."""
     from hydrobench.nodes.graph import node_command, node_env
 
     env = node_env()
@@ -133,6 +156,13 @@ def run(duration: float, rate: float, priority: int) -> dict[str, float]:
                   '-p', 'expect_subscribers:=1', '-p', 'expect_command_publishers:=1',
                   '-p', 'watchdog_timeout:=1.0',
                   '-p', f'realtime_priority:={priority}']
+        viewer = None
+        if foxglove:
+            port = _free_port()
+            params += ['-p', f'foxglove_port:={port}', '-p', 'foxglove_wait:=true']
+            viewer = subprocess.Popen([sys.executable, __file__, '--client',
+                                       f'ws://127.0.0.1:{port}', '--duration', str(duration),
+                                       '--json', str(Path(tmp) / 'client.json')], env=env)
         before = os.times()
         start = time.monotonic()
         plant = subprocess.Popen(node_command('plant', ros_args=params), env=env)
@@ -145,6 +175,10 @@ def run(duration: float, rate: float, priority: int) -> dict[str, float]:
         if code != 0:
             raise SystemExit(f'the plant failed with status {code}')
         diags = json.loads(diag_file.read_text())
+        received = {}
+        if viewer is not None:
+            viewer.wait(60)
+            received = json.loads((Path(tmp) / 'client.json').read_text())
     running = [d for d in diags if d.get('started') == 'True' and int(d['ticks_window']) > 0]
     final = diags[-1]
     cpu_windows = [float(d['cpu_percent']) for d in running[1:]]
@@ -166,11 +200,16 @@ def run(duration: float, rate: float, priority: int) -> dict[str, float]:
         'round_trip_p50_us': float(final['round_trip_total_p50_us']),
         'round_trip_p99_us': float(final['round_trip_total_p99_us']),
         'commands_received': int(final['commands_received']),
+        'foxglove_messages_received': sum(received.values()),
     }
 
 
-def table(figures: dict[str, float], bare: dict[str, float]) -> str:
-    """The plant's figures beside the bare loop's, with the targets."""
+def table(figures: dict[str, float], bare: dict[str, float],
+          view: dict[str, float] | None = None) -> str:
+    """The plant's figures beside the bare loop's (and the live view run's), with targets."""
+    if view is not None:
+        return _view_table(figures, view, bare)
+
     def us(key: str) -> tuple[str, str]:
         return f'{figures[key]:.0f} us', f'{bare[key]:.0f} us'
 
@@ -197,6 +236,28 @@ def table(figures: dict[str, float], bare: dict[str, float]) -> str:
     return '\n'.join(lines)
 
 
+def _view_table(plain: dict[str, float], view: dict[str, float],
+                bare: dict[str, float]) -> str:
+    """Plant without view, plant with view and client, bare loop: one row per figure."""
+    rows = [('ticks', 'ticks', '{:.0f}'), ('ticks later than one period', 'ticks_late', '{:.0f}'),
+            ('ticks skipped', 'ticks_skipped', '{:.0f}'),
+            ('tick lateness p50', 'lateness_p50_us', '{:.0f} us'),
+            ('tick lateness p99', 'lateness_p99_us', '{:.0f} us'),
+            ('tick lateness max', 'lateness_max_us', '{:.0f} us'),
+            ('plant CPU (median of 1 s windows)', 'cpu_percent_median', '{:.1f} %'),
+            ('plant CPU (whole process, os.times)', 'cpu_percent_process', '{:.1f} %'),
+            ('state -> command round trip p50', 'round_trip_p50_us', '{:.0f} us'),
+            ('state -> command round trip p99', 'round_trip_p99_us', '{:.0f} us'),
+            ('live-view messages received', 'foxglove_messages_received', '{:.0f}')]
+    width = max(len(r[0]) for r in rows)
+    lines = [f"{'figure':<{width}}  {'no view':>10}  {'view+client':>11}  {'bare loop':>10}",
+             '-' * (width + 39)]
+    for name, key, fmt in rows:
+        cells = [fmt.format(d[key]) if key in d else '' for d in (plain, view, bare)]
+        lines.append(f'{name:<{width}}  {cells[0]:>10}  {cells[1]:>11}  {cells[2]:>10}')
+    return '\n'.join(lines)
+
+
 def main() -> int:
     """Parse the arguments, run, print the table and the JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -206,18 +267,29 @@ def main() -> int:
     parser.add_argument('--priority', type=int, default=50,
                         help="the plant's SCHED_FIFO priority, as its realtime_priority "
                         'parameter (needs root or CAP_SYS_NICE; 0: normal scheduling)')
+    parser.add_argument('--foxglove', action='store_true',
+                        help='also run the plant serving the live view to a connected client')
     parser.add_argument('--echo', help=argparse.SUPPRESS)
+    parser.add_argument('--client', help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.echo:
         return echo(args.echo)
+    if args.client:
+        return client(args.client, args.duration, args.json)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     figures = run(args.duration, args.rate, args.priority)
+    view = run(args.duration, args.rate, args.priority, foxglove=True) if args.foxglove else None
     bare = baseline(args.duration, args.rate, args.priority)
     print(f'SCHED_FIFO {args.priority}' if args.priority else 'normal scheduling')
-    print(table(figures, bare))
+    print(table(figures, bare, view))
     print('plant tick lateness max of each 1 s window, us:',
           ' '.join(f"{v:.0f}" for v in figures['lateness_window_max_us']))
+    if view is not None:
+        print('with the live view and a client:',
+              ' '.join(f"{v:.0f}" for v in view['lateness_window_max_us']))
     result = {'plant': figures, 'bare_loop': bare, 'priority': args.priority}
+    if view is not None:
+        result['plant_live_view'] = view
     print(json.dumps(result))
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2))

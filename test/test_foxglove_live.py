@@ -54,7 +54,7 @@ def test_client_sees_the_bag_of_the_same_lockstep_run(ros_env: dict[str, str],
         collect(f'ws://127.0.0.1:{port}', TOPICS, timeout=120.0, connect_timeout=90.0)))
     logs = tmp_path / 'logs'
     graph = start_graph(load_scenario(path), tmp_path / 'bag', 'lockstep', logs, overrides={
-        'plant': {'foxglove_port': port, 'foxglove_wait': True}})
+        'plant': {'foxglove_port': port, 'foxglove_wait': True, 'foxglove_rate': 250.0}})
     client.start()
     try:
         result = graph.wait(120.0)
@@ -77,19 +77,15 @@ def test_client_sees_the_bag_of_the_same_lockstep_run(ros_env: dict[str, str],
     for topic, stamp, raw in raw_messages(tmp_path / 'bag'):
         if topic in TOPICS:
             bag[(topic, stamp)] = values(topic, decoded(topic, raw, msgtypes))
-    ticks = 1001
+    # the plant waited for the client, so it sees the whole run at 250 Hz: every 4th tick
+    grid = list(range(0, 1_000_000_001, 4_000_000))
     for topic in TOPICS:
         received = seen.messages.get(topic, [])
-        # the plant waited for the client, and a lockstep tick waits for the slowest reader
-        # only in DDS: the client may lose the oldest messages if it falls 1024 behind, so
-        # demand most of them and that every one received is the bag's at its stamp
-        assert len(received) > ticks // 2, (topic, len(received))
+        assert [stamp for stamp, _ in received] == grid, topic
         for stamp, raw in received:
             assert values(topic, decoded(topic, raw, msgtypes)) == bag[(topic, stamp)], (
                 topic, stamp)
-    stamps = [s for s, _ in seen.messages['/bench/cylinder/joint_state']]
-    assert stamps == sorted(stamps) and stamps[-1] == 1_000_000_000
-    assert seen.times and seen.times[-1] <= 1_000_000_000  # lockstep: the server's sim time
+    assert seen.times == grid  # lockstep: the server's time is the sim time
 
 
 def test_bad_foxglove_parameters_are_one_line(ros_env: dict[str, str]) -> None:

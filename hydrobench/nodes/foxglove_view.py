@@ -1,41 +1,63 @@
 """Live view of the plant over the Foxglove WebSocket protocol (``foxglove-sdk``).
 
-The plant hosts the server in its own process (``foxglove_port`` parameter, 0: off) and
-hands it, each tick, the state it has just published on ROS: channels carry the bench's
-topics with their ROS 2 schemas (``ros2msg`` definitions, ``cdr`` messages, the bytes the
-topics carry: SI, pressures absolute Pa), each message timestamped with its tick's stamp
-(sim time in lockstep, ROS time in real time), unstamped Float64 topics included. The
-server runs on the SDK's own (Rust) threads; a channel nobody subscribes costs one list
-walk per tick, a subscribed one a ``struct.pack`` and a hand-over to the SDK's queue
-(``message_backlog_size``: a slow client loses the oldest messages, the plant never waits).
+With ``foxglove_port`` set (0: off), the plant starts a view process (this module's
+``main``) that hosts the Foxglove WebSocket server, and feeds it through a pipe: every
+``1 / foxglove_rate`` of stamp time the tick's state (12 doubles and its stamp), each
+received valve command, each /diagnostics. The view process packs them as the topics carry
+them: channels named as the bench's topics with their ROS 2 schemas (``ros2msg``
+definitions, ``cdr`` messages: SI, pressures absolute Pa), each message timestamped with
+its tick's stamp (sim time in lockstep, ROS time in real time), the unstamped Float64
+topics included.
 
-Why in the plant and not in a separate node that subscribes the topics: a forwarder would
-add one more DDS reader to every plant publisher (a delivery per message in the tick
-thread) and could only guess the stamp of the unstamped topics (spool, flows, command);
-in the plant the stamp is known and the cost is measured in benchmarks/bench_realtime.py
-(``--foxglove``, docs/live_view.md).
+What it costs the real-time plant, measured (benchmarks/bench_realtime.py --foxglove,
+docs/live_view.md): one comparison a tick, and one ``os.write`` of 107 bytes every logged
+tick. The pipe is non-blocking: when the view process falls behind, records are dropped
+(counted), the plant never waits. Serving from inside the plant cost ~90 us of the tick
+thread per logged tick (eleven SDK ``log`` calls) and ran the SDK's threads next to the
+tick; a node subscribing the topics over DDS would add one more reader to every plant
+publisher and could not know the stamps of the unstamped topics (spool, flows, command).
 """
 
 from __future__ import annotations
 
+import argparse
+import fcntl
+import os
+import select
+import struct
+import subprocess
+import sys
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from hydrobench.io import samples as S
 from hydrobench.io import topics as T
-from hydrobench.io.bag import TYPESTORE
 from hydrobench.nodes import common as C
 
 DEFAULT_PORT = 8765
 DEFAULT_HOST = '127.0.0.1'
-TIME_EVERY = 10
-"""Lockstep: the server's time (the app's playback cursor) is sent every this many ticks."""
+DEFAULT_RATE = 100.0
+"""Hz: the view's default rate, a scope's refresh; the bag keeps every tick."""
+START_TIMEOUT_S = 60.0
+"""The plant gives up on a view process that has not said it serves within this long."""
+
+RECORD = struct.Struct('<BHq')
+"""A record of the pipe: kind, payload length, stamp ns; then the payload."""
+TICK, COMMAND, DIAGNOSTICS = 1, 2, 3
+FIELDS = (*(f for _, f in S.FLOAT_FIELDS), *(f for _, f in S.PRESSURE_FIELDS),
+          'position', 'velocity', 'effort')
+"""The Sample fields of a tick record, in order."""
+TICK_VALUES = struct.Struct(f'<{len(FIELDS)}d')
+MAX_RECORD = 4096
+"""Longer records are not sent: up to PIPE_BUF a non-blocking write is all or nothing."""
 
 
 def _schema(msgtype: str) -> Any:
     """The ``ros2msg`` schema of ``msgtype`` (its definition with dependencies, as in MCAP)."""
     from foxglove import Schema
+
+    from hydrobench.io.bag import TYPESTORE
 
     text, _ = TYPESTORE.generate_msgdef(msgtype, ros_version=2)
     return Schema(name=msgtype, encoding='ros2msg', data=text.encode())
@@ -68,15 +90,15 @@ class _Listener:
 
 
 class LiveView:
-    """A Foxglove WebSocket server carrying the plant's topics (see the module docstring).
+    """The Foxglove WebSocket server of the view process, one channel per bench topic.
 
-    ``tick(sample, t_ns)`` logs a tick's state, ``command(raw, t_ns)`` a received command's
-    CDR bytes, ``diagnostics(msg)`` a DiagnosticArray. With ``wait``, ``ready()`` is False
-    until a client subscribes the joint state (the plant's ``foxglove_wait``).
+    ``tick(values, t_ns)`` logs a tick's state (TICK_VALUES order), ``command(raw, t_ns)``
+    and ``diagnostics(raw, t_ns)`` CDR bytes. ``on_joint`` is called once, when a client
+    first subscribes the joint state.
     """
 
     def __init__(self, actuator: str, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
-                 lockstep: bool = False, wait: bool = False) -> None:
+                 lockstep: bool = False, on_joint: Callable[[], None] | None = None) -> None:
         import foxglove
         from foxglove import Channel, Context
         from foxglove.websocket import Capability
@@ -87,9 +109,8 @@ class LiveView:
             return Channel(topic, schema=_schema(msgtype), message_encoding='cdr',
                            context=self.context)
 
-        self.floats = [(channel(topic, T.FLOAT64), field) for topic, field in S.FLOAT_FIELDS]
-        self.pressures = [(channel(topic, T.FLUID_PRESSURE), field)
-                          for topic, field in S.PRESSURE_FIELDS]
+        self.floats = [channel(topic, T.FLOAT64) for topic, _ in S.FLOAT_FIELDS]
+        self.pressures = [channel(topic, T.FLUID_PRESSURE) for topic, _ in S.PRESSURE_FIELDS]
         self.joint = channel(S.joint_topic(actuator), T.JOINT_STATE)
         self.joint_name = S.JOINT_NAMES[actuator].encode() + b'\x00'
         self.joint_struct = C.joint_state_cdr(S.JOINT_NAMES[actuator])
@@ -97,78 +118,157 @@ class LiveView:
         self.diag_channel = channel(T.DIAGNOSTICS.name, T.DIAGNOSTIC_ARRAY)
         self.clock = channel(T.CLOCK_TOPIC.name, T.CLOCK) if lockstep else None
         self.lockstep = lockstep
-        self.wait = wait
-        self.active_floats: list[tuple[Any, str]] = []
-        self.active_pressures: list[tuple[Any, str]] = []
-        self.joint_on = self.command_on = self.diag_on = self.clock_on = False
-        self.listener = _Listener(self._refresh)
+        self.on_joint = on_joint
+        self.joint_seen = False
+        self.listener = _Listener(self._joint_check)
         self.server = foxglove.start_server(
             name='hydrobench', host=host, port=port, context=self.context,
             capabilities=[Capability.Time] if lockstep else [],
             server_listener=self.listener)
-        self._until_time = 0
 
     @property
     def port(self) -> int:
         """The port the server listens on."""
         return int(self.server.port)
 
-    def _refresh(self) -> None:
-        """Recompute which channels are logged (called from the SDK's thread)."""
-        on = self.listener.subscribed()
-        self.active_floats = [(c, f) for c, f in self.floats if c.id() in on]
-        self.active_pressures = [(c, f) for c, f in self.pressures if c.id() in on]
-        self.command_on = self.command_channel.id() in on
-        self.diag_on = self.diag_channel.id() in on
-        self.clock_on = self.clock is not None and self.clock.id() in on
-        self.joint_on = self.joint.id() in on
+    def _joint_check(self) -> None:
+        if not self.joint_seen and self.joint.id() in self.listener.subscribed():
+            self.joint_seen = True
+            if self.on_joint is not None:
+                self.on_joint()
 
-    def ready(self) -> bool:
-        """False while ``wait`` and no client subscribes the joint state."""
-        return self.joint_on or not self.wait
-
-    def tick(self, sample: Any, t_ns: int) -> None:
-        """Log the state of one tick, stamped ``t_ns`` (lockstep: and /clock, server time)."""
+    def tick(self, values: Sequence[float], t_ns: int) -> None:
+        """Log one tick's state stamped ``t_ns`` (lockstep: /clock and the server's time)."""
         if self.lockstep:
-            if self.clock_on:
-                self.clock.log(C.clock_cdr(t_ns), log_time=t_ns)
-            self._until_time -= 1
-            if self._until_time <= 0:
-                self._until_time = TIME_EVERY
-                self.server.broadcast_time(t_ns)
-        pack = C.FLOAT64_CDR.pack
-        for chan, field in self.active_floats:
-            chan.log(pack(C.CDR_LE, getattr(sample, field)), log_time=t_ns)
-        if self.active_pressures:
-            sec, nsec = divmod(t_ns, C.NS)
-            pack = C.FLUID_PRESSURE_CDR.pack
-            for chan, field in self.active_pressures:
-                chan.log(pack(C.CDR_LE, sec, nsec, 1, b'', getattr(sample, field), 0.0),
-                         log_time=t_ns)
-        if self.joint_on:
-            sec, nsec = divmod(t_ns, C.NS)
-            self.joint.log(self.joint_struct.pack(
-                C.CDR_LE, sec, nsec, 1, b'', 1, len(self.joint_name), self.joint_name,
-                1, sample.position, 1, sample.velocity, 1, sample.effort), log_time=t_ns)
+            self.clock.log(C.clock_cdr(t_ns), log_time=t_ns)
+            self.server.broadcast_time(t_ns)
+        nf = len(self.floats)
+        for chan, value in zip(self.floats, values[:nf], strict=True):
+            chan.log(C.FLOAT64_CDR.pack(C.CDR_LE, value), log_time=t_ns)
+        sec, nsec = divmod(t_ns, C.NS)
+        for chan, value in zip(self.pressures, values[nf:nf + len(self.pressures)],
+                               strict=True):
+            chan.log(C.FLUID_PRESSURE_CDR.pack(C.CDR_LE, sec, nsec, 1, b'', value, 0.0),
+                     log_time=t_ns)
+        position, velocity, effort = values[-3:]
+        self.joint.log(self.joint_struct.pack(
+            C.CDR_LE, sec, nsec, 1, b'', 1, len(self.joint_name), self.joint_name,
+            1, position, 1, velocity, 1, effort), log_time=t_ns)
 
     def command(self, raw: bytes, t_ns: int) -> None:
         """Log a received valve command (its CDR bytes) at ``t_ns``."""
-        if self.command_on:
-            self.command_channel.log(bytes(raw), log_time=t_ns)
+        self.command_channel.log(raw, log_time=t_ns)
 
-    def diagnostics(self, msg: Any, t_ns: int) -> None:
-        """Log a DiagnosticArray at ``t_ns``."""
-        if self.diag_on:
-            from rclpy.serialization import serialize_message
-
-            self.diag_channel.log(serialize_message(msg), log_time=t_ns)
+    def diagnostics(self, raw: bytes, t_ns: int) -> None:
+        """Log a DiagnosticArray (CDR bytes) at ``t_ns``."""
+        self.diag_channel.log(raw, log_time=t_ns)
 
     def close(self) -> None:
         """Stop the server (clients are disconnected)."""
         self.server.stop()
 
 
-def declare_live_view(node: Any, actuator: str, lockstep: bool) -> LiveView | None:
+class LiveViewFeed:
+    """The plant's side: starts the view process and feeds it (see the module docstring).
+
+    ``tick(sample, t_ns)``, ``command(raw, t_ns)``, ``diagnostics(msg, t_ns)`` send what is
+    due; with ``wait``, ``ready()`` is False until a client subscribes the joint state.
+    Raises NodeConfigError if the view process cannot serve.
+    """
+
+    def __init__(self, actuator: str, host: str, port: int, lockstep: bool = False,
+                 wait: bool = False, every_ns: int = 0) -> None:
+        cmd = [sys.executable, '-m', __name__, actuator, host, str(port)]
+        self.proc = subprocess.Popen(cmd + (['--lockstep'] if lockstep else []),
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        status = _read_line(self.proc.stdout.fileno(), START_TIMEOUT_S)
+        if not status.startswith('ready '):
+            self.proc.kill()
+            self.proc.wait()
+            raise C.NodeConfigError(
+                f'parameter foxglove_port: cannot serve on {host}:{port}: '
+                + (status.removeprefix('error ') or 'the view process did not start'))
+        self.port = int(status.split()[1])
+        self.fd = self.proc.stdin.fileno()
+        self.status_fd = self.proc.stdout.fileno()
+        for fd in (self.fd, self.status_fd):
+            fcntl.fcntl(fd, fcntl.F_SETFL, fcntl.fcntl(fd, fcntl.F_GETFL) | os.O_NONBLOCK)
+        self.wait = wait
+        self.subscribed = False
+        self.every_ns = every_ns
+        self.last_slot_ns = self.last_command_slot_ns = -(1 << 62)
+        self.dropped = 0
+        self.broken = False
+
+    def _slot(self, t_ns: int) -> int:
+        return t_ns - t_ns % self.every_ns if self.every_ns > 1 else t_ns
+
+    def _send(self, kind: int, t_ns: int, payload: bytes) -> None:
+        if self.broken:
+            return
+        record = RECORD.pack(kind, len(payload), t_ns) + payload
+        if len(record) > MAX_RECORD:
+            self.dropped += 1
+            return
+        try:
+            os.write(self.fd, record)
+        except BlockingIOError:
+            self.dropped += 1
+        except OSError:  # the view process is gone; the plant goes on without it
+            self.broken = True
+
+    def tick(self, sample: Any, t_ns: int) -> None:
+        """Send the tick's state if a slot of the view's rate starts at ``t_ns``."""
+        slot = self._slot(t_ns)
+        if slot > self.last_slot_ns:
+            self.last_slot_ns = slot
+            self._send(TICK, t_ns, TICK_VALUES.pack(*[getattr(sample, f) for f in FIELDS]))
+
+    def command(self, raw: bytes, t_ns: int) -> None:
+        """Send a received command (CDR bytes) if it is the first of its slot."""
+        slot = self._slot(t_ns)
+        if slot > self.last_command_slot_ns:
+            self.last_command_slot_ns = slot
+            self._send(COMMAND, t_ns, bytes(raw))
+
+    def diagnostics(self, msg: Any, t_ns: int) -> None:
+        """Send a DiagnosticArray."""
+        from rclpy.serialization import serialize_message
+
+        self._send(DIAGNOSTICS, t_ns, serialize_message(msg))
+
+    def ready(self) -> bool:
+        """False while ``wait`` and no client subscribes the joint state."""
+        if self.wait and not self.subscribed:
+            try:
+                self.subscribed = b'subscribed' in os.read(self.status_fd, 4096)
+            except BlockingIOError:
+                pass
+        return self.subscribed or not self.wait
+
+    def close(self) -> None:
+        """End the view process (its clients are disconnected)."""
+        self.proc.stdin.close()
+        try:
+            self.proc.wait(5.0)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+
+
+def _read_line(fd: int, timeout: float) -> str:
+    """One status line of the view process ('' on EOF or timeout)."""
+    data = b''
+    while not data.endswith(b'\n'):
+        ready, _, _ = select.select([fd], [], [], timeout)
+        chunk = os.read(fd, 1) if ready else b''
+        if not chunk:
+            break
+        data += chunk
+    return data.decode(errors='replace').strip()
+
+
+def declare_live_view(node: Any, actuator: str, lockstep: bool) -> LiveViewFeed | None:
     """Declare the plant's ``foxglove_*`` parameters and start the view (None when off)."""
     port = C.declare(node, 'foxglove_port', 0, 'live view: Foxglove WebSocket port '
                      f'(0: off; {DEFAULT_PORT} is the app\'s default)')
@@ -176,16 +276,61 @@ def declare_live_view(node: Any, actuator: str, lockstep: bool) -> LiveView | No
                      '(127.0.0.1: this machine only; 0.0.0.0: every interface)')
     wait = C.declare(node, 'foxglove_wait', False, 'live view: before tick 0, wait until a '
                      'client subscribes the joint state')
+    rate = C.declare(node, 'foxglove_rate', DEFAULT_RATE, 'live view: messages per topic and '
+                     'second of stamp time, Hz (0: every tick)')
     if not port:
         if wait:
             raise C.NodeConfigError('parameter foxglove_wait: needs foxglove_port')
         return None
     if not 0 < port < 65536:
         raise C.NodeConfigError(f'parameter foxglove_port: {port} is no TCP port (1-65535)')
-    try:
-        view = LiveView(actuator, host, port, lockstep, wait)
-    except Exception as exc:  # the SDK raises RuntimeError/OSError-like errors on bind
-        raise C.NodeConfigError(f'parameter foxglove_port: cannot serve on {host}:{port}: '
-                                f'{exc}') from None
+    if rate < 0:
+        raise C.NodeConfigError(f'parameter foxglove_rate: {rate:g} Hz must be >= 0')
+    view = LiveViewFeed(actuator, host, port, lockstep, wait,
+                        round(C.NS / rate) if rate else 0)
     node.get_logger().info(f'live view: Foxglove WebSocket on ws://{host}:{view.port}')
     return view
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The view process: serve, then log the records read from stdin until EOF."""
+    parser = argparse.ArgumentParser(prog='foxglove_view', description=main.__doc__)
+    parser.add_argument('actuator', choices=sorted(S.JOINT_NAMES))
+    parser.add_argument('host')
+    parser.add_argument('port', type=int)
+    parser.add_argument('--lockstep', action='store_true')
+    args = parser.parse_args(argv)
+    if hasattr(os, 'sched_setscheduler'):  # never real-time, whatever the plant runs at
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    out = sys.stdout
+
+    def say(line: str) -> None:
+        out.write(line + '\n')
+        out.flush()
+
+    try:
+        view = LiveView(args.actuator, args.host, args.port, args.lockstep,
+                        on_joint=lambda: say('subscribed'))
+    except Exception as exc:  # the SDK's bind error (a RuntimeError) or a bad host
+        say(f'error {exc}')
+        return 1
+    say(f'ready {view.port}')
+    read = sys.stdin.buffer.read
+    handlers = {COMMAND: view.command, DIAGNOSTICS: view.diagnostics}
+    try:
+        while len(head := read(RECORD.size)) == RECORD.size:
+            kind, length, t_ns = RECORD.unpack(head)
+            payload = read(length)
+            if kind == TICK:
+                view.tick(TICK_VALUES.unpack(payload), t_ns)
+            elif kind in handlers:
+                handlers[kind](payload, t_ns)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        view.close()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
