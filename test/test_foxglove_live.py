@@ -11,8 +11,10 @@ from pathlib import Path
 import pytest
 from foxglove_client import SUBPROTOCOL, Received, collect
 from test_graph_support import OPEN_LOOP, dump_logs, raw_messages, start_graph, write_scenario
+from test_layouts import diagnostics_references
 
 from hydrobench.config.scenario import load_scenario
+from hydrobench.io import topics as T
 from hydrobench.io.bag import TYPESTORE
 from hydrobench.nodes.graph import node_command, node_env
 
@@ -20,7 +22,8 @@ pytestmark = pytest.mark.ros
 
 TOPICS = ['/bench/pressure/a', '/bench/pressure/b', '/bench/valve/spool',
           '/bench/valve/command', '/bench/cylinder/joint_state']
-"""Subscribed in this order: the joint state last, since it releases tick 0."""
+"""Compared with the bag; subscribed after /diagnostics, the joint state last (it releases
+tick 0)."""
 
 
 def free_port() -> int:
@@ -51,7 +54,8 @@ def test_client_sees_the_bag_of_the_same_lockstep_run(ros_env: dict[str, str],
     port = free_port()
     got: list[Received] = []
     client = threading.Thread(target=lambda: got.append(
-        collect(f'ws://127.0.0.1:{port}', TOPICS, timeout=120.0, connect_timeout=90.0)))
+        collect(f'ws://127.0.0.1:{port}', ['/diagnostics', *TOPICS], timeout=120.0,
+                connect_timeout=90.0)))
     logs = tmp_path / 'logs'
     graph = start_graph(load_scenario(path), tmp_path / 'bag', 'lockstep', logs, overrides={
         'plant': {'foxglove_port': port, 'foxglove_wait': True, 'foxglove_rate': 250.0}})
@@ -86,6 +90,18 @@ def test_client_sees_the_bag_of_the_same_lockstep_run(ros_env: dict[str, str],
             assert values(topic, decoded(topic, raw, msgtypes)) == bag[(topic, stamp)], (
                 topic, stamp)
     assert seen.times == grid  # lockstep: the server's time is the sim time
+
+    # /diagnostics: what the shipped layouts select of it is there (PlotJuggler's are numbers)
+    statuses = {}
+    for _, raw in seen.messages['/diagnostics']:
+        for status in TYPESTORE.deserialize_cdr(raw, T.DIAGNOSTIC_ARRAY).status:
+            statuses[(status.hardware_id, status.name)] = {kv.key: kv.value
+                                                           for kv in status.values}
+    assert statuses[('hydrobench', 'hydrobench: plant')]['tick'] == '1000'  # the last one
+    for hardware_id, name, key in diagnostics_references():
+        assert (hardware_id, name) in statuses
+        if key is not None:
+            float(statuses[(hardware_id, name)][key])
 
 
 def test_bad_foxglove_parameters_are_one_line(ros_env: dict[str, str]) -> None:

@@ -28,6 +28,7 @@ import struct
 import subprocess
 import sys
 import threading
+import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -39,6 +40,8 @@ DEFAULT_PORT = 8765
 DEFAULT_HOST = '127.0.0.1'
 DEFAULT_RATE = 100.0
 """Hz: the view's default rate, a scope's refresh; the bag keeps every tick."""
+FLUSH_S = 0.5
+"""After the plant's end, the view serves this long before it stops, s."""
 START_TIMEOUT_S = 60.0
 """The plant gives up on a view process that has not said it serves within this long."""
 
@@ -325,6 +328,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 view.tick(TICK_VALUES.unpack(payload), t_ns)
             elif kind in handlers:
                 handlers[kind](payload, t_ns)
+        time.sleep(FLUSH_S)  # the plant is done: let the clients have the last messages
     except KeyboardInterrupt:
         pass
     finally:
