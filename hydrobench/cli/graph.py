@@ -71,6 +71,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         overrides.setdefault('plant', {}).update(
             foxglove_port=args.foxglove, foxglove_host=args.foxglove_host,
             foxglove_wait=args.foxglove_wait)
+        print(f'live view: open ws://{args.foxglove_host}:{args.foxglove} in Foxglove '
+              '(docs/live_view.md)', file=sys.stderr)
     result = run_graph(scenario, Path(args.output), args.mode, overwrite=args.overwrite,
                        external_controller=args.external_controller, log_dir=args.log_dir,
                        timeout=args.timeout, overrides=overrides)

@@ -21,7 +21,9 @@ publisher and could not know the stamps of the unstamped topics (spool, flows, c
 from __future__ import annotations
 
 import argparse
+import collections
 import fcntl
+import operator
 import os
 import select
 import struct
@@ -29,7 +31,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 from hydrobench.io import samples as S
@@ -40,6 +42,8 @@ DEFAULT_PORT = 8765
 DEFAULT_HOST = '127.0.0.1'
 DEFAULT_RATE = 100.0
 """Hz: the view's default rate, a scope's refresh; the bag keeps every tick."""
+POLL_S = 0.01
+"""The view process reads the pipe every this long, s."""
 FLUSH_S = 0.5
 """After the plant's end, the view serves this long before it stops, s."""
 START_TIMEOUT_S = 60.0
@@ -51,9 +55,16 @@ TICK, COMMAND, DIAGNOSTICS = 1, 2, 3
 FIELDS = (*(f for _, f in S.FLOAT_FIELDS), *(f for _, f in S.PRESSURE_FIELDS),
           'position', 'velocity', 'effort')
 """The Sample fields of a tick record, in order."""
+_values = operator.attrgetter(*FIELDS)
 TICK_VALUES = struct.Struct(f'<{len(FIELDS)}d')
+TICK_RECORD = struct.Struct(f'<BHq{len(FIELDS)}d')
+"""A whole tick record (RECORD, then TICK_VALUES), packed in one call."""
 MAX_RECORD = 4096
-"""Longer records are not sent: up to PIPE_BUF a non-blocking write is all or nothing."""
+"""Longer writes are not sent: up to PIPE_BUF a non-blocking write is all or nothing."""
+MAX_BATCH = 3072
+"""A batch this long is written at once (a tick record and commands still fit after it)."""
+BATCH_NS = 50_000_000
+"""The plant writes what it queued for the view every this long of stamp time, ns."""
 
 
 def _schema(msgtype: str) -> Any:
@@ -198,18 +209,18 @@ class LiveViewFeed:
             fcntl.fcntl(fd, fcntl.F_SETFL, fcntl.fcntl(fd, fcntl.F_GETFL) | os.O_NONBLOCK)
         self.wait = wait
         self.subscribed = False
-        self.every_ns = every_ns
+        self.every_ns = max(1, every_ns)
         self.last_slot_ns = self.last_command_slot_ns = -(1 << 62)
         self.dropped = 0
         self.broken = False
+        self.pending: collections.deque[bytes] = collections.deque()
+        """Command records, sent with the next tick's (append/popleft: thread-safe)."""
+        self.batch = b''
+        self.batch_since_ns = 0
 
-    def _slot(self, t_ns: int) -> int:
-        return t_ns - t_ns % self.every_ns if self.every_ns > 1 else t_ns
-
-    def _send(self, kind: int, t_ns: int, payload: bytes) -> None:
+    def _send(self, record: bytes) -> None:
         if self.broken:
             return
-        record = RECORD.pack(kind, len(payload), t_ns) + payload
         if len(record) > MAX_RECORD:
             self.dropped += 1
             return
@@ -221,24 +232,44 @@ class LiveViewFeed:
             self.broken = True
 
     def tick(self, sample: Any, t_ns: int) -> None:
-        """Send the tick's state if a slot of the view's rate starts at ``t_ns``."""
-        slot = self._slot(t_ns)
-        if slot > self.last_slot_ns:
-            self.last_slot_ns = slot
-            self._send(TICK, t_ns, TICK_VALUES.pack(*[getattr(sample, f) for f in FIELDS]))
+        """Queue the tick's state if a slot of the view's rate starts at ``t_ns``; every
+        BATCH_NS of stamp time, write what is queued (commands included) at once."""
+        slot = t_ns - t_ns % self.every_ns
+        if slot <= self.last_slot_ns:
+            return
+        self.last_slot_ns = slot
+        batch = self.batch + TICK_RECORD.pack(TICK, TICK_VALUES.size, t_ns, *_values(sample))
+        pending = self.pending
+        while pending:
+            batch += pending.popleft()
+        if len(batch) > MAX_BATCH or t_ns - self.batch_since_ns >= BATCH_NS:
+            self._send(batch)
+            batch = b''
+            self.batch_since_ns = t_ns
+        self.batch = batch
 
     def command(self, raw: bytes, t_ns: int) -> None:
-        """Send a received command (CDR bytes) if it is the first of its slot."""
-        slot = self._slot(t_ns)
+        """Queue a received command (CDR bytes) if it is the first of its slot."""
+        slot = t_ns - t_ns % self.every_ns
         if slot > self.last_command_slot_ns:
             self.last_command_slot_ns = slot
-            self._send(COMMAND, t_ns, bytes(raw))
+            self.pending.append(RECORD.pack(COMMAND, len(raw), t_ns) + bytes(raw))
 
     def diagnostics(self, msg: Any, t_ns: int) -> None:
-        """Send a DiagnosticArray."""
+        """Send a DiagnosticArray, after what is queued (the plant's last diagnostics, after
+        the last tick, thus flush the view). Called from the thread that ticks."""
         from rclpy.serialization import serialize_message
 
-        self._send(DIAGNOSTICS, t_ns, serialize_message(msg))
+        raw = serialize_message(msg)
+        record = RECORD.pack(DIAGNOSTICS, len(raw), t_ns) + raw
+        pending = self.pending
+        while pending:
+            self.batch += pending.popleft()
+        if self.batch and len(self.batch) + len(record) > MAX_RECORD:
+            self._send(self.batch)
+            self.batch = b''
+        self._send(self.batch + record)
+        self.batch = b''
 
     def ready(self) -> bool:
         """False while ``wait`` and no client subscribes the joint state."""
@@ -318,12 +349,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         say(f'error {exc}')
         return 1
     say(f'ready {view.port}')
-    read = sys.stdin.buffer.read
     handlers = {COMMAND: view.command, DIAGNOSTICS: view.diagnostics}
     try:
-        while len(head := read(RECORD.size)) == RECORD.size:
-            kind, length, t_ns = RECORD.unpack(head)
-            payload = read(length)
+        for kind, t_ns, payload in _records(sys.stdin.fileno()):
             if kind == TICK:
                 view.tick(TICK_VALUES.unpack(payload), t_ns)
             elif kind in handlers:
@@ -334,6 +362,34 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         view.close()
     return 0
+
+
+def _records(fd: int) -> Iterator[tuple[int, int, bytes]]:
+    """(kind, stamp, payload) of the records of ``fd`` until EOF.
+
+    The pipe is polled every POLL_S, not waited on: a writer then never wakes this process,
+    so a write costs the plant's tick only the copy.
+    """
+    os.set_blocking(fd, False)
+    buffer = b''
+    while True:
+        try:
+            chunk = os.read(fd, 1 << 16)
+        except BlockingIOError:
+            time.sleep(POLL_S)
+            continue
+        if not chunk:
+            return
+        buffer += chunk
+        start = 0
+        while len(buffer) - start >= RECORD.size:
+            kind, length, t_ns = RECORD.unpack_from(buffer, start)
+            end = start + RECORD.size + length
+            if end > len(buffer):
+                break
+            yield kind, t_ns, buffer[start + RECORD.size:end]
+            start = end
+        buffer = buffer[start:]
 
 
 if __name__ == '__main__':

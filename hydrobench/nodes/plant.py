@@ -253,7 +253,7 @@ class PlantNode(C.BenchNode):
         self.received += 1
         if self.view is not None:  # lockstep: the k-th command belongs to tick k
             self.view.command(raw, (self.received - 1) * self.period_ns if self.lockstep
-                              else self.get_clock().now().nanoseconds)
+                              else time.time_ns())
         if self.awaiting_reply:
             self.round_trip.add(now - self.published_at_ns)
             self.awaiting_reply = False
@@ -345,11 +345,11 @@ class PlantNode(C.BenchNode):
             if sample is None:
                 return
         self.sensors.publish(sample, t_ns)
-        if self.view is not None:
-            self.view.tick(sample, t_ns)
         self.published_at_ns = time.monotonic_ns()
         self.awaiting_reply = True
         self.window_ticks += 1
+        if self.view is not None:
+            self.view.tick(sample, t_ns)
 
     def _advance_to(self, k: int, command: float) -> bool:
         """Advance the model to tick ``k`` holding ``command``; False if the solver failed."""
