@@ -104,6 +104,26 @@ def test_client_sees_the_bag_of_the_same_lockstep_run(ros_env: dict[str, str],
             float(statuses[(hardware_id, name)][key])
 
 
+def test_run_foxglove_serves_the_run(ros_env: dict[str, str], tmp_path: Path) -> None:
+    """``hydrobench run --foxglove PORT --foxglove-wait``: the default 100 Hz, the whole run."""
+    path = write_scenario(tmp_path, OPEN_LOOP, 0.5, 'open_loop_step')
+    port = free_port()
+    got: list[Received] = []
+    client = threading.Thread(target=lambda: got.append(collect(
+        f'ws://127.0.0.1:{port}', ['/bench/cylinder/joint_state'], timeout=120.0,
+        connect_timeout=90.0)))
+    client.start()
+    proc = subprocess.run(
+        [sys.executable, '-m', 'hydrobench.cli.main', 'run', str(path), '-o',
+         str(tmp_path / 'bag'), '--foxglove', str(port), '--foxglove-host', '127.0.0.1',
+         '--foxglove-wait'], capture_output=True, text=True, env=node_env(), timeout=180)
+    client.join(30.0)
+    assert proc.returncode == 0, proc.stderr
+    assert f'live view: open ws://127.0.0.1:{port} in Foxglove' in proc.stderr
+    stamps = [stamp for stamp, _ in got[0].messages['/bench/cylinder/joint_state']]
+    assert stamps == list(range(0, 500_000_001, 10_000_000))
+
+
 def test_bad_foxglove_parameters_are_one_line(ros_env: dict[str, str]) -> None:
     with socket.socket() as busy:
         busy.bind(('127.0.0.1', 0))
