@@ -1,21 +1,23 @@
 """Live view of the plant over the Foxglove WebSocket protocol (``foxglove-sdk``).
 
 With ``foxglove_port`` set (0: off), the plant starts a view process (this module's
-``main``) that hosts the Foxglove WebSocket server, and feeds it through a pipe: every
-``1 / foxglove_rate`` of stamp time the tick's state (12 doubles and its stamp), each
-received valve command, each /diagnostics. The view process packs them as the topics carry
-them: channels named as the bench's topics with their ROS 2 schemas (``ros2msg``
-definitions, ``cdr`` messages: SI, pressures absolute Pa), each message timestamped with
-its tick's stamp (sim time in lockstep, ROS time in real time), the unstamped Float64
-topics included.
+``main``) that hosts the Foxglove WebSocket server, and feeds it through a pipe: in each
+slot of ``1 / foxglove_rate`` of stamp time the first tick's state (12 doubles and its
+stamp) and the first valve command received; every /diagnostics. The view process packs
+them as the topics carry them: channels named as the bench's topics with their ROS 2
+schemas (``ros2msg`` definitions, ``cdr`` messages: SI, pressures absolute Pa), each
+message timestamped with its tick's stamp (sim time in lockstep, ROS time in real time),
+the unstamped Float64 topics included.
 
-What it costs the real-time plant, measured (benchmarks/bench_realtime.py --foxglove,
-docs/live_view.md): one comparison a tick, and one ``os.write`` of 107 bytes every logged
-tick. The pipe is non-blocking: when the view process falls behind, records are dropped
-(counted), the plant never waits. Serving from inside the plant cost ~90 us of the tick
-thread per logged tick (eleven SDK ``log`` calls) and ran the SDK's threads next to the
-tick; a node subscribing the topics over DDS would add one more reader to every plant
-publisher and could not know the stamps of the unstamped topics (spool, flows, command).
+What it costs the real-time plant (docs/live_view.md, benchmarks/bench_foxglove.py and
+bench_realtime.py --foxglove): a comparison a tick; on a due tick one ``struct.pack`` of
+107 bytes; every BATCH_NS of stamp time one ``os.write`` of what was queued. The pipe is
+non-blocking and the view process polls it, so a write wakes nobody and never waits: when
+the view falls behind, records are dropped (counted). Serving from inside the plant cost
+~90 us of the tick thread per sent tick (eleven SDK ``log`` calls) and ran the SDK's threads
+next to the tick; a node subscribing the topics over DDS would add one more reader to every
+plant publisher and could not know the stamps of the unstamped topics (spool, flows,
+command).
 """
 
 from __future__ import annotations
