@@ -58,7 +58,7 @@ def test_client_sees_the_bag_of_the_same_lockstep_run(ros_env: dict[str, str],
                 connect_timeout=90.0)))
     logs = tmp_path / 'logs'
     graph = start_graph(load_scenario(path), tmp_path / 'bag', 'lockstep', logs, overrides={
-        'plant': {'foxglove_port': port, 'foxglove_wait': True, 'foxglove_rate': 250.0}})
+        'plant': {'foxglove_port': port, 'foxglove_wait': True, 'foxglove_rate': 125.0}})
     client.start()
     try:
         result = graph.wait(120.0)
@@ -81,8 +81,10 @@ def test_client_sees_the_bag_of_the_same_lockstep_run(ros_env: dict[str, str],
     for topic, stamp, raw in raw_messages(tmp_path / 'bag'):
         if topic in TOPICS:
             bag[(topic, stamp)] = values(topic, decoded(topic, raw, msgtypes))
-    # the plant waited for the client, so it sees the whole run at 250 Hz: every 4th tick
-    grid = list(range(0, 1_000_000_001, 4_000_000))
+    # the plant waited for the client, so it sees the whole run at 125 Hz: every 8th tick
+    # (all of it, 5 x 126 messages, 126 server times and the diagnostics, fits in the
+    # server's backlog of 1024 per client: none is dropped even if the client stalls)
+    grid = list(range(0, 1_000_000_001, 8_000_000))
     for topic in TOPICS:
         received = seen.messages.get(topic, [])
         assert [stamp for stamp, _ in received] == grid, topic
