@@ -30,6 +30,7 @@ EXPECTED = {
     "accumulator_supply": ["p_S (bar gauge)", "flow (l/min)", "x (mm)", "command (V)"],
     "supply_relief_spool": ["p_S (bar gauge)", "flow (l/min)", "command (V)"],
     "counterbalance_load": ["pressure (bar gauge)", "x (mm)", "v (mm/s)", "command (V)"],
+    "crane_lowering": ["pressure (bar gauge)", "x (mm)", "v (mm/s)", "command (V)"],
 }
 
 

@@ -9,6 +9,7 @@ circuit: open_loop
 duration: 4.5 s
 rate: 1000 Hz
 output_rate: 1000 Hz
+plot: [pressures, position, velocity, command]   # simulate --plot: held, lowered, held
 bench_overrides:
   valve: {centre: float, centre_lap: 1 V}
   cylinder:
