@@ -69,8 +69,23 @@ def _parent(key: str) -> str:
     return key[: match.start()] if match else ""
 
 
+@dataclass(frozen=True, kw_only=True)
+class _Bounded:
+    """The options a :class:`Field` and a :class:`ListField` share, by keyword: required,
+    the datasheet unit, the bounds, the description and the source of the default."""
+
+    required: bool = False
+    unit: str | None = None
+    min: Any = None
+    max: Any = None
+    min_exclusive: bool = False
+    max_exclusive: bool = False
+    doc: str = ""
+    source: str = ""
+
+
 @dataclass(frozen=True)
-class Field:
+class Field(_Bounded):
     """One configuration value of a given kind (a quantity kind from units, or a PLAIN_KIND).
 
     ``unit`` is the datasheet unit of plain numbers (SI if None) and of display in messages.
@@ -83,15 +98,7 @@ class Field:
     kind: str
     default: Any = MISSING
     _: KW_ONLY
-    required: bool = False
-    unit: str | None = None
-    min: Any = None
-    max: Any = None
-    min_exclusive: bool = False
-    max_exclusive: bool = False
     choices: Sequence[str] | None = None
-    doc: str = ""
-    source: str = ""
     _min: Any = field(init=False, repr=False, compare=False, default=None)
     _max: Any = field(init=False, repr=False, compare=False, default=None)
     _default: Any = field(init=False, repr=False, compare=False, default=None)
@@ -207,7 +214,7 @@ class Field:
 
 
 @dataclass(frozen=True)
-class ListField:
+class ListField(_Bounded):
     """A list of values of one kind (e.g. a K table), each bounded like a :class:`Field`."""
 
     kind: str
@@ -215,14 +222,6 @@ class ListField:
     max_len: int | None = None
     _: KW_ONLY
     default: Any = MISSING
-    required: bool = False
-    unit: str | None = None
-    min: Any = None
-    max: Any = None
-    min_exclusive: bool = False
-    max_exclusive: bool = False
-    doc: str = ""
-    source: str = ""
     _item: Field = field(init=False, repr=False, compare=False)
     _default: list[Any] | None = field(init=False, repr=False, compare=False, default=None)
 
