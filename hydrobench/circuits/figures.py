@@ -43,10 +43,13 @@ Values = Mapping[str, dict[str, dict[str, Any]]]
 """Shipped component file name -> its SI values."""
 
 
-def _save(fig: plt.Figure, path: Path) -> Path:
-    """Grid every axis, lay out and write the figure to ``path``."""
+def _save(fig: plt.Figure, path: Path, legend: float | str | None = None) -> Path:
+    """Grid every axis (and give each a legend of font size ``legend``), lay out and write
+    the figure to ``path``."""
     for ax in fig.axes:
         ax.grid(True, alpha=0.3)
+        if legend is not None:
+            ax.legend(fontsize=legend)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -93,9 +96,7 @@ def relief_valve_static(out: Path, values: Values) -> Path:
                 title="static p1(Q1), three settings (Fig. 58)")
     axes[2].set(xlabel="Q1 (l/min)", ylabel="p1 (bar)",
                 title="poppet with impulse flange (Eq. 2.57-2.60)")
-    for ax in axes:
-        ax.legend(fontsize=8)
-    return _save(fig, out / "relief_valve_static.png")
+    return _save(fig, out / "relief_valve_static.png", legend=8)
 
 
 def pressure_reducing_valve(out: Path, values: Values) -> Path:
@@ -165,9 +166,7 @@ def flow_control_3way_chart(out: Path, values: Values) -> Path:
                 title="three-way flow control valve: Q1 (Fig. 70)")
     axes[1].set(xlabel="load pressure p2 (bar)", ylabel="p1 - p2 (bar)",
                 title="pressure drop held by the compensator")
-    for ax in axes:
-        ax.legend()
-    return _save(fig, out / "flow_control_3way_chart.png")
+    return _save(fig, out / "flow_control_3way_chart.png", legend="medium")
 
 
 def counterbalance_valve(out: Path, values: Values) -> Path:
@@ -205,9 +204,7 @@ def accumulator_charge(out: Path, values: Values) -> Path:
     axes[1].set(xlabel="time (s)", ylabel="oil volume (l)", title="V_oil (Eq. 2.121)")
     axes[2].set(xlabel="gas volume (l)", ylabel="gas pressure (bar)",
                 title="p V^kappa = const (Eq. 2.123-2.124)")
-    for ax in axes:
-        ax.legend()
-    return _save(fig, out / "accumulator.png")
+    return _save(fig, out / "accumulator.png", legend="medium")
 
 
 def proportional_valve(out: Path, values: Values) -> Path:
@@ -233,9 +230,7 @@ def proportional_valve(out: Path, values: Values) -> Path:
     axes[0, 1].set(ylabel="spool x (mm)", title="spool position (triangular grooves, 2.33)")
     axes[1, 0].set(xlabel="time (ms)", ylabel="QA (l/min)", title="port flow QA")
     axes[1, 1].set(xlabel="time (ms)", ylabel="pA - pB (bar)", title="load pressure")
-    for ax in axes.flat:
-        ax.legend(fontsize=8)
-    return _save(fig, out / "proportional_valve.png")
+    return _save(fig, out / "proportional_valve.png", legend=8)
 
 
 def orifice_geometries(out: Path, values: Values) -> Path:
@@ -304,9 +299,7 @@ def semi_empirical_relief_figure(out: Path, values: Values) -> Path:
     axes[2].plot(step.t * 1e3, step["p1"] / BAR, label="p1, Eq. 2.61 with 2.134")
     axes[2].set(xlabel="time (ms)", ylabel="p1 (bar)",
                 title="chapter's valve (C1, C2), flow step 10 -> 30 l/min")
-    for ax in axes:
-        ax.legend(fontsize=8)
-    return _save(fig, out / "semi_empirical_relief.png")
+    return _save(fig, out / "semi_empirical_relief.png", legend=8)
 
 
 FIGURES: dict[str, Callable[[Path, Values], Path]] = {
