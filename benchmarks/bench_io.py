@@ -252,9 +252,9 @@ def _summary(figures: dict[str, object], seconds: float, minutes: float,
         for label, target in ((f'square wave {seconds:g} s', '<= 2.4 s'),
                               (f'square wave {minutes:g} min', '<= 8 s')):
             r = sim[label]
-            summary.add('io', f'simulate {label}', r['wall_s'], 's',
-                        baseline=f'per-message {base["wall_s"]:.2f} s',
-                        ratio=base['wall_s'] / r['wall_s'] if label != f'square wave '
+            summary.add('io', f'simulate {label} (wall; ratio of CPU)', r['wall_s'], 's',
+                        baseline=f'per-message sink {base["cpu_s"]:.2f} s CPU',
+                        ratio=base['cpu_s'] / r['cpu_s'] if label != f'square wave '
                         f'{minutes:g} min' else None, target=target)
             summary.add('io', f'simulate {label} peak RSS', r['peak_rss_mib'], 'MiB',
                         baseline=f'per-message {base["peak_rss_mib"]:.0f} MiB',
@@ -262,9 +262,10 @@ def _summary(figures: dict[str, object], seconds: float, minutes: float,
     data = figures.get('data')
     if isinstance(data, dict):
         base = data['import, per-message writer (baseline)']
-        summary.add('io', f'import {csv_minutes:g}-min CSV', data['import']['wall_s'], 's',
-                    baseline=f'per-message {base["wall_s"]:.2f} s',
-                    ratio=base['wall_s'] / data['import']['wall_s'], target='<= 3 s')
+        summary.add('io', f'import {csv_minutes:g}-min CSV (wall; ratio of CPU)',
+                    data['import']['wall_s'], 's',
+                    baseline=f'per-message writer {base["cpu_s"]:.2f} s CPU',
+                    ratio=base['cpu_s'] / data['import']['cpu_s'], target='<= 3 s')
         summary.add('io', f'compare {csv_minutes:g}-min bag vs CSV', data['compare']['wall_s'],
                     's', target='<= 2 s')
 
@@ -272,7 +273,8 @@ def _summary(figures: dict[str, object], seconds: float, minutes: float,
 def _print_processes(title: str, runs: dict[str, dict[str, float]], base_key: str) -> None:
     base = runs[base_key]
     print(f'\n{title} (fresh interpreter each)')
-    print(f'{"run":50s} {"wall s":>7s} {"CPU s":>7s} {"peak RSS MiB":>13s} {"x baseline":>10s}')
+    print(f'{"run":50s} {"wall s":>7s} {"CPU s":>7s} {"peak RSS MiB":>13s} '
+          f'{"x baseline (CPU)":>16s}')
     for label, r in runs.items():
         if 'wall_s' not in r:
             print(f'{label:50s} {r["value"]:.0f}')
@@ -291,12 +293,16 @@ def main() -> int:
                         help='only the in-process writers')
     parser.add_argument('--json', help='write the figures here')
     args = parser.parse_args()
-    figures: dict[str, object] = {'writers': in_process(args.seconds)}
-    w = figures['writers']
-    assert isinstance(w, dict)
+    figures: dict[str, object] = {}
+    if not args.no_process:
+        # first, while this process is small: a child's peak RSS starts from its parent's
+        figures['simulate'] = whole_process(args.seconds, args.long_minutes)
+        figures['data'] = data_tools(args.csv_minutes)
+    figures['writers'] = w = in_process(args.seconds)
     print(f'bag writing, {w["messages"]} messages ({args.seconds:g} s of plant samples at '
           f'1 kHz); bulk and per-message bags identical: {w["identical_bytes"]}')
-    print(f'{"writer":44s} {"s":>7s} {"msg/s":>11s} {"us/msg":>7s} {"x baseline":>10s}')
+    print(f'{"writer (CPU time)":44s} {"s":>7s} {"msg/s":>11s} {"us/msg":>7s} '
+          f'{"x baseline":>10s}')
     for label, key in (('per-message write_sample (baseline)', 'per_message'),
                        ('mcap library add_message, bytes prebuilt', 'mcap_library'),
                        ('bulk write_samples (numpy)', 'bulk')):
@@ -304,14 +310,10 @@ def main() -> int:
         print(f'{label:44s} {s:7.3f} {w[f"{key}_rate"]:11,.0f} {1e6 * s / w["messages"]:7.2f} '
               f'{w["per_message_s"] / s:10.1f}')
     if not args.no_process:
-        runs = whole_process(args.seconds, args.long_minutes)
-        figures['simulate'] = runs
-        _print_processes('hydrobench simulate, whole process', runs,
+        _print_processes('hydrobench simulate, whole process', figures['simulate'],
                          f'square wave {args.seconds:g} s, per-message sink (baseline)')
-        data = data_tools(args.csv_minutes)
-        figures['data'] = data
-        _print_processes(f'import and compare, {args.csv_minutes:g}-min 7-signal CSV', data,
-                         'import, per-message writer (baseline)')
+        _print_processes(f'import and compare, {args.csv_minutes:g}-min 7-signal CSV',
+                         figures['data'], 'import, per-message writer (baseline)')
     _summary(figures, args.seconds, args.long_minutes, args.csv_minutes)
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=2))

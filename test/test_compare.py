@@ -268,3 +268,17 @@ def test_fft_correlation_is_scipy_signal_correlate() -> None:
     for na, nb in ((1000, 800), (37, 1001), (6001, 6001)):
         a, b = rng.normal(size=na), rng.normal(size=nb)
         assert np.array_equal(_correlate(a, b), signal.correlate(a, b, 'full', method='fft'))
+
+
+def test_sub_sample_lag_is_the_least_mismatch_of_a_fine_scan() -> None:
+    from hydrobench.analysis.compare import _mismatch, _refine
+
+    rng = np.random.default_rng(8)
+    n = np.arange(400, dtype=np.float64)
+    for true in (3.37, -5.81, 0.5):
+        a = np.sin(n / 17.0) + 0.3 * np.sin(n / 5.3) + 0.01 * rng.normal(size=len(n))
+        b = np.interp(n + true, n, a)
+        lag = round(true)
+        scan = np.arange(lag - 1.0, lag + 1.0 + 1e-9, 1e-4)
+        brute = scan[int(np.argmin([_mismatch(a, b, x) for x in scan]))]
+        assert _refine(a, b, lag) == pytest.approx(brute, abs=1.5e-4)

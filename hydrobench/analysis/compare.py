@@ -166,13 +166,31 @@ def _peak_lag(a: np.ndarray, b: np.ndarray, max_lag: int | None) -> float:
         raise CompareError('the records overlap too little to cross-correlate')
     corr = np.where(allowed, corr / np.maximum(overlap, 1), -np.inf)
     lag = int(lags[int(np.argmax(corr))])
-    from scipy.optimize import minimize_scalar
+    return _refine(a, b, lag)
 
-    best = minimize_scalar(lambda x: _mismatch(a, b, x), bounds=(lag - 1.0, lag + 1.0),
-                           method='bounded', options={'xatol': 1e-3})
-    if best.success and math.isfinite(best.fun) and best.fun < _mismatch(a, b, lag):
-        return float(best.x)
-    return float(lag)
+
+def _refine(a: np.ndarray, b: np.ndarray, lag: int) -> float:
+    """The lag in [lag - 1, lag + 1] with the least ``_mismatch`` (sub-sample).
+
+    Between two whole lags ``a`` is interpolated linearly over a fixed overlap, so the
+    mismatch there is exactly a quadratic in the fraction: three values inside each of the
+    two unit intervals give it, and its vertex (kept inside) is that interval's minimum;
+    the whole lags are candidates too (an exact search where a bounded 1-D minimiser would
+    iterate to a tolerance).
+    """
+    best, best_x = _mismatch(a, b, lag), float(lag)
+    candidates: list[float] = [lag - 1.0, lag + 1.0]
+    for lo in (lag - 1.0, float(lag)):
+        f1, f2, f3 = (_mismatch(a, b, lo + s) for s in (0.25, 0.5, 0.75))
+        curvature = f1 - 2.0 * f2 + f3
+        if math.isfinite(curvature) and curvature > 0.0:
+            vertex = 0.5 - 0.25 * (f3 - f1) / (2.0 * curvature)
+            candidates.append(lo + min(1.0, max(0.0, vertex)))
+    for x in candidates:
+        value = _mismatch(a, b, x)
+        if value < best:
+            best, best_x = value, x
+    return best_x
 
 
 def _fast_len(n: int) -> int:

@@ -1,19 +1,22 @@
 """Write bench bags: rosbag2 directories with MCAP storage, without rclpy.
 
 Writing goes through ``rosbags.rosbag2.Writer`` (metadata.yaml, schemas, channels, summary)
-with two changes to its MCAP storage, both needed by the bench:
+on the bench's MCAP storage (``mcap_storage``), with the records built here:
 
-* Speed. rosbags serialises through generic message objects (about 3 us for a Float64,
-  5.5 us for a FluidPressure, ~20 us for a JointState) and then builds each MCAP record in a
-  fresh ``BytesIO`` (another 4.5 us). The offline simulator writes ~13 topics at 1 kHz, so
-  Float64, FluidPressure, JointState and Clock records are packed here with one
-  precompiled ``struct`` per layout, byte-identical to rosbags' CDR (the tests compare
-  them), and appended straight to the open chunk. Message definitions, type hashes and all
-  reading stay with rosbags' typestore.
+* One message: Float64, FluidPressure, JointState and Clock records are packed with one
+  precompiled ``struct`` per layout (``cdr_records``), byte-identical to rosbags' CDR (the
+  tests compare them); rosbags' generic serialiser plus a ``BytesIO`` per record costs
+  several us a message. Already serialised CDR (a recorder's raw subscription) goes
+  through ``write_raw``.
+* Many messages: ``write_block`` serialises columns of messages with numpy (about 0.2 us of
+  CPU a message), ``write_raw_many`` builds the heads of raw messages with numpy. Both give
+  the very file the one-message calls give.
 * Crash safety. rosbags keeps a chunk in memory until it passes 1 MiB (a fixed constant)
   and leaves the finished chunk in Python's file buffer. Here the chunk size is an argument
   and every finished chunk is flushed to the OS at once, so a writer killed with SIGKILL
   loses at most the chunk it was filling. No fsync: a power cut can lose more.
+
+Message definitions, type hashes and all reading stay with rosbags' typestore.
 """
 
 from __future__ import annotations
