@@ -17,8 +17,6 @@ setpoint (servo) or of the stimulus (open loop, target = the output's final valu
 
 from __future__ import annotations
 
-import copy
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
@@ -27,52 +25,23 @@ import numpy as np
 
 from hydrobench.analysis import AnalysisError
 from hydrobench.analysis.metrics import METRIC_NAMES, step_metrics
-from hydrobench.config.bench import BENCH
-from hydrobench.config.schema import Field, Section
+from hydrobench.config import parameters as P
 
 STATISTICS = ("final", "max", "min", "mean", "rms", "peak_to_peak")
-SYMBOLS = {
-    "friction.fc": "friction.coulomb_force", "friction.fs": "friction.static_force",
-    "friction.vs": "friction.stribeck_velocity", "friction.b": "friction.viscous",
-    "fc": "friction.coulomb_force", "fs": "friction.static_force",
-    "vs": "friction.stribeck_velocity", "beta": "fluid.bulk_modulus",
-    "be": "fluid.bulk_modulus",
-}
-"""Symbols of the slides and the chapter for bench keys (case-insensitive)."""
+NUMERIC_KEYS = P.numeric_keys()
+SYMBOLS = P.SYMBOLS
 
 Model = Callable[[np.ndarray], float]
 """Metric of a run from parameter values (SI, in the order of the names)."""
 Progress = Callable[[int, int], None]
 
 
-def _numeric_keys(section: Section = BENCH, prefix: str = "") -> list[str]:
-    keys = []
-    for name, entry in section.fields.items():
-        dotted = f"{prefix}{name}"
-        if isinstance(entry, Section):
-            keys.extend(_numeric_keys(entry, dotted + "."))
-        elif isinstance(entry, Field) and entry.kind not in ("choice", "string", "bool"):
-            keys.append(dotted)
-    return keys
-
-
-NUMERIC_KEYS = tuple(_numeric_keys())
-
-
 def resolve_parameter(name: str) -> str:
-    """The dotted bench key that ``name`` means (see the module docstring)."""
-    key = name.strip()
-    if key in NUMERIC_KEYS:
-        return key
-    if key.lower() in SYMBOLS:
-        return SYMBOLS[key.lower()]
-    matches = [k for k in NUMERIC_KEYS if k.endswith("." + key)]
-    if len(matches) == 1:
-        return matches[0]
-    if len(matches) > 1:
-        raise AnalysisError(f"parameter {name!r} is ambiguous: {', '.join(matches)}")
-    raise AnalysisError(f"unknown bench parameter {name!r} (numeric keys such as "
-                        "fluid.bulk_modulus, valve.tau, friction.coulomb_force, cylinder.mass)")
+    """The dotted bench key that ``name`` means (config.parameters.resolve)."""
+    try:
+        return P.resolve(name)
+    except P.ParameterError as exc:
+        raise AnalysisError(str(exc)) from None
 
 
 def parse_parameters(text: str) -> list[str]:
@@ -87,27 +56,19 @@ def parse_parameters(text: str) -> list[str]:
 
 
 def get_parameter(bench: dict[str, Any], key: str) -> float:
-    """SI value of ``key`` in a validated bench."""
-    value: Any = bench
-    for part in key.split("."):
-        value = value[part]
-    if value is None or isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise AnalysisError(f"bench parameter {key} has no numeric value ({value!r})")
-    return float(value)
+    """SI value of ``key`` in a validated bench (components' and derived values too)."""
+    try:
+        return P.get_value(bench, key)
+    except P.ParameterError as exc:
+        raise AnalysisError(str(exc)) from None
 
 
 def with_parameters(scenario: Any, values: dict[str, float]) -> Any:
     """A copy of ``scenario`` whose bench has ``values`` (dotted key -> SI) set."""
-    bench = copy.deepcopy(scenario.bench)
-    for key, value in values.items():
-        section = bench
-        parts = key.split(".")
-        for part in parts[:-1]:
-            section = section[part]
-        if not math.isfinite(value):
-            raise AnalysisError(f"{key} = {value!r} is not finite")
-        section[parts[-1]] = float(value)
-    return replace(scenario, bench=bench)
+    try:
+        return replace(scenario, bench=P.with_values(scenario.bench, values))
+    except P.ParameterError as exc:
+        raise AnalysisError(str(exc)) from None
 
 
 @dataclass(frozen=True)

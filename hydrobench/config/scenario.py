@@ -2,11 +2,16 @@
 
 A scenario names its bench file (relative to itself) and may override any bench
 key inline under ``bench_overrides``; the merged bench is validated as a whole,
-each problem named against the file that wrote it.
+each problem named against the file that wrote it. Overrides may be nested or dotted
+(``lines.a.counterbalance.setting: 150 bar``), and a placed component's parameters may
+be written beside its ``parameters`` (counterbalance setting, pilot ratio, spring rate;
+relief valve; flow control), in datasheet units: they are laid over the component's
+parameter file (or inline values) as an inline copy.
 """
 
 from __future__ import annotations
 
+import difflib
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -204,6 +209,103 @@ def parse_stimulus(raw: Any, kind: str, unit: str, file: str) -> signals.Stimulu
     return stimulus
 
 
+def _expand_dotted(layer: dict[str, Any], file: str, path: str) -> dict[str, Any]:
+    """``layer`` with dotted keys ('lines.a.line_volume') turned into nested mappings."""
+    out: dict[str, Any] = {}
+    for key, value in layer.items():
+        if isinstance(value, dict):
+            value = _expand_dotted(value, file, f"{path}.{key}")
+        nested = {key: value}
+        if isinstance(key, str) and "." in key:
+            nested = value
+            for part in reversed(key.split(".")):
+                nested = {part: nested}
+        out = _merge_disjoint(out, nested, file, path)
+    return out
+
+
+def _merge_disjoint(a: dict[str, Any], b: dict[str, Any], file: str, path: str
+                    ) -> dict[str, Any]:
+    """Nested mappings ``a`` and ``b`` merged; a key set in both is an error."""
+    out = dict(a)
+    for key, value in b.items():
+        if key not in out:
+            out[key] = value
+        elif isinstance(out[key], dict) and isinstance(value, dict):
+            out[key] = _merge_disjoint(out[key], value, file, f"{path}.{key}")
+        else:
+            raise ConfigError(file, f"{path}.{key}", "given twice (dotted and nested)")
+    return out
+
+
+def _node(data: Any, dotted: str) -> Any:
+    for part in dotted.split("."):
+        data = data.get(part) if isinstance(data, dict) else None
+    return data
+
+
+def _fold_components(layer: dict[str, Any], raw_bench: dict[str, Any], file: str) -> None:
+    """Lay the component parameters written beside a placed component's ``parameters``
+    over its parameter file, as an inline ``parameters`` mapping (in place)."""
+    from hydrobench.circuits.parameters import _convert
+    from hydrobench.config.bench import _component_spec, _raw_section, relief_kind
+    from hydrobench.config.parameters import component_sections
+
+    issues: list[Issue] = []
+    for section_key, kind in component_sections().items():
+        node = _node(layer, section_key)
+        if not isinstance(node, dict):
+            continue
+        fields = BENCH.entry(section_key).fields  # type: ignore[union-attr]
+        extra = {k: v for k, v in node.items() if isinstance(k, str) and k not in fields}
+        if not extra:
+            continue
+        where = f"bench_overrides.{section_key}"
+        placed = _node(raw_bench, section_key)
+        given = node.get("parameters")
+        if given is None and isinstance(placed, dict):
+            given = placed.get("parameters")
+        if kind == "relief":
+            model = node.get("model") or (placed or {}).get("model") or "static"
+            if given is None and model not in ("spool", "poppet"):
+                issues.append(Issue(file, f"{where}.{next(iter(extra))}",
+                                    f"the relief valve model is {model!r}: give "
+                                    f"{section_key}.model spool or poppet to set its "
+                                    "parameters"))
+                continue
+            kind = relief_kind(given) if given is not None else f"relief_{model}"
+        elif given is None and placed is None and "parameters" not in node:
+            issues.append(Issue(file, f"{where}.{next(iter(extra))}",
+                                f"there is no {section_key} in the bench; place it with "
+                                f"{section_key}.parameters (e.g. "
+                                f"{_component_spec(kind)[0]})"))
+            continue
+        name, part, spec = _component_spec(kind)
+        try:
+            raw, _ = _raw_section(name if given is None else given, part)
+        except ValueError as exc:
+            issues.append(Issue(file, f"{where}.parameters", str(exc)))
+            continue
+        for key, value in extra.items():
+            if key not in spec:
+                known = sorted({*fields, *spec})
+                close = difflib.get_close_matches(key, known, n=1)
+                hint = f" (did you mean '{close[0]}'?)" if close else ""
+                issues.append(Issue(file, f"{where}.{key}", f"unknown key of a {kind} "
+                                    f"component{hint}"))
+                continue
+            try:
+                _convert(value, spec[key])
+            except UnitError as exc:
+                issues.append(Issue(file, f"{where}.{key}", str(exc)))
+        folded = {k: v for k, v in node.items() if k not in extra}
+        folded["parameters"] = {**raw, **extra}
+        parent, _, leaf = section_key.rpartition(".")
+        (_node(layer, parent) if parent else layer)[leaf] = folded
+    if issues:
+        raise ConfigError.from_issues(issues)
+
+
 def load_scenario(path: str | os.PathLike[str]) -> Scenario:
     """Load and validate a scenario file and the bench it names (ConfigError on problems)."""
     file = os.fspath(path)
@@ -217,7 +319,8 @@ def load_scenario(path: str | os.PathLike[str]) -> Scenario:
         raise ConfigError(file, "output_rate", "must not exceed rate")
     actuator, closed, kind, unit = CIRCUITS[top["circuit"]]
     bench_file = str(Path(file).parent / top["bench"])
-    layer = dict(overrides)
+    layer = _expand_dotted(overrides, file, "bench_overrides")
+    _fold_components(layer, load_yaml(bench_file), file)
     layer.setdefault("actuator", actuator)
     if layer["actuator"] != actuator:
         raise ConfigError(file, "bench_overrides.actuator",
