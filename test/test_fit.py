@@ -80,13 +80,13 @@ def test_fit_recovers_the_parameters(measured) -> None:  # noqa: ANN001
 
 def test_fit_command_writes_the_fitted_bench(measured, tmp_path: Path,  # noqa: ANN001
                                              capsys: pytest.CaptureFixture[str]) -> None:
-    from hydrobench.cli import control as cli_control
+    from hydrobench.cli import fit as cli_fit
     from hydrobench.config.bench import BENCH
     from hydrobench.config.loader import load
 
     path, _, bag = measured
     parser = argparse.ArgumentParser()
-    cli_control.register(parser.add_subparsers(dest="command", required=True))
+    cli_fit.register(parser.add_subparsers(dest="command", required=True))
     out, png = tmp_path / "fitted_bench.yaml", tmp_path / "fit.png"
     args = parser.parse_args([
         "fit", str(path), "--to", str(bag), "--params", "valve.tau,bulk_modulus",

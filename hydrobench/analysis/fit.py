@@ -1,23 +1,37 @@
-"""Least-squares fit of bench parameters to a measured run (scipy.optimize.least_squares).
+"""Least-squares fit of any numeric bench parameter to measured runs (scipy least_squares).
 
-The measured valve command is replayed into the model (held between samples, as the
-plant holds it between ticks), so the fit identifies the plant whatever controller drove
-the measurement. The residuals are the differences of the chosen signals (pressures,
-position, velocity) at the measured times, each divided by its noise level (given, or
-estimated from the scatter of the measurement's second differences). The Jacobian is by
-central differences of 0.1 % (an inexact one moves the converged point; much smaller steps
-see the numerical roughness that stick-slip friction gives the trajectories, not the
-trend). The uncertainty of
-the fitted values is the linearised one, cov = s^2 (J^T J)^-1 with the residual variance
-s^2 = 2 cost/(n - p) (so a wrong noise level scales out).
+The parameters are dotted keys (:mod:`hydrobench.config.parameters`): bench keys, each valve
+edge's K values and lap (``valve.edges.pa.k_zero``, the slides' separate PA and AT leakage
+orifices), placed components' parameters (``lines.a.counterbalance.setting``), the initial
+position, any numeric leaf the schema holds. Several records are fitted at once to one
+parameter set, over a chosen time window.
+
+Each record's measured valve command is replayed into the model (held between samples, as
+the plant holds it between ticks; the bench at rest under the first command), so the fit
+identifies the plant whatever controller drove the measurement. The residuals are the
+differences of the chosen signals (pressures, position, velocity, flows) at the measured
+times inside the window, each divided by its noise level (given, or estimated from the
+scatter of the measurement's second differences), under a loss rho (linear, or robust
+'soft_l1', 'huber', 'cauchy' with the scale ``f_scale`` in noise levels).
+
+The model runs with the adaptive integrator at a tight tolerance (``rtol`` 1e-7), so its
+result changes smoothly with the parameters at the Jacobian's finite-difference step
+(0.1 % of each parameter, central differences): the step error of the solution, about
+rtol, stays three decades below the change the step makes.
+
+Uncertainty: the linearised one at the solution, cov = s^2 (J^T J)^-1 with J the
+Jacobian of the (loss-weighted) residuals and s^2 = sum(w f^2)/(n - p) the residual variance,
+w = rho'(f^2) the loss's weights (1 for the linear loss), so a wrong noise level scales
+out. Correlations |r| > 0.95 mean that the data cannot tell the two parameters apart.
 """
 
 from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
-from pathlib import Path
+import time as _time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -26,10 +40,17 @@ from scipy.optimize import least_squares
 from hydrobench.analysis import AnalysisError
 from hydrobench.analysis.sensitivity import get_parameter, with_parameters
 
-FIT_SIGNALS = ("p_a", "p_b", "position", "velocity")
-DEFAULT_SIGNALS = {"cylinder": ("p_a", "p_b", "position"), "motor": ("p_a", "p_b", "velocity")}
+FIT_SIGNALS = ("p_a", "p_b", "position", "velocity", "q_a", "q_b", "q_supply", "q_tank")
+DEFAULT_SIGNALS = {"cylinder": ("p_a", "p_b", "position"), "motor": ("p_a", "p_b", "velocity"),
+                   "valve_test": ("q_a", "q_b", "q_supply", "q_tank")}
 """What a bench measures: pressures and the cylinder's position (its velocity is derived,
-so it is not independent data) or the motor's tacho speed."""
+so it is not independent data) or the motor's tacho speed; a valve test its flows."""
+LOSSES = ("linear", "soft_l1", "huber", "cauchy")
+CORRELATION_LIMIT = 0.95
+RTOL = 1e-7
+DIFF_STEP = 1e-3
+_OPEN_LOOP = {"position_servo": "open_loop", "motor_velocity_servo": "motor_open_loop",
+              "motor_position_servo": "motor_open_loop"}
 
 
 @dataclass(frozen=True)
@@ -39,41 +60,58 @@ class Measurement:
     time: np.ndarray
     command: np.ndarray
     signals: dict[str, np.ndarray]
+    name: str = "measurement"
 
 
-def read_measurement(path: str | os.PathLike[str], actuator: str) -> Measurement:
-    """Command, pressures and joint state of a bench bag, on the command's time stamps."""
+def read_measurement(path: str | os.PathLike[str], actuator: str,
+                     mapping: str | os.PathLike[str] | None = None) -> Measurement:
+    """Command and sensor signals of a bag (or a CSV/.mat export with its ``mapping``), on
+    the command's time stamps, from its first command."""
     from hydrobench.io import read_series_many, topics
-    from hydrobench.io.samples import joint_topic
+    from hydrobench.io.measurements import detect_format
+    from hydrobench.io.measurements import read_measurement as read_run
+    from hydrobench.io.samples import FLOAT_FIELDS, joint_topic
 
-    joint = joint_topic(actuator)
-    requests = [(topics.VALVE_COMMAND.name, None), (topics.PRESSURE_A.name, None),
-                (topics.PRESSURE_B.name, None), (joint, "position"), (joint, "velocity")]
-    series = read_series_many(path, requests)
-    t, u = series[requests[0]]
+    if mapping is None and detect_format(path) == "bag":
+        joint = joint_topic(actuator)
+        flows = {name: topic for topic, name in FLOAT_FIELDS}
+        requests = {"command": (topics.VALVE_COMMAND.name, None),
+                    "p_a": (topics.PRESSURE_A.name, None), "p_b": (topics.PRESSURE_B.name, None),
+                    "position": (joint, "position"), "velocity": (joint, "velocity"),
+                    **{q: (flows[q], None) for q in ("q_a", "q_b", "q_supply", "q_tank")}}
+        got = read_series_many(path, list(requests.values()))
+        series = {name: got[req] for name, req in requests.items()}
+    else:
+        series = read_run(path, mapping, actuator=actuator).series()
+    if "command" not in series:
+        raise AnalysisError(f"{path} holds no valve command to replay")
+    t, u = series["command"]
     if len(t) < 10:
-        raise AnalysisError(f"bag {path} has fewer than 10 valve commands to replay")
+        raise AnalysisError(f"{path} has fewer than 10 valve commands to replay")
     if np.any(np.diff(t) <= 0.0):
-        raise AnalysisError(f"bag {path}: valve command time stamps do not increase")
-    signals = {}
-    for key, name in zip(requests[1:], FIT_SIGNALS, strict=True):
-        ts, vs = series[key]
-        if len(ts):
-            signals[name] = np.interp(t, ts, vs)
-    return Measurement(t - t[0], u, signals)
+        raise AnalysisError(f"{path}: valve command time stamps do not increase")
+    signals = {name: np.interp(t, *series[name]) for name in FIT_SIGNALS
+               if name in series and len(series[name][0])}
+    return Measurement(t - t[0], np.asarray(u, dtype=float), signals, os.fspath(path))
 
 
-def replay(scenario: Any, measurement: Measurement) -> dict[str, np.ndarray]:
-    """The model's signals with the measured command replayed (bench at rest at the start).
+def driven(scenario: Any, measurement: Measurement) -> Any:
+    """``scenario`` driven open loop by the measured command (the Sampled stimulus)."""
+    from hydrobench.control.stimuli import Sampled
 
-    Always with the fixed-step integrator: its result is a smooth function of the
-    parameters, which the finite-difference Jacobian of the fit needs (an adaptive step
-    sequence changes with them).
-    """
-    from hydrobench.simulation.plant import Plant
+    return replace(scenario, circuit=_OPEN_LOOP.get(scenario.circuit, scenario.circuit),
+                   controller=None, stimulus=Sampled(measurement.time, measurement.command),
+                   duration=float(measurement.time[-1]))
 
-    plant = Plant(scenario.bench, initial_command=float(measurement.command[0]))
-    plant.integrator.method = "fixed"
+
+def replay(scenario: Any, measurement: Measurement, *, method: str = "adaptive",
+           rtol: float = RTOL) -> dict[str, np.ndarray]:
+    """The model's signals at the measured times with the measured command replayed."""
+    from hydrobench.simulation.offline import make_plant
+
+    plant = make_plant(driven(scenario, measurement))
+    plant.integrator.method = method
+    plant.integrator.rtol = rtol
     cols = plant.run_schedule(measurement.time, measurement.command,
                               np.ones(len(measurement.time), dtype=bool))
     return {name: cols[name] for name in FIT_SIGNALS}
@@ -88,14 +126,29 @@ def noise_level(x: np.ndarray) -> float:
 
 
 @dataclass(frozen=True)
+class RunFit:
+    """One record of a fit: its times, the window mask, measured, before and after."""
+
+    name: str
+    time: np.ndarray
+    mask: np.ndarray
+    measured: dict[str, np.ndarray]
+    before: dict[str, np.ndarray]
+    after: dict[str, np.ndarray]
+    nrmse_before: dict[str, float]
+    nrmse_after: dict[str, float]
+
+
+@dataclass(frozen=True)
 class FitResult:
-    """Fitted parameters, their standard errors and the before/after comparison."""
+    """Fitted parameters, their standard errors and correlations, the before/after runs."""
 
     keys: list[str]
     initial: np.ndarray
     fitted: np.ndarray
     std: np.ndarray
     correlation: np.ndarray
+    bounds: list[tuple[float, float]]
     signals: list[str]
     noise: dict[str, float]
     rms_before: dict[str, float]
@@ -107,25 +160,47 @@ class FitResult:
     success: bool
     before: dict[str, np.ndarray]
     after: dict[str, np.ndarray]
+    runs: list[RunFit] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    on_bound: list[str] = field(default_factory=list)
+    loss: str = "linear"
+    window: tuple[float, float] | None = None
+    seconds: float = 0.0
+
+    @property
+    def values(self) -> dict[str, float]:
+        """{key: fitted SI value}."""
+        return {k: float(v) for k, v in zip(self.keys, self.fitted, strict=True)}
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready summary."""
+        def finite(x: float) -> float | None:
+            return float(x) if math.isfinite(x) else None
+
         return {
             "parameters": [
-                {"key": k, "initial": float(a), "fitted": float(b), "std": float(s),
-                 "relative_std": float(s / abs(b)) if b else None}
-                for k, a, b, s in zip(self.keys, self.initial, self.fitted, self.std,
-                                      strict=True)],
-            "correlation": self.correlation.tolist(), "signals": self.signals,
-            "noise": self.noise, "rms_before": self.rms_before, "rms_after": self.rms_after,
-            "cost_before": self.cost_before, "cost_after": self.cost_after,
-            "evaluations": self.evaluations, "success": self.success, "message": self.message,
+                {"key": k, "initial": float(a), "fitted": float(b), "std": finite(s),
+                 "relative_std": finite(s / abs(b)) if b else None,
+                 "bounds": [float(lo), float(hi)], "on_bound": k in self.on_bound}
+                for k, a, b, s, (lo, hi) in zip(self.keys, self.initial, self.fitted,
+                                                self.std, self.bounds, strict=True)],
+            "correlation": [[finite(c) for c in row] for row in self.correlation],
+            "signals": self.signals, "noise": self.noise, "rms_before": self.rms_before,
+            "rms_after": self.rms_after, "cost_before": self.cost_before,
+            "cost_after": self.cost_after, "evaluations": self.evaluations,
+            "success": self.success, "message": self.message, "warnings": self.warnings,
+            "loss": self.loss, "window": list(self.window) if self.window else None,
+            "seconds": self.seconds,
+            "records": [{"name": r.name, "nrmse_before": r.nrmse_before,
+                         "nrmse_after": r.nrmse_after} for r in self.runs],
         }
 
 
 def parse_bounds(text: str | None, keys: list[str]) -> dict[str, tuple[float, float]]:
-    """``key=lo:hi,...`` in SI (keys as for the parameters) to {dotted key: (lo, hi)}."""
+    """``key=low:high,...`` to {dotted key: (low, high)} SI; plain numbers are SI, quantities
+    take their unit ('lines.a.counterbalance.setting=80bar:200bar')."""
     from hydrobench.analysis.sensitivity import resolve_parameter
+    from hydrobench.config.parameters import ParameterError, parse_value
 
     bounds: dict[str, tuple[float, float]] = {}
     if not text:
@@ -133,115 +208,204 @@ def parse_bounds(text: str | None, keys: list[str]) -> dict[str, tuple[float, fl
     for item in text.split(","):
         name, sep, span = item.partition("=")
         lo, sep2, hi = span.partition(":")
-        try:
-            low, high = float(lo), float(hi)
-        except ValueError:
-            low = high = math.nan
-        if not sep or not sep2 or not low < high:
-            raise AnalysisError(f"bound {item!r} must read key=low:high with low < high (SI)")
+        if not sep or not sep2:
+            raise AnalysisError(f"bound {item!r} must read key=low:high")
         key = resolve_parameter(name)
         if key not in keys:
             raise AnalysisError(f"bound for {key}, which is not fitted")
+        try:
+            low, high = parse_value(key, lo), parse_value(key, hi)
+        except ParameterError as exc:
+            raise AnalysisError(f"bound {item!r}: {exc}") from None
+        if not low < high:
+            raise AnalysisError(f"bound {item!r}: low must be below high")
         bounds[key] = (low, high)
     return bounds
 
 
-def fit(scenario: Any, measurement: Measurement, keys: list[str], *,
-        signals: tuple[str, ...] | None = None, bounds: dict[str, tuple[float, float]] | None
-        = None, noise: dict[str, float] | None = None, max_evaluations: int = 200,
-        progress: Any = None) -> FitResult:
-    """Fit ``keys`` (dotted bench keys) of ``scenario`` to ``measurement``.
+def parse_window(text: str | None) -> tuple[float, float] | None:
+    """'t0:t1' (s, or with a unit: '2 s:12 s') to (t0, t1); None for None."""
+    from hydrobench.config.units import UnitError, to_si
 
-    ``signals`` default to the bench's sensors (DEFAULT_SIGNALS) that vary in the measurement;
-    ``bounds`` (SI) default to 0.1 to
-    10 times the start values; ``noise`` per signal defaults to :func:`noise_level`.
+    if not text:
+        return None
+    lo, sep, hi = text.partition(":")
+    try:
+        window = (to_si(lo.strip() or "0", "time"), to_si(hi.strip() or "inf", "time")
+                  if hi.strip() not in ("", "inf") else math.inf)
+    except UnitError as exc:
+        raise AnalysisError(f"--window {text!r}: {exc}") from None
+    if not sep or not window[0] < window[1]:
+        raise AnalysisError(f"--window {text!r} must read t0:t1 with t0 < t1 (s)")
+    return window
+
+
+def _loss_weights(loss: str, f: np.ndarray, f_scale: float) -> np.ndarray:
+    """rho'(z), z = (f/f_scale)^2, of scipy's losses: the weight each residual keeps."""
+    z = (f / f_scale) ** 2
+    if loss == "soft_l1":
+        return 1.0 / np.sqrt(1.0 + z)
+    if loss == "huber":
+        return np.where(z <= 1.0, 1.0, 1.0 / np.sqrt(np.maximum(z, 1.0)))
+    if loss == "cauchy":
+        return 1.0 / (1.0 + z)
+    return np.ones_like(f)
+
+
+def _scales(keys: list[str], x0: np.ndarray, bounds: dict[str, tuple[float, float]]
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(scale, low, high) per parameter: x = scale z; default bounds 0.1 to 10 times the start."""
+    scale, low, high = [], [], []
+    for key, v in zip(keys, x0, strict=True):
+        if key in bounds:
+            lo, hi = bounds[key]
+        elif v != 0.0:
+            lo, hi = sorted((0.1 * v, 10.0 * v))
+        else:
+            raise AnalysisError(f"{key} starts at 0: give its --bounds")
+        if not lo < v < hi:
+            raise AnalysisError(f"the start value of {key} ({v:.6g} SI) must lie inside its "
+                                f"bounds ({lo:.6g} .. {hi:.6g})")
+        scale.append(abs(v) if v != 0.0 else max(abs(lo), abs(hi)))
+        low.append(lo)
+        high.append(hi)
+    return np.array(scale), np.array(low), np.array(high)
+
+
+def _nrmse(t: np.ndarray, mask: np.ndarray, measured: dict[str, np.ndarray],
+           sim: dict[str, np.ndarray], signals: Sequence[str]) -> dict[str, float]:
+    from hydrobench.analysis.compare import metrics
+
+    return {s: metrics(t[mask], measured[s][mask], sim[s][mask]).nrmse for s in signals}
+
+
+def fit(scenario: Any, measurement: Measurement | Sequence[Measurement], keys: list[str], *,
+        signals: tuple[str, ...] | None = None,
+        bounds: dict[str, tuple[float, float]] | None = None,
+        noise: dict[str, float] | None = None, window: tuple[float, float] | None = None,
+        loss: str = "linear", f_scale: float = 3.0, method: str = "adaptive",
+        rtol: float = RTOL, max_evaluations: int = 200,
+        progress: Callable[[int], None] | None = None) -> FitResult:
+    """Fit ``keys`` (dotted keys) of ``scenario`` to one or several measurements.
+
+    ``signals`` default to the bench's sensors (DEFAULT_SIGNALS) that vary in every
+    measurement; ``bounds`` (SI) to 0.1 to 10 times the start values; ``noise`` per signal
+    (SI) to :func:`noise_level` of each record; ``window`` (t0, t1) s of each record's own
+    time (default: all of it); ``f_scale`` of a robust ``loss`` in noise levels.
     """
+    records = [measurement] if isinstance(measurement, Measurement) else list(measurement)
     if not keys:
         raise AnalysisError("give at least one parameter to fit")
-    used = [s for s in (signals or DEFAULT_SIGNALS[scenario.actuator]) if s in measurement.signals
-            and np.ptp(measurement.signals[s]) > 0.0]
+    if not records:
+        raise AnalysisError("give at least one measurement to fit to")
+    if loss not in LOSSES:
+        raise AnalysisError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
+    kind = "valve_test" if scenario.circuit == "valve_test" else scenario.actuator
+    wanted = signals or DEFAULT_SIGNALS[kind]
+    used = [s for s in wanted if all(s in m.signals and np.ptp(m.signals[s]) > 0.0
+                                     for m in records)]
     if signals and set(signals) - set(used):
-        raise AnalysisError(f"signals not in the measurement or constant: "
+        raise AnalysisError(f"signals not in every measurement or constant: "
                             f"{', '.join(sorted(set(signals) - set(used)))}")
     if not used:
-        raise AnalysisError("the measurement has no varying signal to fit to")
+        raise AnalysisError("the measurements have no varying signal to fit to")
+    masks = []
+    for m in records:
+        lo, hi = window or (-math.inf, math.inf)
+        mask = (m.time >= lo) & (m.time <= hi)
+        if mask.sum() < 10:
+            raise AnalysisError(f"{m.name}: fewer than 10 samples inside the window")
+        masks.append(mask)
     x0 = np.array([get_parameter(scenario.bench, k) for k in keys])
-    if np.any(x0 <= 0.0):
-        raise AnalysisError("fitted parameters must start from values > 0")
-    bounds = bounds or {}
-    lo = np.array([bounds.get(k, (0.1 * v, 10.0 * v))[0] for k, v in zip(keys, x0, strict=True)])
-    hi = np.array([bounds.get(k, (0.1 * v, 10.0 * v))[1] for k, v in zip(keys, x0, strict=True)])
-    if np.any(x0 <= lo) or np.any(x0 >= hi):
-        raise AnalysisError("the start values must lie inside the bounds")
-    sigma = {s: (noise or {}).get(s, noise_level(measurement.signals[s])) for s in used}
+    scale, lo, hi = _scales(keys, x0, bounds or {})
+    sigmas = [{s: (noise or {}).get(s) or noise_level(m.signals[s][mask]) for s in used}
+              for m, mask in zip(records, masks, strict=True)]
     count = [0]
 
-    def simulate(z: np.ndarray) -> dict[str, np.ndarray]:
-        changed = with_parameters(scenario, dict(zip(keys, z * x0, strict=True)))
-        return replay(changed, measurement)
+    def simulate(z: np.ndarray) -> list[dict[str, np.ndarray]]:
+        changed = with_parameters(scenario, dict(zip(keys, z * scale, strict=True)))
+        return [replay(changed, m, method=method, rtol=rtol) for m in records]
+
+    def stack(sims: list[dict[str, np.ndarray]]) -> np.ndarray:
+        return np.concatenate([(sim[s][mask] - m.signals[s][mask]) / sigma[s]
+                               for sim, m, mask, sigma in zip(sims, records, masks, sigmas,
+                                                              strict=True) for s in used])
 
     def residuals(z: np.ndarray) -> np.ndarray:
         count[0] += 1
         if progress:
             progress(count[0])
-        sim = simulate(z)
-        return np.concatenate([(sim[s] - measurement.signals[s]) / sigma[s] for s in used])
+        return stack(simulate(z))
 
-    z0 = np.ones(len(keys))
+    started = _time.perf_counter()
+    z0 = x0 / scale
     before = simulate(z0)
-    r0 = np.concatenate([(before[s] - measurement.signals[s]) / sigma[s] for s in used])
-    sol = least_squares(residuals, z0, bounds=(lo / x0, hi / x0), x_scale="jac",
-                        jac="3-point", diff_step=1e-3, max_nfev=max_evaluations, method="trf")
+    r0 = stack(before)
+    sol = least_squares(residuals, z0, bounds=(lo / scale, hi / scale), x_scale="jac",
+                        jac="3-point", diff_step=DIFF_STEP, max_nfev=max_evaluations,
+                        method="trf", loss=loss, f_scale=f_scale)
     after = simulate(sol.x)
+    seconds = _time.perf_counter() - started
+    fitted = sol.x * scale
     n, p = len(sol.fun), len(keys)
-    s2 = 2.0 * sol.cost / max(n - p, 1)
-    jtj = sol.jac.T @ sol.jac
+    weights = _loss_weights(loss, sol.fun, f_scale)
+    s2 = float(np.sum(weights * sol.fun ** 2)) / max(n - p, 1)
     try:
-        cov = s2 * np.linalg.inv(jtj)
+        cov_z = s2 * np.linalg.inv(sol.jac.T @ sol.jac)
     except np.linalg.LinAlgError:
-        cov = np.full((p, p), np.nan)
-    std_z = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+        cov_z = np.full((p, p), np.nan)
+    std_z = np.sqrt(np.clip(np.diag(cov_z), 0.0, None))
     with np.errstate(invalid="ignore", divide="ignore"):
-        corr = cov / np.outer(std_z, std_z)
+        corr = cov_z / np.outer(std_z, std_z)
+    warnings, on_bound = _diagnose(keys, fitted, lo, hi, corr, sol)
 
-    def rms(sim: dict[str, np.ndarray]) -> dict[str, float]:
-        return {s: float(np.sqrt(np.mean((sim[s] - measurement.signals[s]) ** 2))) for s in used}
+    def pooled(sims: list[dict[str, np.ndarray]]) -> dict[str, float]:
+        return {s: float(np.sqrt(np.mean(np.concatenate(
+            [(sim[s] - m.signals[s])[mask] ** 2 for sim, m, mask in
+             zip(sims, records, masks, strict=True)])))) for s in used}
 
+    runs = [RunFit(m.name, m.time, mask, m.signals, b, a,
+                   _nrmse(m.time, mask, m.signals, b, used),
+                   _nrmse(m.time, mask, m.signals, a, used))
+            for m, mask, b, a in zip(records, masks, before, after, strict=True)]
     return FitResult(
-        keys=list(keys), initial=x0, fitted=sol.x * x0, std=std_z * x0, correlation=corr,
-        signals=used, noise=sigma, rms_before=rms(before), rms_after=rms(after),
-        cost_before=0.5 * float(r0 @ r0), cost_after=float(sol.cost), evaluations=count[0],
-        message=str(sol.message), success=bool(sol.success), before=before, after=after)
+        keys=list(keys), initial=x0, fitted=fitted, std=std_z * scale, correlation=corr,
+        bounds=list(zip(lo.tolist(), hi.tolist(), strict=True)), signals=used,
+        noise=sigmas[0], rms_before=pooled(before), rms_after=pooled(after),
+        cost_before=0.5 * float(r0 @ r0), cost_after=0.5 * float(sol.fun @ sol.fun),
+        evaluations=count[0], message=str(sol.message), success=bool(sol.success),
+        before=before[0], after=after[0], runs=runs, warnings=warnings, on_bound=on_bound,
+        loss=loss, window=window, seconds=seconds)
 
 
-def write_bench(scenario: Any, values: dict[str, float], path: str | os.PathLike[str]) -> Path:
-    """Write the scenario's bench file with ``values`` (dotted key -> SI) set, in SI units.
+def _diagnose(keys: list[str], fitted: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+              corr: np.ndarray, sol: Any) -> tuple[list[str], list[str]]:
+    """Warnings: parameter pairs the data cannot tell apart, parameters on a bound."""
+    warnings, on_bound = [], []
+    p = len(keys)
+    for i in range(p):
+        for j in range(i + 1, p):
+            c = corr[i, j]
+            if not math.isfinite(c) or abs(c) > CORRELATION_LIMIT:
+                shown = f"{c:+.3f}" if math.isfinite(c) else "undefined"
+                warnings.append(f"{keys[i]} and {keys[j]} cannot be told apart by these "
+                                f"records (correlation {shown}); fix one or add a record "
+                                "that separates them")
+    for i, key in enumerate(keys):
+        span = hi[i] - lo[i]
+        side = None
+        if sol.active_mask[i] < 0 or fitted[i] - lo[i] <= 1e-6 * span:
+            side = "lower"
+        elif sol.active_mask[i] > 0 or hi[i] - fitted[i] <= 1e-6 * span:
+            side = "upper"
+        if side:
+            on_bound.append(key)
+            warnings.append(f"{key} ends on its {side} bound "
+                            f"({lo[i] if side == 'lower' else hi[i]:.6g} SI): the best value "
+                            "may lie beyond it")
+    return warnings, on_bound
 
-    The scenario's own ``bench_overrides`` are merged in, so the file alone describes the
-    fitted bench; it is checked by loading it back.
-    """
-    import yaml
 
-    from hydrobench.config.bench import BENCH
-    from hydrobench.config.loader import deep_merge, load, load_yaml
-    from hydrobench.config.units import si_unit
-
-    raw_scenario = load_yaml(scenario.file)
-    bench_file = Path(scenario.file).parent / raw_scenario.get("bench", "../bench.yaml")
-    data = deep_merge(load_yaml(bench_file), raw_scenario.get("bench_overrides") or {})
-    for key, value in values.items():
-        entry = BENCH.entry(key)
-        unit = si_unit(entry.kind) if entry.kind != "number" else ""
-        section = data
-        parts = key.split(".")
-        for part in parts[:-1]:
-            section = section.setdefault(part, {})
-        section[parts[-1]] = f"{value:.9g} {unit}".strip() if unit not in ("", "1") else float(
-            f"{value:.9g}")
-    out = Path(path)
-    header = (f"# Bench fitted by `hydrobench fit` to a measurement of scenario {scenario.name}\n"
-              f"# (from {bench_file}); fitted: {', '.join(values)} (SI units).\n")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(header + yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
-    load(out, BENCH)
-    return out
+def fitted_scenario(scenario: Any, result: FitResult) -> Any:
+    """``scenario`` with the fitted values set."""
+    return with_parameters(scenario, result.values)

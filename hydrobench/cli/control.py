@@ -1,5 +1,5 @@
 """Control-analysis subcommands: tune, step-metrics, thumb-rules, bode, natural-frequency,
-volume-orifice, sensitivity, fit.
+volume-orifice, sensitivity (fit: cli/fit.py).
 
 Each prints a table on a terminal, one JSON document with ``--json`` (for scripts), nothing
 but errors with ``--quiet``, and writes its figures as PNG with ``--plot``. Progress of long
@@ -735,48 +735,6 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
     return 0
 
 
-# --- fit --------------------------------------------------------------------------------
-
-
-def cmd_fit(args: argparse.Namespace) -> int:
-    """``hydrobench fit``."""
-    from hydrobench.analysis import fit as FT
-    from hydrobench.analysis import plots
-    from hydrobench.analysis.sensitivity import parse_parameters
-
-    scenario = _load(args)
-    keys = parse_parameters(args.params)
-    measurement = FT.read_measurement(args.to, scenario.actuator)
-    signals = tuple(s.strip() for s in args.signals.split(",")) if args.signals else None
-    status = _status(args)
-    result = FT.fit(scenario, measurement, keys, signals=signals,
-                    bounds=FT.parse_bounds(args.bounds, keys),
-                    progress=(lambda n: status(f"model runs: {n}")) if status else None)
-    _end_status(args)
-    data = {"scenario": scenario.name, "measurement": str(args.to), **result.as_dict()}
-    if args.write:
-        data["written"] = str(FT.write_bench(scenario, dict(zip(keys, result.fitted,
-                                                                strict=True)), args.write))
-    if args.plot:
-        plots.fit_comparison(measurement.time, measurement.signals, result.before, result.after,
-                             result.signals, args.plot,
-                             p_atm=scenario.bench["fluid"]["atmospheric_pressure"],
-                             title=f"{scenario.name} fitted to {Path(args.to).name}")
-        data["plot"] = args.plot
-    rows = [[k, a, b, s, (s / abs(b) * 100.0) if b else None]
-            for k, a, b, s in zip(keys, result.initial, result.fitted, result.std, strict=True)]
-    cmp_rows = [[s, result.noise[s], result.rms_before[s], result.rms_after[s]]
-                for s in result.signals]
-    text = (f"{scenario.name} fitted to {args.to} ({result.evaluations} model runs, "
-            f"{result.message})\n"
-            + _table(["parameter", "start", "fitted", "std", "std %"], rows) + "\n"
-            + _table(["signal", "noise", "rms before", "rms after"], cmp_rows))
-    if args.write:
-        text += f"\n  wrote {data['written']}"
-    _emit(args, data, text)
-    return 0
-
-
 # --- registration -----------------------------------------------------------------------
 
 
@@ -867,15 +825,3 @@ def register(sub: argparse._SubParsersAction) -> None:
     _bench_options(p)
     _common(p)
     p.set_defaults(func=cmd_sensitivity)
-
-    p = sub.add_parser("fit", help="least-squares fit of bench parameters to a measured bag")
-    p.add_argument("scenario", help="scenario YAML of the measured bench")
-    p.add_argument("--to", required=True, metavar="BAG", help="measured rosbag2 directory")
-    p.add_argument("--params", required=True, help="comma-separated bench keys")
-    p.add_argument("--bounds", help="key=low:high,... in SI (default 0.1x to 10x)")
-    p.add_argument("--signals", help="comma-separated of p_a,p_b,position,velocity (default: "
-                   "p_a,p_b,position; a motor's p_a,p_b,velocity)")
-    p.add_argument("--write", metavar="YAML", help="write the fitted bench file")
-    _bench_options(p)
-    _common(p)
-    p.set_defaults(func=cmd_fit)

@@ -94,13 +94,14 @@ def _extensions():  # noqa: ANN202
     """``register(subparsers)`` functions of the command groups kept in their own modules."""
     from hydrobench.cli import control as cli_control
     from hydrobench.cli import data as cli_data
+    from hydrobench.cli import fit as cli_fit
     from hydrobench.cli import graph as cli_graph
     from hydrobench.cli import hil as cli_hil
     from hydrobench.cli import replay as cli_replay
     from hydrobench.cli import valves as cli_valves
 
     return [cli_graph.register, cli_data.register, cli_replay.register, cli_control.register,
-            cli_valves.register, cli_hil.register]
+            cli_valves.register, cli_hil.register, cli_fit.register]
 
 
 def main(argv: Sequence[str] | None = None) -> int:

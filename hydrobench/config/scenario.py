@@ -306,6 +306,23 @@ def _fold_components(layer: dict[str, Any], raw_bench: dict[str, Any], file: str
         raise ConfigError.from_issues(issues)
 
 
+def bench_layers(path: str | os.PathLike[str]) -> tuple[str, dict[str, Any]]:
+    """(bench file, the scenario's bench_overrides with dotted keys and component
+    parameters resolved) of a scenario file, raw as written."""
+    file = os.fspath(path)
+    raw = load_yaml(file)
+    bench = raw.get("bench", SCENARIO.fields["bench"].default)
+    if not isinstance(bench, str):
+        raise ConfigError(file, "bench", f"expected a file name, got {describe_value(bench)}")
+    overrides = raw.get("bench_overrides") or {}
+    if not isinstance(overrides, dict):
+        raise ConfigError(file, "bench_overrides", "must be a mapping of bench keys")
+    bench_file = str(Path(file).parent / bench)
+    layer = _expand_dotted(overrides, file, "bench_overrides")
+    _fold_components(layer, load_yaml(bench_file), file)
+    return bench_file, layer
+
+
 def load_scenario(path: str | os.PathLike[str]) -> Scenario:
     """Load and validate a scenario file and the bench it names (ConfigError on problems)."""
     file = os.fspath(path)
@@ -318,9 +335,7 @@ def load_scenario(path: str | os.PathLike[str]) -> Scenario:
     if top["output_rate"] > top["rate"]:
         raise ConfigError(file, "output_rate", "must not exceed rate")
     actuator, closed, kind, unit = CIRCUITS[top["circuit"]]
-    bench_file = str(Path(file).parent / top["bench"])
-    layer = _expand_dotted(overrides, file, "bench_overrides")
-    _fold_components(layer, load_yaml(bench_file), file)
+    bench_file, layer = bench_layers(file)
     layer.setdefault("actuator", actuator)
     if layer["actuator"] != actuator:
         raise ConfigError(file, "bench_overrides.actuator",
