@@ -61,6 +61,9 @@ class Measurement:
     command: np.ndarray
     signals: dict[str, np.ndarray]
     name: str = "measurement"
+    scenario: Any = None
+    """The scenario the record was taken under, where it differs from the fit's (e.g. a valve
+    test at other held port pressures); the same bench parameters are fitted to all."""
 
 
 def read_measurement(path: str | os.PathLike[str], actuator: str,
@@ -323,8 +326,9 @@ def fit(scenario: Any, measurement: Measurement | Sequence[Measurement], keys: l
     count = [0]
 
     def simulate(z: np.ndarray) -> list[dict[str, np.ndarray]]:
-        changed = with_parameters(scenario, dict(zip(keys, z * scale, strict=True)))
-        return [replay(changed, m, method=method, rtol=rtol) for m in records]
+        values = dict(zip(keys, z * scale, strict=True))
+        return [replay(with_parameters(m.scenario or scenario, values), m, method=method,
+                       rtol=rtol) for m in records]
 
     def stack(sims: list[dict[str, np.ndarray]]) -> np.ndarray:
         return np.concatenate([(sim[s][mask] - m.signals[s][mask]) / sigma[s]
