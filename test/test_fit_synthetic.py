@@ -30,12 +30,17 @@ bench_overrides:
   solver.rtol: 1e-8
 stimulus: {{kind: steps, initial: 0 V, steps: {steps}}}
 """
-"""A load held by a counterbalance valve in line A, lowered at two speeds and lifted."""
-STEPS = "[[1 s, -1.0 V], [4 s, -2.5 V], [7 s, 0 V], [9 s, 2 V], [12 s, 0 V]]"
+"""A load held by a counterbalance valve in line A, lowered at two speeds, lifted, lowered
+(the piston stays between 20 and 250 mm, off the end stops)."""
+STEPS = ("[[1 s, -0.5 V], [3 s, -1 V], [5 s, 0 V], [7 s, 2 V], [10 s, 0 V], [12 s, -0.6 V], "
+         "[14 s, 0 V]]")
 HIDDEN = {"valve.nominal_flow": 45 / 60000, "cylinder.load_force": 11000.0,
-          "lines.a.counterbalance.setting": 140e5, "fluid.bulk_modulus": 1.2e9}
+          "lines.a.counterbalance.setting": 180e5, "fluid.bulk_modulus": 1.2e9}
 """m^3/s, N, Pa, Pa: the unknown bench."""
-FACTORS = (2.0, 0.5, 2.0, 0.5)
+FACTORS = (0.5, 0.5, 0.5, 2.0)
+"""Start values: half the flow, load and setting, twice the bulk modulus (twice the flow
+would lower the start model onto the end stop, where the trajectories are not smooth in
+the parameters)."""
 
 
 def quantised(x: np.ndarray, sd: float, lsb: float, rng: np.random.Generator) -> np.ndarray:
@@ -91,7 +96,7 @@ def test_crane_with_counterbalance_valve_is_recovered(tmp_path: Path) -> None:
     assert not res.on_bound
 
 
-SHORT = "[[0.5 s, -2 V], [2.5 s, 0 V]]"
+SHORT = "[[0.5 s, -1 V], [2.5 s, 0 V]]"
 
 
 def test_a_pair_the_records_cannot_separate_is_flagged(tmp_path: Path) -> None:

@@ -1,0 +1,68 @@
+"""Benchmark of ``fit``: a 15 s, 100 Hz record with 4 parameters, against one model run.
+
+The record is the synthetic crane of test/test_fit_synthetic.py (a load held by a
+counterbalance valve in line A, lowered, lifted; 0.2 bar and 20 um of noise, quantised),
+fitted for valve.nominal_flow, cylinder.load_force, lines.a.counterbalance.setting and
+fluid.bulk_modulus from starting values off by x2 and x0.5. Baseline: one replay of the
+record (the model run each residual evaluation costs), timed in the same process. Reported:
+the fit's wall time, its model runs, the time in units of one replay, the worst relative
+error of the fitted values.
+
+Run: .venv/bin/python benchmarks/bench_fit.py [--repeat 1] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "test"))
+
+
+def main() -> int:
+    """Run the benchmark and print (or write) the figures."""
+    import test_fit_synthetic as T
+
+    from hydrobench.analysis import fit as FT
+    from hydrobench.analysis.sensitivity import with_parameters
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=1)
+    parser.add_argument("--json", help="write the figures to this JSON file")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        sc = T.crane(Path(tmp))
+        measured = T.record(sc, T.HIDDEN, 1, T.SENSORS)
+        keys = list(T.HIDDEN)
+        start = with_parameters(sc, {k: f * T.HIDDEN[k]
+                                     for k, f in zip(keys, T.FACTORS, strict=True)})
+        FT.replay(start, measured)                                   # compile, warm up
+        t0 = time.perf_counter()
+        for _ in range(3):
+            FT.replay(start, measured)
+        one = (time.perf_counter() - t0) / 3
+        runs = []
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            res = FT.fit(start, measured, keys,
+                         bounds={"lines.a.counterbalance.setting": (80e5, 350e5)})
+            runs.append((time.perf_counter() - t0, res))
+    seconds, res = min(runs, key=lambda r: r[0])
+    error = max(abs(v / T.HIDDEN[k] - 1.0) for k, v in zip(keys, res.fitted, strict=True))
+    figures = {"samples": len(measured.time), "parameters": len(keys),
+               "fit_s": seconds, "model_runs": res.evaluations, "one_replay_s": one,
+               "fit_in_replays": seconds / one, "worst_relative_error": error,
+               "nrmse_after": res.runs[0].nrmse_after}
+    print(json.dumps(figures, indent=1))
+    if args.json:
+        Path(args.json).write_text(json.dumps(figures, indent=1), encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
