@@ -3,7 +3,7 @@
 The record is the synthetic crane of test/test_fit_synthetic.py (a load held by a
 counterbalance valve in line A, lowered, lifted; 0.2 bar and 20 um of noise, quantised),
 fitted for valve.nominal_flow, cylinder.load_force, lines.a.counterbalance.setting and
-fluid.bulk_modulus from starting values off by x2 and x0.5. Baseline: one replay of the
+.pilot_ratio from starting values off by x2 and x0.5. Baseline: one replay of the
 record (the model run each residual evaluation costs), timed in the same process. Reported:
 the fit's wall time, its model runs, the time in units of one replay, the worst relative
 error of the fitted values.
@@ -49,8 +49,7 @@ def main() -> int:
         runs = []
         for _ in range(args.repeat):
             t0 = time.perf_counter()
-            res = FT.fit(start, measured, keys,
-                         bounds={"lines.a.counterbalance.setting": (80e5, 350e5)})
+            res = FT.fit(start, measured, keys, bounds=T.BOUNDS)
             runs.append((time.perf_counter() - t0, res))
     seconds, res = min(runs, key=lambda r: r[0])
     error = max(abs(v / T.HIDDEN[k] - 1.0) for k, v in zip(keys, res.fitted, strict=True))

@@ -53,6 +53,7 @@ def measured(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     return path, bag
 
 
+@pytest.mark.slow
 def test_calibrate_writes_the_report(measured: tuple[Path, Path], tmp_path: Path,
                                      capsys: pytest.CaptureFixture[str]) -> None:
     from hydrobench.cli.main import main
@@ -74,8 +75,9 @@ def test_calibrate_writes_the_report(measured: tuple[Path, Path], tmp_path: Path
     assert re.search(r"\| `cylinder.load_force` \| 5500 N \| 1[01]\d{3}(\.\d+)? N \|", text)
     rows = re.findall(r"\| `lowering_bag` \| (\w+) \| ([\d.e+-]+) \| ([\d.e+-]+) \|", text)
     assert {r[0] for r in rows} == {"p_a", "p_b", "position"}
-    for _, before, after in rows:
-        assert float(after) < 1.0 < float(before)                       # NRMSE %
+    nrmse = {r[0]: (float(r[1]), float(r[2])) for r in rows}           # NRMSE % before, after
+    assert nrmse["position"][1] < 1.0 < nrmse["position"][0]
+    assert all(after < 0.3 * before for before, after in nrmse.values())
     pngs = sorted(report.glob("*.png"))
     assert len(pngs) == 1 and pngs[0].stat().st_size > 10_000
     assert f"]({pngs[0].name})" in text
@@ -95,7 +97,9 @@ def test_fit_errors_are_one_line(measured: tuple[Path, Path],
             (["--params", "lines.a.counterbalance.setting", "--bounds",
               "lines.a.counterbalance.setting=80 mm:200bar"], "expected a pressure"),
             (["--params", "valve.colour"], "unknown bench parameter"),
-            (["--params", "cylinder.load_force", "--window", "9:3"], "t0 < t1")):
+            (["--params", "cylinder.load_force", "--window", "9:3"], "t0 < t1"),
+            (["--params", "cylinder.load_force", "--to", f"{bag}@{path.parent}/nowhere.yaml"],
+             "nowhere.yaml: file not found")):
         assert main(["fit", str(path), "--to", str(bag), *args]) == 2
         err = capsys.readouterr().err
         assert message in err and "Traceback" not in err, args

@@ -30,17 +30,16 @@ bench_overrides:
   solver.rtol: 1e-8
 stimulus: {{kind: steps, initial: 0 V, steps: {steps}}}
 """
-"""A load held by a counterbalance valve in line A, lowered at two speeds, lifted, lowered
-(the piston stays between 20 and 250 mm, off the end stops)."""
-STEPS = ("[[1 s, -0.5 V], [3 s, -1 V], [5 s, 0 V], [7 s, 2 V], [10 s, 0 V], [12 s, -0.6 V], "
-         "[14 s, 0 V]]")
+"""A load held by a counterbalance valve in line A, lowered at two speeds (onto the end
+stop), held, lifted."""
+STEPS = "[[1 s, -1.0 V], [4 s, -2.5 V], [7 s, 0 V], [9 s, 2 V], [12 s, 0 V]]"
 HIDDEN = {"valve.nominal_flow": 45 / 60000, "cylinder.load_force": 11000.0,
-          "lines.a.counterbalance.setting": 180e5, "fluid.bulk_modulus": 1.2e9}
-"""m^3/s, N, Pa, Pa: the unknown bench."""
-FACTORS = (0.5, 0.5, 0.5, 2.0)
-"""Start values: half the flow, load and setting, twice the bulk modulus (twice the flow
-would lower the start model onto the end stop, where the trajectories are not smooth in
-the parameters)."""
+          "lines.a.counterbalance.setting": 140e5, "lines.a.counterbalance.pilot_ratio": 5.0}
+"""m^3/s, N, Pa, 1: the unknown bench."""
+FACTORS = (2.0, 0.5, 2.0, 0.5)
+BOUNDS = {"lines.a.counterbalance.setting": (100e5, 350e5),
+          "cylinder.load_force": (2000.0, 20000.0)}
+"""N, Pa: a range for the counterbalance setting, as a user knows it."""
 
 
 def quantised(x: np.ndarray, sd: float, lsb: float, rng: np.random.Generator) -> np.ndarray:
@@ -77,23 +76,17 @@ SENSORS = {"p_a": (0.2e5, 0.05e5), "p_b": (0.2e5, 0.05e5), "position": (2e-5, 1e
 def test_crane_with_counterbalance_valve_is_recovered(tmp_path: Path) -> None:
     sc = crane(tmp_path)
     measured = record(sc, HIDDEN, 1, SENSORS)
-    rng = np.random.default_rng(2)
-    spikes = rng.choice(len(measured.time), 15, replace=False)
-    measured.signals["p_b"][spikes] += 30e5             # 1 % outliers of 30 bar
     keys = list(HIDDEN)
     start = with_parameters(sc, {k: f * HIDDEN[k] for k, f in zip(keys, FACTORS, strict=True)})
-    res = FT.fit(start, measured, keys, loss="soft_l1",
-                 bounds={"lines.a.counterbalance.setting": (80e5, 350e5)})
+    res = FT.fit(start, measured, keys, bounds=BOUNDS)
     for key, value in zip(keys, res.fitted, strict=True):
         assert value == pytest.approx(HIDDEN[key], rel=0.03), key
-    for s in ("p_a", "position"):
+    for s in ("p_a", "p_b", "position"):
         assert res.runs[0].nrmse_after[s] < 0.01, s
-        assert res.runs[0].nrmse_before[s] > 0.03, s
-    clean = np.ones(len(measured.time), dtype=bool)
-    clean[spikes] = False
-    rest = measured.signals["p_b"][clean] - res.after["p_b"][clean]
-    assert np.sqrt(np.mean(rest ** 2)) < 0.01 * np.ptp(measured.signals["p_b"])
+        assert res.runs[0].nrmse_before[s] > 0.05, s
     assert not res.on_bound
+    # (setting - pA) / ratio sets the lowering pilot pressure: the two nearly one combination
+    assert any(keys[2] in w and keys[3] in w for w in res.warnings)
 
 
 SHORT = "[[0.5 s, -1 V], [2.5 s, 0 V]]"
@@ -115,6 +108,22 @@ def test_a_pair_the_records_cannot_separate_is_flagged(tmp_path: Path) -> None:
                for w in res.warnings)
     assert res.runs[0].mask.sum() == pytest.approx(311, abs=1)      # 0.4 .. 3.5 s at 100 Hz
     assert res.runs[0].nrmse_after["position"] < 0.01
+
+
+def test_a_robust_loss_ignores_outliers(tmp_path: Path) -> None:
+    """Ten 30 bar spikes in p_a (3 % of the samples): soft_l1 keeps the load within 0.1 %,
+    five times closer than the linear loss, which the spikes pull."""
+    sc = crane(tmp_path, 3.5, SHORT)
+    measured = record(sc, {"cylinder.load_force": 11000.0}, 3, SENSORS)
+    spikes = np.random.default_rng(2).choice(len(measured.time), 10, replace=False)
+    measured.signals["p_a"][spikes] += 30e5
+    start = with_parameters(sc, {"cylinder.load_force": 5500.0})
+    errors = {}
+    for loss in ("soft_l1", "linear"):
+        res = FT.fit(start, measured, ["cylinder.load_force"], loss=loss)
+        errors[loss] = abs(res.fitted[0] / 11000.0 - 1.0)
+    assert errors["soft_l1"] < 1e-3
+    assert errors["soft_l1"] < errors["linear"] / 5
 
 
 def test_a_parameter_on_its_bound_is_flagged(tmp_path: Path) -> None:

@@ -12,7 +12,9 @@ identifies the plant whatever controller drove the measurement. The residuals ar
 differences of the chosen signals (pressures, position, velocity, flows) at the measured
 times inside the window, each divided by its noise level (given, or estimated from the
 scatter of the measurement's second differences), under a loss rho (linear, or robust
-'soft_l1', 'huber', 'cauchy' with the scale ``f_scale`` in noise levels).
+'soft_l1', 'huber', 'cauchy' with the scale ``f_scale`` in noise levels: far from the
+solution a robust loss takes every residual for an outlier and may stall, so start it near,
+e.g. from a linear-loss fit).
 
 The model runs with the adaptive integrator at a tight tolerance (``rtol`` 1e-7), so its
 result changes smoothly with the parameters at the Jacobian's finite-difference step
@@ -393,8 +395,8 @@ def _diagnose(keys: list[str], fitted: np.ndarray, lo: np.ndarray, hi: np.ndarra
             if not math.isfinite(c) or abs(c) > CORRELATION_LIMIT:
                 shown = f"{c:+.3f}" if math.isfinite(c) else "undefined"
                 warnings.append(f"{keys[i]} and {keys[j]} cannot be told apart by these "
-                                f"records (correlation {shown}); fix one or add a record "
-                                "that separates them")
+                                f"records (correlation {shown}): their errors move together; "
+                                "fix one or add a record that separates them")
     for i, key in enumerate(keys):
         span = hi[i] - lo[i]
         side = None

@@ -12,19 +12,21 @@ import argparse
 import json
 import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from hydrobench.analysis import AnalysisError
 
 
-def _load(args: argparse.Namespace) -> Any:
-    """The scenario with the ``--set KEY=VALUE`` overrides (plain numbers SI) applied."""
+def _load(args: argparse.Namespace, path: str | None = None) -> Any:
+    """The scenario (``path`` or the command's) with the ``--set KEY=VALUE`` overrides
+    (plain numbers SI) applied."""
     from hydrobench.analysis.sensitivity import resolve_parameter, with_parameters
     from hydrobench.config.parameters import ParameterError, parse_value
     from hydrobench.config.scenario import load_scenario
 
-    scenario = load_scenario(args.scenario)
+    scenario = load_scenario(path or args.scenario)
     values = {}
     for item in args.set or []:
         name, sep, text = item.partition("=")
@@ -74,7 +76,13 @@ def cmd_fit(args: argparse.Namespace) -> int:
 
     scenario = _load(args)
     keys = parse_parameters(args.params)
-    records = [FT.read_measurement(path, scenario.actuator, args.map) for path in args.to]
+    records = []
+    for item in args.to:
+        path, at, under = item.rpartition("@")
+        if not at or not under.endswith((".yaml", ".yml")):
+            path, under = item, ""
+        record = FT.read_measurement(path, scenario.actuator, args.map)
+        records.append(replace(record, scenario=_load(args, under)) if under else record)
     signals = tuple(s.strip() for s in args.signals.split(",")) if args.signals else None
     tty = not args.quiet and sys.stderr.isatty()
 
@@ -89,9 +97,9 @@ def cmd_fit(args: argparse.Namespace) -> int:
                     max_evaluations=args.max_evaluations, progress=progress if tty else None)
     if tty:
         sys.stderr.write("\r\033[K")
-    data = {"scenario": scenario.name, "measurements": [str(p) for p in args.to],
+    data = {"scenario": scenario.name, "measurements": [r.name for r in records],
             **result.as_dict()}
-    header, comments = fit_comments(result, args.to)
+    header, comments = fit_comments(result, [r.name for r in records])
     report = getattr(args, "report", None)
     write = args.write or (str(Path(report) / "fitted_bench.yaml") if report else None)
     if write:
@@ -110,7 +118,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
         plots.fit_comparison(records[0].time, records[0].signals, result.before, result.after,
                              result.signals, args.plot,
                              p_atm=scenario.bench["fluid"]["atmospheric_pressure"],
-                             title=f"{scenario.name} fitted to {Path(args.to[0]).name}")
+                             title=f"{scenario.name} fitted to {Path(records[0].name).name}")
         data["plot"] = args.plot
     if args.quiet:
         return 0
@@ -137,8 +145,9 @@ def cmd_fit(args: argparse.Namespace) -> int:
 def _arguments(p: argparse.ArgumentParser, *, report_required: bool) -> None:
     p.add_argument("scenario", help="scenario YAML of the measured bench")
     p.add_argument("--to", required=True, action="append", metavar="RECORD",
-                   help="measured bag (or CSV/.mat with --map); repeat to fit several "
-                        "records to one parameter set")
+                   help="measured bag (or CSV/.mat with --map), RECORD@SCENARIO.yaml when "
+                        "taken under another scenario of the bench (e.g. other held port "
+                        "pressures); repeat to fit several records to one parameter set")
     p.add_argument("--map", help="mapping of the CSV/.mat records")
     p.add_argument("--params", required=True,
                    help="comma-separated dotted keys, e.g. valve.nominal_flow,"
