@@ -46,6 +46,7 @@ setup(
         'numba',
         'numpy',
         'PyYAML',
+        'ruamel.yaml',
         'rosbags',
         'scipy',
     ],
