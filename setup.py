@@ -48,6 +48,7 @@ setup(
         'numba',
         'numpy',
         'PyYAML',
+        'ruamel.yaml',
         'rosbags',
         'scipy',
     ],

@@ -20,10 +20,10 @@ from hydrobench.analysis import AnalysisError
 
 
 def with_settings(scenario: Any, items: list[str]) -> Any:
-    """``scenario`` with ``KEY=VALUE`` bench settings applied (``--set``; plain numbers SI)."""
+    """``scenario`` with ``KEY=VALUE`` bench settings applied (``--set``): any numeric dotted
+    key, a placed component's parameter included; plain numbers are SI."""
     from hydrobench.analysis.sensitivity import resolve_parameter, with_parameters
-    from hydrobench.config.bench import BENCH
-    from hydrobench.config.units import to_si
+    from hydrobench.config.parameters import ParameterError, parse_value
 
     values = {}
     for item in items:
@@ -31,10 +31,11 @@ def with_settings(scenario: Any, items: list[str]) -> Any:
         if not sep:
             raise AnalysisError(f"--set {item!r}: expected KEY=VALUE")
         key = resolve_parameter(name)
-        kind = BENCH.entry(key).kind
-        values[key] = to_si(text.strip(), kind) if kind != "number" else parse_number(text, key)
-    return with_parameters(scenario, values)
-
+        try:
+            values[key] = parse_value(key, text)
+        except ParameterError as exc:
+            raise AnalysisError(f"--set {item!r}: {exc}") from None
+    return with_parameters(scenario, values) if values else scenario
 
 
 def parse_number(text: str, what: str) -> float:

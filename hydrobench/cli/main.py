@@ -45,10 +45,11 @@ VERB_GROUPS = {
     "data": ("import", "compare", "info"),
     "replay": ("replay",),
     "control": ("tune", "step-metrics", "thumb-rules", "bode", "natural-frequency",
-                "volume-orifice", "sensitivity", "fit"),
+                "volume-orifice", "sensitivity"),
     "valves": ("identify-relief", "valve-params", "valve-figures"),
     "hil": ("hil",),
     "fmu": ("export-fmu",),
+    "fit": ("fit", "calibrate"),
 }
 """The verbs each module of ``hydrobench.cli`` registers, in the order of ``--help``: a
 verb's run imports only its own module (test_cli_startup checks the table)."""

@@ -264,11 +264,8 @@ def component_values(kind: str, given: str | Mapping[str, Any] | None) -> dict[s
     component file, an inline mapping of the section's keys, or None for the shipped
     file. Raises ValueError with the file, the key and the problem.
     """
-    if kind not in PLACEABLE:
-        raise ValueError(f"unknown component kind {kind!r}")
-    name, section = PLACEABLE[kind]
-    params = SHIPPED[name][section]
-    raw, where = _raw_section(name if given is None else given, section)
+    name, section, params = component_spec(kind)
+    raw, where = raw_section(name if given is None else given, section)
     problems = [f"{where}{key}: unknown parameter" for key in raw if key not in params]
     values: dict[str, Any] = {}
     for key, param in params.items():
@@ -287,13 +284,21 @@ def component_values(kind: str, given: str | Mapping[str, Any] | None) -> dict[s
     return values
 
 
+def component_spec(kind: str) -> tuple[str, str, Mapping[str, Param]]:
+    """(shipped file name, section, {key: Param}) of a placeable component ``kind``."""
+    if kind not in PLACEABLE:
+        raise ValueError(f"unknown component kind {kind!r}")
+    name, section = PLACEABLE[kind]
+    return name, section, SHIPPED[name][section]
+
+
 def relief_kind(given: str | Mapping[str, Any]) -> str:
     """'relief_poppet' for parameters with a seat_diameter, else 'relief_spool'."""
-    raw, _ = _raw_section(given, "valve")
+    raw, _ = raw_section(given, "valve")
     return "relief_poppet" if "seat_diameter" in raw else "relief_spool"
 
 
-def _raw_section(given: str | Mapping[str, Any], section: str) -> tuple[Mapping[str, Any], str]:
+def raw_section(given: str | Mapping[str, Any], section: str) -> tuple[Mapping[str, Any], str]:
     """(raw mapping, message prefix) of a component file's ``section`` or an inline mapping."""
     if isinstance(given, str):
         path = Path(given)

@@ -2,11 +2,16 @@
 
 A scenario names its bench file (relative to itself) and may override any bench
 key inline under ``bench_overrides``; the merged bench is validated as a whole,
-each problem named against the file that wrote it.
+each problem named against the file that wrote it. Overrides may be nested or dotted
+(``lines.a.counterbalance.setting: 150 bar``), and a placed component's parameters may
+be written beside its ``parameters`` (counterbalance setting, pilot ratio, spring rate;
+relief valve; flow control), in datasheet units: they are laid over the component's
+parameter file (or inline values) as an inline copy.
 """
 
 from __future__ import annotations
 
+import difflib
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -212,31 +217,133 @@ def parse_stimulus(raw: Any, kind: str, unit: str, file: str) -> signals.Stimulu
     return stimulus
 
 
-def nest_dotted(values: Mapping[str, Any]) -> dict[str, Any]:
-    """``{"cylinder.mass": v}`` as ``{"cylinder": {"mass": v}}`` (nested keys kept)."""
+def _expand_dotted(layer: dict[str, Any], file: str, path: str) -> dict[str, Any]:
+    """``layer`` with dotted keys ('lines.a.line_volume') turned into nested mappings."""
     out: dict[str, Any] = {}
-    for key, value in values.items():
-        section = out
-        *parents, leaf = str(key).split(".")
-        for part in parents:
-            section = section.setdefault(part, {})
-        section[leaf] = value
+    for key, value in layer.items():
+        if isinstance(value, dict):
+            value = _expand_dotted(value, file, f"{path}.{key}")
+        nested = {key: value}
+        if isinstance(key, str) and "." in key:
+            nested = value
+            for part in reversed(key.split(".")):
+                nested = {part: nested}
+        out = _merge_disjoint(out, nested, file, path)
     return out
+
+
+def _merge_disjoint(a: dict[str, Any], b: dict[str, Any], file: str, path: str
+                    ) -> dict[str, Any]:
+    """Nested mappings ``a`` and ``b`` merged; a key set in both is an error."""
+    out = dict(a)
+    for key, value in b.items():
+        if key not in out:
+            out[key] = value
+        elif isinstance(out[key], dict) and isinstance(value, dict):
+            out[key] = _merge_disjoint(out[key], value, file, f"{path}.{key}")
+        else:
+            raise ConfigError(file, f"{path}.{key}", "given twice (dotted and nested)")
+    return out
+
+
+def _node(data: Any, dotted: str) -> Any:
+    for part in dotted.split("."):
+        data = data.get(part) if isinstance(data, dict) else None
+    return data
+
+
+def _fold_components(layer: dict[str, Any], raw_bench: dict[str, Any], file: str) -> None:
+    """Lay the component parameters written beside a placed component's ``parameters``
+    over its parameter file, as an inline ``parameters`` mapping (in place)."""
+    from hydrobench.config.bench import relief_kind
+    from hydrobench.config.components import component_spec, raw_section
+    from hydrobench.config.components import convert as _convert
+    from hydrobench.config.parameters import component_sections
+
+    issues: list[Issue] = []
+    for section_key, kind in component_sections().items():
+        node = _node(layer, section_key)
+        if not isinstance(node, dict):
+            continue
+        fields = BENCH.entry(section_key).fields  # type: ignore[union-attr]
+        extra = {k: v for k, v in node.items() if isinstance(k, str) and k not in fields}
+        if not extra:
+            continue
+        where = f"bench_overrides.{section_key}"
+        placed = _node(raw_bench, section_key)
+        given = node.get("parameters")
+        if given is None and isinstance(placed, dict):
+            given = placed.get("parameters")
+        if kind == "relief":
+            model = node.get("model") or (placed or {}).get("model") or "static"
+            if given is None and model not in ("spool", "poppet"):
+                issues.append(Issue(file, f"{where}.{next(iter(extra))}",
+                                    f"the relief valve model is {model!r}: give "
+                                    f"{section_key}.model spool or poppet to set its "
+                                    "parameters"))
+                continue
+            kind = relief_kind(given) if given is not None else f"relief_{model}"
+        elif given is None and placed is None and "parameters" not in node:
+            issues.append(Issue(file, f"{where}.{next(iter(extra))}",
+                                f"there is no {section_key} in the bench; place it with "
+                                f"{section_key}.parameters (e.g. "
+                                f"{component_spec(kind)[0]})"))
+            continue
+        name, part, spec = component_spec(kind)
+        try:
+            raw, _ = raw_section(name if given is None else given, part)
+        except ValueError as exc:
+            issues.append(Issue(file, f"{where}.parameters", str(exc)))
+            continue
+        for key, value in extra.items():
+            if key not in spec:
+                known = sorted({*fields, *spec})
+                close = difflib.get_close_matches(key, known, n=1)
+                hint = f" (did you mean '{close[0]}'?)" if close else ""
+                issues.append(Issue(file, f"{where}.{key}", f"unknown key of a {kind} "
+                                    f"component{hint}"))
+                continue
+            try:
+                _convert(value, spec[key])
+            except UnitError as exc:
+                issues.append(Issue(file, f"{where}.{key}", str(exc)))
+        folded = {k: v for k, v in node.items() if k not in extra}
+        folded["parameters"] = {**raw, **extra}
+        parent, _, leaf = section_key.rpartition(".")
+        (_node(layer, parent) if parent else layer)[leaf] = folded
+    if issues:
+        raise ConfigError.from_issues(issues)
+
+
+def bench_layers(path: str | os.PathLike[str]) -> tuple[str, dict[str, Any]]:
+    """(bench file, the scenario's bench_overrides with dotted keys and component
+    parameters resolved) of a scenario file, raw as written."""
+    file = os.fspath(path)
+    raw = load_yaml(file)
+    bench = raw.get("bench", SCENARIO.fields["bench"].default)
+    if not isinstance(bench, str):
+        raise ConfigError(file, "bench", f"expected a file name, got {describe_value(bench)}")
+    overrides = raw.get("bench_overrides") or {}
+    if not isinstance(overrides, dict):
+        raise ConfigError(file, "bench_overrides", "must be a mapping of bench keys")
+    bench_file = str(Path(file).parent / bench)
+    layer = _expand_dotted(overrides, file, "bench_overrides")
+    _fold_components(layer, load_yaml(bench_file), file)
+    return bench_file, layer
 
 
 def load_scenario(path: str | os.PathLike[str],
                   overrides: Mapping[str, Any] | None = None) -> Scenario:
     """Load and validate a scenario file and the bench it names (ConfigError on problems).
 
-    ``overrides`` are bench keys, dotted or nested, in the units a file accepts; they apply
-    after the file's ``bench_overrides`` and their issues are reported as 'overrides'.
+    ``overrides`` are bench keys, dotted or nested, in the units a file accepts (as under
+    ``bench_overrides``); they apply after the file's own and their issues are reported
+    against 'overrides'.
     """
     file = os.fspath(path)
     raw = load_yaml(file)
     stimulus_raw = raw.pop("stimulus", {"kind": "steps"})
-    inline = raw.pop("bench_overrides", None) or {}
-    if not isinstance(inline, dict):
-        raise ConfigError(file, "bench_overrides", "must be a mapping of bench keys")
+    raw.pop("bench_overrides", None)
     top = validate(raw, SCENARIO, file)
     if top["output_rate"] > top["rate"]:
         raise ConfigError(file, "output_rate", "must not exceed rate")
@@ -245,15 +352,16 @@ def load_scenario(path: str | os.PathLike[str],
             raise ConfigError(file, f"plot[{i}]", f"unknown panel {panel!r} (allowed: "
                               f"{', '.join(PLOT_PANELS)})")
     actuator, closed, kind, unit = CIRCUITS[top["circuit"]]
-    bench_file = str(Path(file).parent / top["bench"])
-    layer = dict(inline)
+    bench_file, layer = bench_layers(file)
     layer.setdefault("actuator", actuator)
     if layer["actuator"] != actuator:
         raise ConfigError(file, "bench_overrides.actuator",
                           f"circuit {top['circuit']} needs actuator {actuator}")
     layers: list[tuple[str, Mapping[str, Any]]] = [(file, layer)]
     if overrides:
-        layers.append(("overrides", nest_dotted(overrides)))
+        extra = _expand_dotted(dict(overrides), "overrides", "overrides")
+        _fold_components(extra, load_yaml(bench_file), "overrides")
+        layers.append(("overrides", extra))
     bench = load_layered(bench_file, BENCH, layers)
     stimulus = parse_stimulus(stimulus_raw, kind, unit, file)
     gains = None
