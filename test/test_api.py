@@ -140,4 +140,5 @@ def test_docs_example_runs(tmp_path: Path) -> None:
     assert lines[0] == '50.0'
     assert '0.0' in lines
     assert any(line.startswith('position: NRMSE') for line in lines)
+    assert lines[-1] == 'fitted mass 50 kg'   # the override the record was made with
     assert (scratch / 'bags' / 'heavy' / 'metadata.yaml').is_file()

@@ -32,7 +32,7 @@ from __future__ import annotations
 import math
 import os
 import time as _time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -88,16 +88,33 @@ def read_measurement(path: str | os.PathLike[str], actuator: str,
         series = {name: got[req] for name, req in requests.items()}
     else:
         series = read_run(path, mapping, actuator=actuator).series()
+    return measurement_from_series(series, os.fspath(path))
+
+
+def measurement_from_series(series: Mapping[str, tuple[np.ndarray, np.ndarray]],
+                            name: str) -> Measurement:
+    """A :class:`Measurement` from (times s, SI values) per signal: every signal on the
+    command's time stamps, time zero at the first command."""
     if "command" not in series:
-        raise AnalysisError(f"{path} holds no valve command to replay")
-    t, u = series["command"]
+        raise AnalysisError(f"{name} holds no valve command to replay")
+    t, u = (np.asarray(a, dtype=float) for a in series["command"])
     if len(t) < 10:
-        raise AnalysisError(f"{path} has fewer than 10 valve commands to replay")
+        raise AnalysisError(f"{name} has fewer than 10 valve commands to replay")
     if np.any(np.diff(t) <= 0.0):
-        raise AnalysisError(f"{path}: valve command time stamps do not increase")
-    signals = {name: np.interp(t, *series[name]) for name in FIT_SIGNALS
-               if name in series and len(series[name][0])}
-    return Measurement(t - t[0], np.asarray(u, dtype=float), signals, os.fspath(path))
+        raise AnalysisError(f"{name}: valve command time stamps do not increase")
+    signals = {key: np.interp(t, *series[key]) for key in FIT_SIGNALS
+               if key in series and len(series[key][0])}
+    return Measurement(t - t[0], u, signals, name)
+
+
+def as_measurement(record: Any) -> Measurement:
+    """``record`` as a :class:`Measurement`: one already, or anything with ``series()``
+    (a read :class:`~hydrobench.io.measurements.MeasuredRun`, a simulated ``Run``)."""
+    if isinstance(record, Measurement):
+        return record
+    if hasattr(record, "series"):
+        return measurement_from_series(record.series(), str(getattr(record, "path", "run")))
+    raise AnalysisError(f"cannot fit to {type(record).__name__}: give a measurement or a run")
 
 
 def driven(scenario: Any, measurement: Measurement) -> Any:
@@ -284,21 +301,23 @@ def _nrmse(t: np.ndarray, mask: np.ndarray, measured: dict[str, np.ndarray],
     return {s: metrics(t[mask], measured[s][mask], sim[s][mask]).nrmse for s in signals}
 
 
-def fit(scenario: Any, measurement: Measurement | Sequence[Measurement], keys: list[str], *,
+def fit(scenario: Any, measurement: Any | Sequence[Any], keys: list[str], *,
         signals: tuple[str, ...] | None = None,
         bounds: dict[str, tuple[float, float]] | None = None,
         noise: dict[str, float] | None = None, window: tuple[float, float] | None = None,
         loss: str = "linear", f_scale: float = 3.0, method: str = "adaptive",
         rtol: float = RTOL, max_evaluations: int = 200,
         progress: Callable[[int], None] | None = None) -> FitResult:
-    """Fit ``keys`` (dotted keys) of ``scenario`` to one or several measurements.
+    """Fit ``keys`` (dotted keys) of ``scenario`` to one or several measurements (each a
+    :class:`Measurement`, a read measurement or a simulated run; see :func:`as_measurement`).
 
     ``signals`` default to the bench's sensors (DEFAULT_SIGNALS) that vary in every
     measurement; ``bounds`` (SI) to 0.1 to 10 times the start values; ``noise`` per signal
     (SI) to :func:`noise_level` of each record; ``window`` (t0, t1) s of each record's own
     time (default: all of it); ``f_scale`` of a robust ``loss`` in noise levels.
     """
-    records = [measurement] if isinstance(measurement, Measurement) else list(measurement)
+    one = isinstance(measurement, Measurement) or hasattr(measurement, "series")
+    records = [as_measurement(m) for m in ([measurement] if one else measurement)]
     if not keys:
         raise AnalysisError("give at least one parameter to fit")
     if not records:
