@@ -71,23 +71,11 @@ class Measurement:
 def read_measurement(path: str | os.PathLike[str], actuator: str,
                      mapping: str | os.PathLike[str] | None = None) -> Measurement:
     """Command and sensor signals of a bag (or a CSV/.mat export with its ``mapping``), on
-    the command's time stamps, from its first command."""
-    from hydrobench.io import read_series_many, topics
-    from hydrobench.io.measurements import detect_format
+    the command's time stamps, from its first command; signals the record lacks (an
+    imported measurement has no flows) are simply absent."""
     from hydrobench.io.measurements import read_measurement as read_run
-    from hydrobench.io.samples import FLOAT_FIELDS, joint_topic
 
-    if mapping is None and detect_format(path) == "bag":
-        joint = joint_topic(actuator)
-        flows = {name: topic for topic, name in FLOAT_FIELDS}
-        requests = {"command": (topics.VALVE_COMMAND.name, None),
-                    "p_a": (topics.PRESSURE_A.name, None), "p_b": (topics.PRESSURE_B.name, None),
-                    "position": (joint, "position"), "velocity": (joint, "velocity"),
-                    **{q: (flows[q], None) for q in ("q_a", "q_b", "q_supply", "q_tank")}}
-        got = read_series_many(path, list(requests.values()))
-        series = {name: got[req] for name, req in requests.items()}
-    else:
-        series = read_run(path, mapping, actuator=actuator).series()
+    series = read_run(path, mapping, actuator=actuator).series()
     return measurement_from_series(series, os.fspath(path))
 
 
