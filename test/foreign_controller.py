@@ -2,8 +2,10 @@
 
 It imports rclpy and the message packages, nothing of hydrobench: a P controller on the
 cylinder rod position, u = kp (setpoint - position), clamped to +-10 V, one command per
-joint state received. Usage: ``python foreign_controller.py [kp V/m]``; stops on SIGINT or
-SIGTERM.
+joint state received, using the latest setpoint received. Usage:
+``python foreign_controller.py [kp V/m] [--events] [--state-first]``: ``--events`` spins
+rclpy's events executor instead of ``rclpy.spin``, ``--state-first`` subscribes the joint
+state before the setpoint. Stops on SIGINT or SIGTERM.
 """
 
 from __future__ import annotations
@@ -21,15 +23,17 @@ from std_msgs.msg import Float64
 class ForeignController(Node):
     """P position control of the bench cylinder through its topics."""
 
-    def __init__(self, kp: float) -> None:
+    def __init__(self, kp: float, state_first: bool = False) -> None:
         super().__init__('foreign_controller')
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         self.kp = kp
         self.setpoint: float | None = None
         self.command = Float64()
         self.pub = self.create_publisher(Float64, '/bench/valve/command', qos)
-        self.create_subscription(Float64, '/bench/setpoint', self.on_setpoint, qos)
-        self.create_subscription(JointState, '/bench/cylinder/joint_state', self.on_state, qos)
+        subscriptions = [(Float64, '/bench/setpoint', self.on_setpoint),
+                         (JointState, '/bench/cylinder/joint_state', self.on_state)]
+        for msgtype, topic, callback in subscriptions[::-1] if state_first else subscriptions:
+            self.create_subscription(msgtype, topic, callback, qos)
 
     def on_setpoint(self, msg: Float64) -> None:
         self.setpoint = msg.data
@@ -43,11 +47,20 @@ class ForeignController(Node):
 
 
 def main() -> int:
-    kp = float(sys.argv[1]) if len(sys.argv) > 1 else 200.0
+    args = [a for a in sys.argv[1:] if not a.startswith('--')]
+    kp = float(args[0]) if args else 200.0
     rclpy.init()
-    node = ForeignController(kp)
+    node = ForeignController(kp, '--state-first' in sys.argv)
     try:
-        rclpy.spin(node)
+        if '--events' in sys.argv:
+            from rclpy.experimental import EventsExecutor
+
+            executor = EventsExecutor()
+            executor.add_node(node)
+            while rclpy.ok():
+                executor.spin_once(timeout_sec=0.5)
+        else:
+            rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

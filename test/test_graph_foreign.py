@@ -8,7 +8,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_graph_support import POSITION_SERVO, dump_logs, series, start_graph, write_scenario
+from test_graph_support import (
+    POSITION_SERVO,
+    assert_equals_offline,
+    dump_logs,
+    offline,
+    series,
+    start_graph,
+    write_scenario,
+)
 
 from hydrobench.config.scenario import load_scenario
 from hydrobench.nodes.graph import node_env
@@ -53,3 +61,38 @@ def test_foreign_controller_closes_the_loop(ros_env: dict[str, str], tmp_path: P
     assert abs(at[2] - 0.150) < 1e-2
     _, command = series(bag, '/bench/valve/command')
     assert np.max(np.abs(command)) > 5.0
+
+
+@pytest.mark.parametrize('options', [[], ['--events', '--state-first']],
+                         ids=['spin-setpoint-first', 'events-state-first'])
+def test_naive_controller_gets_the_offline_result_in_lockstep(
+        ros_env: dict[str, str], tmp_path: Path, options: list[str]) -> None:
+    """A controller written the ordinary way (latest setpoint, one command per joint state,
+    nothing of hydrobench) closes the loop in lockstep exactly as the offline run does: the
+    graph delivers each tick's setpoint before its state. Both of rclpy's executors, the
+    events executor also with the joint state subscribed first (it serves in arrival order).
+    """
+    path = write_scenario(tmp_path, POSITION_SERVO, 1.5, 'position_servo')
+    bag = tmp_path / 'bag'
+    logs = tmp_path / 'logs'
+    env = node_env()
+    env.pop('PYTHONPATH', None)
+    logs.mkdir()
+    with (logs / 'foreign.log').open('wb') as out:
+        foreign = subprocess.Popen([sys.executable, str(FOREIGN), '200', *options], env=env,
+                                   stdout=out, stderr=subprocess.STDOUT)
+        graph = start_graph(load_scenario(path), bag, 'lockstep', logs,
+                            external_controller=True)
+        try:
+            result = graph.wait(120)
+        except Exception as exc:
+            raise AssertionError(f'{exc}\n{dump_logs(logs)}') from exc
+        finally:
+            graph.close()
+            foreign.terminate()
+            foreign.wait(10)
+    assert set(result.returncodes) == {'plant', 'signal', 'recorder'}
+    assert 'lockstep: no command' not in (logs / 'plant.log').read_text()
+    assert_equals_offline(bag, path)  # position, pressures, command ... to 1e-9
+    _, setpoint = series(bag, '/bench/setpoint')
+    np.testing.assert_array_equal(setpoint, offline(path)['setpoint'])

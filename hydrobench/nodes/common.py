@@ -49,6 +49,12 @@ RECORDER_PROGRESS = '/bench/recorder/progress'
 """std_msgs/UInt64: ticks (joint states) the recorder has taken; lockstep flow control."""
 PROGRESS_EVERY = 50
 """The recorder reports its progress every this many ticks."""
+SIGNAL_AHEAD = '/bench/signal/ahead'
+"""std_msgs/Float64MultiArray, lockstep closed loop: the signal's setpoints of the coming
+ticks sent ahead to the plant, which publishes each on /bench/setpoint just before its
+tick's state; data[0] is the first tick's index, data[1:] the values of consecutive ticks."""
+AHEAD_TICKS = 500
+"""Lockstep: how many ticks ahead of the plant's /clock the signal node sends its values."""
 
 EXIT_CONFIG = 2
 EXIT_SOLVER = 3
@@ -175,7 +181,8 @@ class SampleMessages:
         self._until_refresh = REFRESH_EVERY
 
     def publish(self, sample: Any, t_ns: int) -> None:
-        """Publish ``sample`` stamped ``t_ns``; the joint state goes last (it is the trigger).
+        """Publish ``sample`` stamped ``t_ns``; the joint state goes first (it is the trigger:
+        the other topics go out while a controller computes its answer).
 
         A sensor topic nobody subscribes is skipped: with volatile durability its message
         would be dropped anyway. Subscribers are re-counted every REFRESH_EVERY ticks.
@@ -184,15 +191,15 @@ class SampleMessages:
         if self._until_refresh <= 0:
             self.refresh()
         sec, nsec = divmod(t_ns, NS)
+        self.joint.publish(self.joint_struct.pack(
+            CDR_LE, sec, nsec, 1, b'', 1, len(self.joint_name), self.joint_name,
+            1, sample.position, 1, sample.velocity, 1, sample.effort))
         pack = FLOAT64_CDR.pack
         for pub, field in self.active_floats:
             pub.publish(pack(CDR_LE, getattr(sample, field)))
         pack = FLUID_PRESSURE_CDR.pack
         for pub, field in self.active_pressures:
             pub.publish(pack(CDR_LE, sec, nsec, 1, b'', getattr(sample, field), 0.0))
-        self.joint.publish(self.joint_struct.pack(
-            CDR_LE, sec, nsec, 1, b'', 1, len(self.joint_name), self.joint_name,
-            1, sample.position, 1, sample.velocity, 1, sample.effort))
 
 
 def clock_cdr(t_ns: int) -> bytes:

@@ -5,15 +5,13 @@ velocity (motor speed, rad/s). Gains, output limits, anti-windup and derivative 
 ROS parameters (SI units, defaults from the scenario's ``controller`` section) and may be
 changed while running; a change goes through ``PID.set_gains`` and does not bump the output.
 
-* Lockstep: measurements (stamped) and setpoints (one per tick) are queued and paired by
-  order: the k-th command is computed from the k-th measurement and the k-th setpoint.
-* Real time: each measurement gives one command, using the latest setpoint.
+Each measurement gives one command, using the latest setpoint, in both clock modes: in
+lockstep the graph delivers tick k's setpoint before tick k's state (docs/interface.md).
 """
 
 from __future__ import annotations
 
 import argparse
-import collections
 import dataclasses
 import sys
 from collections.abc import Sequence
@@ -78,8 +76,6 @@ class ControllerNode(C.BenchNode):
         self.pid = PID(gains, C.period_ns(rate) / C.NS)
         self.use_velocity = measurement == 'velocity'
         self.lockstep = self.mode == C.LOCKSTEP
-        self.setpoints: collections.deque[float] = collections.deque()
-        self.measurements: collections.deque[float] = collections.deque()
         self.setpoint: float | None = None
         self.measured: float | None = None
         self.updates = 0
@@ -106,26 +102,14 @@ class ControllerNode(C.BenchNode):
         self.get_logger().info(f'connected; following {self.state_topic}')
 
     def _on_setpoint(self, msg: Float64) -> None:
-        if self.lockstep:
-            self.setpoints.append(msg.data)
-            self._pair()
-        else:
-            self.setpoint = msg.data
+        self.setpoint = msg.data
 
     def _on_state(self, msg: JointState) -> None:
         values = msg.velocity if self.use_velocity else msg.position
         if not len(values):
             return
-        y = values[0]
-        if self.lockstep:
-            self.measurements.append(y)
-            self._pair()
-        elif self.setpoint is not None:
-            self._update(self.setpoint, y)
-
-    def _pair(self) -> None:
-        while self.setpoints and self.measurements:
-            self._update(self.setpoints.popleft(), self.measurements.popleft())
+        if self.setpoint is not None:
+            self._update(self.setpoint, values[0])
 
     def _update(self, setpoint: float, measured: float) -> None:
         self.setpoint, self.measured = setpoint, measured

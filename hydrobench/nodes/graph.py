@@ -77,19 +77,29 @@ def plan(scenario: Any, output: str | os.PathLike[str], mode: str = LOCKSTEP, *,
     recorder = 1 if record else 0
     common: dict[str, Any] = {'scenario': scenario_file, 'clock_mode': mode}
     sim = {'use_sim_time': mode == LOCKSTEP}
+    lockstep = mode == LOCKSTEP
+    # the joint state feeds the recorder, the controller and, in real time, the signal (it
+    # takes tick 0's time from it); in lockstep the signal follows /clock
+    joint_readers = recorder + (1 if closed else 0) + (0 if lockstep else 1)
     nodes: dict[str, dict[str, Any]] = {
         'plant': {
             **common,
-            # the joint state feeds the signal (its trigger), the recorder and the controller
-            'expect_subscribers': 1 + recorder + (1 if closed else 0),
+            'expect_subscribers': joint_readers,
             'expect_sensor_subscribers': recorder,
             'expect_command_publishers': 1,
+            # lockstep closed loop: the plant publishes the setpoints the signal sends ahead,
+            # each before its tick's state
+            'publish_setpoint': lockstep and closed,
+            'expect_setpoint_subscribers': recorder + 1 if lockstep and closed else 0,
             # after the last tick, stay until the recorder has it all (it then unsubscribes)
             'linger': 30.0 if record else 0.0,
             # lockstep flow control: never more than this many ticks ahead of the recorder
             'recorder_window': 300 if record and mode == LOCKSTEP else 0,
         },
-        'signal': {**common, **sim, 'expect_subscribers': 1 + recorder},
+        # its output's readers: the plant alone (lockstep closed loop: the setpoints sent
+        # ahead), else the plant or controller and the recorder
+        'signal': {**common, **sim,
+                   'expect_subscribers': 1 if lockstep and closed else 1 + recorder},
     }
     if own_controller:
         nodes['controller'] = {**common, **sim, 'expect_subscribers': 1 + recorder}

@@ -8,11 +8,13 @@ model sub-steps inside, holding the latest valve command (zero-order hold).
   the tick itself, so a tick costs one wake-up, not the executor's timer thread waking the
   spinning thread; the lateness of every tick (wake-up less deadline) is measured.
   Stamps are the tick's scheduled ROS time.
-* Lockstep: the plant owns /clock. Tick k publishes /clock = t_k and the state at t_k, waits
-  (bounded, wall time) for the k-th command received, then advances. A command that does
-  not come is counted missing; the plant then holds the last command and runs on without
-  waiting until commands return. Stamps are sim time from 0, so the bag equals the
-  offline run's.
+* Lockstep: the plant owns /clock. Tick k publishes /clock = t_k, in closed loop the tick's
+  setpoint (the signal node sends its values ahead on SIGNAL_AHEAD), then the state at t_k;
+  it waits (bounded, wall time) for the k-th command received, then advances. The setpoint
+  of tick k thus reaches every reader before the state of tick k and after command k-1.
+  A command that does not come is counted missing; the plant then holds the last command
+  and runs on without waiting until commands return. Stamps are sim time from 0, so the
+  bag equals the offline run's.
 
 Commands that are NaN/Inf are rejected (last good value held), those beyond the valve's
 +-10 V clamped; both are counted. A watchdog puts the valve to 0 V when no finite command
@@ -32,7 +34,7 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rosgraph_msgs.msg import Clock as ClockMsg
-from std_msgs.msg import Float64, UInt64
+from std_msgs.msg import Float64, Float64MultiArray, UInt64
 
 from hydrobench.io import topics as T
 from hydrobench.nodes import common as C
@@ -93,6 +95,13 @@ class PlantNode(C.BenchNode):
         self.recorder_window = C.declare(
             self, 'recorder_window', 0, 'lockstep: ticks the recorder may lag before the '
             'plant waits for it (0: never wait)')
+        self.setpoint_from_signal = C.declare(
+            self, 'publish_setpoint', bool(scenario is not None and scenario.closed_loop),
+            "lockstep: publish each tick's setpoint (sent ahead by the signal node) before "
+            'its state')
+        self.expect_setpoint_subscribers = C.declare(
+            self, 'expect_setpoint_subscribers', 0,
+            'lockstep: setpoint subscriptions to wait for before tick 0')
         self.linger_ns = round(C.NS * C.declare(
             self, 'linger', 0.0, 'after the last tick, stay up to this long until nothing '
             'subscribes the sensor topics any more (the recorder is done), s'))
@@ -135,6 +144,17 @@ class PlantNode(C.BenchNode):
         self.recorder_progress = 0
         self.blocked = False
         self.blocked_since_ns = 0
+        self.setpoint_pub = None
+        self.setpoints: collections.deque[float] = collections.deque()
+        self.setpoint_base = 0
+        """Tick of ``setpoints[0]``."""
+        self.awaiting_setpoint = False
+        self.setpoint_wait_since_ns = 0
+        self.setpoints_missing = False
+        if self.lockstep and self.setpoint_from_signal:
+            self.setpoint_pub = self.create_publisher(Float64, T.SETPOINT.name, qos)
+            self.ahead_sub = self.create_subscription(
+                Float64MultiArray, C.SIGNAL_AHEAD, self._on_ahead, C.bench_qos(1000))
         if self.lockstep and self.recorder_window > 0:
             self.progress_sub = self.create_subscription(
                 UInt64, C.RECORDER_PROGRESS, self._on_progress, 10)
@@ -199,7 +219,10 @@ class PlantNode(C.BenchNode):
         now = time.monotonic_ns()
         ok = (self.sensors.joint.get_subscription_count() >= self.expect_subscribers
               and C.matched(self.sensors.sensor_publishers, self.expect_sensor_subscribers)
-              and self.command_sub.get_publisher_count() >= self.expect_command_publishers)
+              and self.command_sub.get_publisher_count() >= self.expect_command_publishers
+              and (self.setpoint_pub is None or (
+                  self.setpoint_pub.get_subscription_count() >= self.expect_setpoint_subscribers
+                  and self.ahead_sub.get_publisher_count() >= 1)))
         if ok:
             self.ready_since_ns = self.ready_since_ns or now
             if now - self.ready_since_ns < 50_000_000:
@@ -232,8 +255,8 @@ class PlantNode(C.BenchNode):
         if self.lockstep:
             self.check_timer = self.create_timer(0.005, self._lockstep_check,
                                                  clock=C.steady_clock())
-            self._publish_tick(0)
-            self._wait_for_command()
+            self._emit()
+            self._pump()  # an open-loop signal's commands may be in already
         else:
             self.check_timer = self.create_timer(0.02, self._realtime_check,
                                                  clock=C.steady_clock())
@@ -271,7 +294,9 @@ class PlantNode(C.BenchNode):
             if self.watchdog_tripped:
                 self.watchdog_tripped = False
                 self.get_logger().info('valve commands are back')
-        if self.lockstep and self.started and not self.finished:
+        if self.lockstep and not self.finished:
+            # an open-loop signal sends its commands ahead, also before tick 0: the k-th
+            # command received is the one of tick k
             if self.free_running:
                 self.free_running = False
                 self.get_logger().info('lockstep: waiting for commands again')
@@ -282,7 +307,24 @@ class PlantNode(C.BenchNode):
     def _pump(self) -> None:
         """Lockstep: each queued command drives one tick while the plant waits for one."""
         while self.waiting and self.pending and not self.finished:
+            self.last_command_tick = self.k
             self._lockstep_advance(self.pending.popleft())
+
+    def _on_ahead(self, msg: Float64MultiArray) -> None:
+        """Lockstep: setpoints of the coming ticks from the signal (data[0]: the first tick)."""
+        data = msg.data
+        if len(data) < 2 or self.finished:
+            return
+        first, values = int(data[0]), data[1:]
+        expected = self.setpoint_base + len(self.setpoints)
+        if first > expected:  # a gap (never in a sound graph): hold the last value over it
+            self.get_logger().warning(f'setpoints from tick {first}, expected {expected}')
+            self.setpoints.extend([self.setpoints[-1] if self.setpoints else math.nan]
+                                  * (first - expected))
+        self.setpoints.extend(values[max(0, expected - first):])
+        if self.awaiting_setpoint:
+            self._emit()
+            self._pump()
 
     def _on_progress(self, msg: UInt64) -> None:
         """Lockstep: the recorder has taken this many ticks; go on if it was behind."""
@@ -326,10 +368,12 @@ class PlantNode(C.BenchNode):
     # ---- ticks ----------------------------------------------------------------------
 
     def _publish_tick(self, k: int) -> None:
-        """Publish the state at tick ``k`` (lockstep: /clock first)."""
+        """Publish the state at tick ``k`` (lockstep: /clock and the setpoint first)."""
         if self.lockstep:
             t_ns = k * self.period_ns
             self.clock_pub.publish(C.clock_cdr(t_ns))
+            if self.setpoint_pub is not None:
+                self.setpoint_pub.publish(C.FLOAT64_CDR.pack(C.CDR_LE, self._setpoint(k)))
         else:
             t_ns = self.t0_ns + k * self.period_ns
         sample = self.plant.sample()
@@ -444,21 +488,46 @@ class PlantNode(C.BenchNode):
         self._emit()
 
     def _emit(self) -> None:
-        """Publish tick k and wait for its command, unless the recorder lags too far."""
+        """Publish tick k and wait for its command, unless the recorder lags too far or
+        (closed loop) the tick's setpoint has not come yet."""
         if self.recorder_window and self.k - self.recorder_progress > self.recorder_window:
             if not self.blocked:
                 self.blocked = True
                 self.blocked_since_ns = time.monotonic_ns()
             return
         self.blocked = False
+        if self.setpoint_pub is not None and not self._setpoint_ready(self.k):
+            if not self.awaiting_setpoint:
+                self.awaiting_setpoint = True
+                self.setpoint_wait_since_ns = time.monotonic_ns()
+            return
+        self.awaiting_setpoint = False
         self._publish_tick(self.k)
         self._wait_for_command()
+
+    def _setpoint_ready(self, k: int) -> bool:
+        return self.setpoints_missing or k < self.setpoint_base + len(self.setpoints)
+
+    def _setpoint(self, k: int) -> float:
+        """The setpoint of tick ``k`` (the last one known when the signal stopped sending)."""
+        setpoints = self.setpoints
+        while self.setpoint_base < k and len(setpoints) > 1:
+            setpoints.popleft()
+            self.setpoint_base += 1
+        return setpoints[0] if setpoints else math.nan
 
     def _lockstep_check(self) -> None:
         """Bounded waits: for a command (then run freely) and for a lagging recorder."""
         if self.finished:
             return
         now = time.monotonic_ns()
+        if self.awaiting_setpoint and now - self.setpoint_wait_since_ns > self.lockstep_timeout_ns:
+            self.get_logger().warning(f'lockstep: no setpoint for tick {self.k} within '
+                                      f'{self.lockstep_timeout_ns / 1e9:g} s: holding the last')
+            self.setpoints_missing = True
+            self._emit()
+            self._pump()
+            return
         if self.blocked:
             gone = self.progress_sub.get_publisher_count() == 0
             if gone or now - self.blocked_since_ns > RECORDER_TIMEOUT_NS:
@@ -479,7 +548,7 @@ class PlantNode(C.BenchNode):
             return
         deadline = now + 4_000_000
         while (self.free_running and not self.finished and not self.blocked
-               and time.monotonic_ns() < deadline):
+               and not self.awaiting_setpoint and time.monotonic_ns() < deadline):
             self.missing += 1
             self.waiting = True
             self._lockstep_advance(self._held_command(now))

@@ -1,23 +1,31 @@
 """The signal node: the scenario's stimulus as valve command (open loop) or setpoint.
 
-* Lockstep: one message per plant tick, triggered by the plant's joint state for that tick
-  and holding the stimulus value at its stamp (sim time), so the k-th message belongs to
-  tick k.
-* Real time: a wall-clock timer at ``rate`` publishes the value at the time since the
-  plant's tick 0 (the stamp of the first joint state received).
+* Lockstep: the values of the plant's ticks (stimulus at t_k = k / rate) go out ahead of the
+  plant, up to AHEAD_TICKS beyond the last /clock seen, so the plant never waits for them.
+  Open loop they are the valve commands (the plant takes the k-th for tick k); closed loop
+  they go to the plant on SIGNAL_AHEAD, tagged with their tick, and the plant publishes each
+  on /bench/setpoint just before its tick's state (a controller keeping the latest setpoint
+  thus has tick k's when it answers tick k's state).
+* Real time: a publishing thread sleeps to each tick's deadline on the monotonic clock (as
+  the plant's tick thread does) and publishes the value at the time since the plant's tick
+  0 (the stamp of the first joint state received). A deadline it wakes late for is still
+  published, late: no tick goes missing.
 
-Before it listens to the plant it waits until its own publisher has ``expect_subscribers``
-matched subscriptions, so no message is lost to a subscriber that is not there yet.
+Before it starts it waits until its own publisher has ``expect_subscribers`` matched
+subscriptions, so no message is lost to a subscriber that is not there yet.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import threading
+import time
 from collections.abc import Sequence
 
+from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, Float64MultiArray
 
 from hydrobench.io import samples as S
 from hydrobench.io import topics as T
@@ -36,7 +44,7 @@ class SignalNode(C.BenchNode):
             raise C.NodeConfigError('give the scenario parameter: a scenario YAML file')
         self.stimulus = scenario.stimulus
         self.mode = C.clock_mode(self)
-        rate = C.declare(self, 'rate', scenario.rate, 'real time: publishing rate, Hz')
+        rate = C.declare(self, 'rate', scenario.rate, 'tick rate of the plant, Hz')
         output = C.declare(self, 'output', 'auto',
                            "'command', 'setpoint' or 'auto' (setpoint if the loop is closed)")
         self.expect_subscribers = C.declare(
@@ -47,16 +55,28 @@ class SignalNode(C.BenchNode):
             raise C.NodeConfigError('parameter rate: must be > 0')
         if output == 'auto':
             output = 'setpoint' if scenario.closed_loop else 'command'
-        topic = T.SETPOINT.name if output == 'setpoint' else T.VALVE_COMMAND.name
         self.lockstep = self.mode == C.LOCKSTEP
-        self.period_s = C.period_ns(rate) / C.NS
-        depth = C.LOCKSTEP_DEPTH if self.lockstep else None
-        self.pub = self.create_publisher(Float64, topic, C.bench_qos(1000 if depth else None))
+        self.period_ns = C.period_ns(rate)
+        self.final_tick = round(scenario.duration * rate) if scenario.duration > 0 else -1
+        self.batched = self.lockstep and output == 'setpoint'
+        if self.batched:
+            topic, msgtype = C.SIGNAL_AHEAD, Float64MultiArray
+        else:
+            topic = T.SETPOINT.name if output == 'setpoint' else T.VALVE_COMMAND.name
+            msgtype = Float64
+        self.pub = self.create_publisher(msgtype, topic,
+                                         C.bench_qos(1000 if self.lockstep else None))
         self.msg = Float64()
         self.trigger_topic = S.joint_topic(scenario.actuator)
-        self.trigger_qos = C.bench_qos(depth)
         self.sub = None
-        self.timer = None
+        self.ready = False
+        if self.lockstep:  # at once: the plant may tick as soon as the output is matched
+            self.clock_sub = self.create_subscription(
+                ClockMsg, T.CLOCK_TOPIC.name, self._on_clock, C.bench_qos(1000), raw=True)
+        self.sent = 0
+        """Lockstep: ticks whose value has gone out."""
+        self.thread: threading.Thread | None = None
+        self.stopping = False
         self.t0_ns: int | None = None
         self.published = 0
         self.ready_timer = self.create_timer(0.02, self._check_ready, clock=C.steady_clock())
@@ -67,32 +87,75 @@ class SignalNode(C.BenchNode):
         if self.pub.get_subscription_count() < self.expect_subscribers:
             return
         self.ready_timer.cancel()
-        self.sub = self.create_subscription(
-            JointState, self.trigger_topic, self._on_state, self.trigger_qos, raw=True)
-        self.get_logger().info(f'connected; following {self.trigger_topic}')
+        self.ready = True
+        if self.lockstep:
+            self._send_ahead(0)
+            self.get_logger().info('connected; following /clock')
+        else:
+            self.sub = self.create_subscription(
+                JointState, self.trigger_topic, self._on_state, C.bench_qos(), raw=True)
+            self.get_logger().info(f'connected; waiting for tick 0 on {self.trigger_topic}')
 
-    def _publish(self, t_ns: int) -> None:
-        self.msg.data = self.stimulus.value(t_ns / C.NS)
-        self.pub.publish(self.msg)
-        self.published += 1
+    # ---- lockstep ---------------------------------------------------------------------
+
+    def _on_clock(self, raw: bytes) -> None:
+        if self.ready:
+            self._send_ahead(C.cdr_stamp_ns(raw) // self.period_ns)
+
+    def _send_ahead(self, tick: int) -> None:
+        """Send the values up to ``tick + AHEAD_TICKS`` (and not beyond the last tick), in
+        batches of at least half of that."""
+        until = tick + C.AHEAD_TICKS
+        if self.final_tick >= 0:
+            until = min(until, self.final_tick)
+        due = until + 1 - self.sent
+        if due <= 0 or (self.sent and due < C.AHEAD_TICKS // 2 and until != self.final_tick):
+            return
+        ticks = range(self.sent, until + 1)
+        values = [self.stimulus.value(k * self.period_ns / C.NS) for k in ticks]
+        if self.batched:
+            self.pub.publish(Float64MultiArray(data=[float(self.sent), *values]))
+        else:
+            for value in values:
+                self.msg.data = value
+                self.pub.publish(self.msg)
+        self.sent = until + 1
+        self.published += len(values)
+
+    # ---- real time --------------------------------------------------------------------
 
     def _on_state(self, raw: bytes) -> None:
-        stamp = C.cdr_stamp_ns(raw)
-        if self.lockstep:
-            self._publish(stamp)
-        elif self.t0_ns is None:
-            self.t0_ns = stamp
-            self._publish(self.get_clock().now().nanoseconds - stamp)
-            self.timer = self.create_timer(self.period_s, self._tick)
+        if self.t0_ns is None:
+            self.t0_ns = C.cdr_stamp_ns(raw)
+            self.thread = threading.Thread(target=self._publish_loop, name='signal-tick',
+                                           daemon=True)
+            self.thread.start()
 
-    def _tick(self) -> None:
-        self._publish(self.get_clock().now().nanoseconds - self.t0_ns)
+    def _publish_loop(self) -> None:
+        """Real time: sleep to each tick's deadline and publish that tick's value; a late
+        wake-up publishes every deadline it passed (none is left out)."""
+        period = self.period_ns
+        ros_minus_monotonic = self.get_clock().now().nanoseconds - time.monotonic_ns()
+        t0_monotonic = self.t0_ns - ros_minus_monotonic
+        k = max(0, (time.monotonic_ns() - t0_monotonic) // period)  # the current tick: now
+        while not self.stopping:
+            deadline = t0_monotonic + k * period
+            wait = deadline - time.monotonic_ns()
+            if wait > 0:
+                time.sleep(wait / C.NS)
+            if self.stopping:
+                break
+            self.msg.data = self.stimulus.value(k * period / C.NS)
+            self.pub.publish(self.msg)
+            self.published += 1
+            k += 1
 
     def finish(self, executor: object) -> None:
         """Deliver the last messages to the reliable subscribers before exiting."""
         del executor
-        if self.timer is not None:
-            self.timer.cancel()
+        self.stopping = True
+        if self.thread is not None:
+            self.thread.join(timeout=1.0)
         C.flush_publishers([self.pub], 1.0)
 
 
