@@ -233,3 +233,33 @@ def test_bad_commands_are_counted_and_survived(ros_env: dict[str, str], tmp_path
     print('bad commands:', json.dumps({k: final[k] for k in (
         'commands_received', 'commands_rejected', 'commands_clamped', 'ticks_skipped_total',
         'ticks_late_total', 'lateness_total_p99_us')}))
+
+
+RAMP_COMMAND = f"""\
+description: open loop, the command a ramp whose value tells its tick (1 mV per tick)
+bench: {BENCH}
+circuit: open_loop
+duration: 3 s
+stimulus: {{kind: ramp, start_value: 0 V, end_value: 3 V, start: 0 s, end: 3 s}}
+"""
+
+
+def test_signal_publishes_every_tick_in_real_time(ros_env: dict[str, str],
+                                                  tmp_path: Path) -> None:
+    """The signal node's deadline thread leaves no tick out: each command's value names its
+    tick (a 1 mV/tick ramp), and the ticks received run on without a gap or a repeat."""
+    path = tmp_path / 'ramp_command.yaml'
+    path.write_text(RAMP_COMMAND)
+    bag = tmp_path / 'bag'
+    # only the command and the tick reference recorded: a recorder on a loaded machine then
+    # keeps up (one that falls 1000 samples behind would lose some)
+    topics = ['/bench/valve/command', '/bench/cylinder/joint_state']
+    run_graph(load_scenario(path), bag, 'realtime', tmp_path / 'logs',
+              overrides={'recorder': {'topics': topics},
+                         'plant': {'expect_sensor_subscribers': 0}})
+    _, command = series(bag, '/bench/valve/command')
+    ticks = np.round(command / 1e-3).astype(np.int64)
+    np.testing.assert_allclose(command, ticks * 1e-3, rtol=0, atol=1e-9)
+    ramp = ticks[ticks < 3000]  # the ramp's end value is held after the last tick
+    assert len(ramp) > 2500, len(ramp)  # the signal started within 0.5 s of tick 0
+    np.testing.assert_array_equal(np.diff(ramp), 1)

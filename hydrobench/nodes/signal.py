@@ -64,8 +64,8 @@ class SignalNode(C.BenchNode):
         else:
             topic = T.SETPOINT.name if output == 'setpoint' else T.VALVE_COMMAND.name
             msgtype = Float64
-        self.pub = self.create_publisher(msgtype, topic,
-                                         C.bench_qos(1000 if self.lockstep else None))
+        # as the plant's: a reader may fall 1 s behind (1000 ticks) without losing a value
+        self.pub = self.create_publisher(msgtype, topic, C.bench_qos(1000))
         self.msg = Float64()
         self.trigger_topic = S.joint_topic(scenario.actuator)
         self.sub = None
@@ -157,6 +157,7 @@ class SignalNode(C.BenchNode):
         if self.thread is not None:
             self.thread.join(timeout=1.0)
         C.flush_publishers([self.pub], 1.0)
+        self.get_logger().info(f'published {self.published} values')
 
 
 def main(argv: Sequence[str] | None = None) -> int:
