@@ -104,3 +104,50 @@ def test_run_with_a_fault_file_shifts_the_measurement(ros_env: dict, tmp_path: P
     late = t >= 0.5
     assert abs(float((biased - plain)[late].mean()) - bias) < 1e-9
     assert float(abs(biased - plain)[~late].max()) == 0.0
+
+
+PARALLEL_FILE = f"""
+scenario: {REPO / 'config/scenarios/position_servo.yaml'}
+mode: lockstep
+controller: {{ready_timeout: 30 s}}
+cases:
+  - name: step
+    duration: 0.8 s
+    setpoint: {{kind: steps, initial: 150 mm, steps: [[0.1 s, 180 mm]]}}
+    criteria: {{overshoot: 5 %, settling_time: 0.5 s, steady_state_error: 1 mm}}
+  - name: heavy_noisy
+    duration: 0.8 s
+    setpoint: {{kind: steps, initial: 150 mm, steps: [[0.1 s, 130 mm]]}}
+    bench: {{cylinder: {{mass: 100 kg}}}}
+    faults: [{{kind: sensor_noise, signal: position, std: 0.05 mm}}]
+    criteria: {{overshoot: 1 %, settling_time: 0.3 s, steady_state_error: 1 mm}}
+  - name: sine
+    duration: 0.8 s
+    setpoint: {{kind: sine, amplitude: 10 mm, frequency: 2 Hz, offset: 150 mm}}
+    criteria: {{tracking_rmse: 8 mm, max_valve_command: 10 V}}
+"""
+
+
+def test_parallel_cases_give_the_serial_verdicts(ros_env: dict, tmp_path: Path) -> None:
+    """`--jobs 2`: the cases run two at a time on two DDS domains, with the serial run's
+    measured values and verdicts (lockstep is deterministic, the noise seeded)."""
+    from hydrobench.hil.runner import run_test_file
+    from hydrobench.hil.spec import load_test_file
+
+    spec = tmp_path / "test.yaml"
+    spec.write_text(PARALLEL_FILE)
+    domain = int(ros_env["ROS_DOMAIN_ID"])
+    verdicts = []
+    for jobs in (1, 2):
+        out = tmp_path / f"jobs{jobs}"
+        test = load_test_file(spec, out / "cases")
+        outcomes = run_test_file(test, out, None, progress=False, jobs=jobs,
+                                 domains=[domain, 20 + (domain + 20) % 80])
+        verdicts.append([(o.name, [(r.name, r.value, r.passed) for r in o.results])
+                         for o in outcomes])
+        assert (out / "junit.xml").exists()
+    assert [name for name, _ in verdicts[0]] == ["step", "heavy_noisy", "sine"]
+    assert verdicts[0] == verdicts[1]
+    # both outcomes occur, so equal verdicts are not a matter of everything passing
+    flags = {passed for _, results in verdicts[0] for _, _, passed in results}
+    assert flags == {True, False}

@@ -24,6 +24,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     mode = hil.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", dest="mode", action="store_const", const="lockstep")
     mode.add_argument("--realtime", dest="mode", action="store_const", const="realtime")
+    hil.add_argument("-j", "--jobs", type=int, default=1,
+                     help="run this many cases at a time, each graph on its own DDS domain "
+                     "(ROS_DOMAIN_ID and the ones after it, or --domains)")
+    hil.add_argument("--domains", help="comma-separated ROS_DOMAIN_IDs of the parallel cases")
     hil.add_argument("--json", action="store_true", help="print the verdicts as JSON")
     hil.add_argument("--quiet", action="store_true", help="no progress lines")
     hil.set_defaults(func=cmd_hil)
@@ -35,6 +39,7 @@ def cmd_hil(args: argparse.Namespace) -> int:
 
     from hydrobench.hil.runner import run_test_file
     from hydrobench.hil.spec import load_test_file
+    from hydrobench.model.errors import HydrobenchError
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     out = Path(args.output)
@@ -43,7 +48,20 @@ def cmd_hil(args: argparse.Namespace) -> int:
     if args.mode:
         test = replace(test, mode=args.mode)
     controller = args.controller_cmd or test.controller_command
-    outcomes = run_test_file(test, out, controller, progress=not args.quiet)
+    if args.jobs < 1:
+        raise HydrobenchError(f"--jobs must be at least 1, got {args.jobs}")
+    domains = None
+    if args.domains:
+        try:
+            domains = [int(d) for d in args.domains.split(",")]
+        except ValueError:
+            raise HydrobenchError(f"--domains: not a list of integers: {args.domains}") from None
+        if len(domains) < args.jobs or len(set(domains)) < len(domains) or not all(
+                0 <= d <= 232 for d in domains):
+            raise HydrobenchError(f"--domains: give {args.jobs} different ids in 0..232, "
+                                  f"got {args.domains}")
+    outcomes = run_test_file(test, out, controller, progress=not args.quiet, jobs=args.jobs,
+                             domains=domains)
     failed = [o for o in outcomes if not o.passed]
     if args.json:
         print(json.dumps({"passed": not failed, "report": str(out / "report.md"),

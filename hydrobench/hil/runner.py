@@ -7,16 +7,21 @@ values in HYDROBENCH_* environment variables, and must close the loop on the ben
 (docs/interface.md). Without a command, hydrobench's own controller node is the one under
 test. Every case ends within its time budget: a controller that crashes, hangs or never
 publishes gives a failing verdict with its reason, not a hung harness.
+
+With ``jobs`` > 1 the cases run in parallel, each graph (and controller under test) on a DDS
+domain of its own, so they cannot see each other; lockstep verdicts equal a serial run's.
 """
 
 from __future__ import annotations
 
 import os
+import queue
 import shlex
 import signal
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import IO
 
@@ -34,10 +39,10 @@ from hydrobench.nodes.graph import Graph, GraphError
 OUR_CONTROLLER = "hydrobench's controller node"
 
 
-def _controller_command(template: str, scenario_file: Path, mode: str) -> list[str]:
+def _controller_command(template: str, scenario_file: Path, mode: str,
+                        domain: str) -> list[str]:
     text = template.format(python=shlex.quote(sys.executable),
-                           scenario=shlex.quote(str(scenario_file)), mode=mode,
-                           domain=os.environ.get("ROS_DOMAIN_ID", "0"))
+                           scenario=shlex.quote(str(scenario_file)), mode=mode, domain=domain)
     return ["bash", "-c", text]
 
 
@@ -101,8 +106,13 @@ def _diagnostics_timeouts(log: Path | None) -> int:
     return text.count("no valve command for") + text.count("lockstep: no command for tick")
 
 
-def run_case(test: TestFile, case: Case, out_dir: Path, controller: str | None) -> CaseOutcome:
-    """One case: graph + controller under test, bag, verdict (never hangs past the budget)."""
+def run_case(test: TestFile, case: Case, out_dir: Path, controller: str | None,
+             domain: int | None = None) -> CaseOutcome:
+    """One case: graph + controller under test, bag, verdict (never hangs past the budget).
+
+    ``domain``: the ROS_DOMAIN_ID of the case's graph and controller (default: this
+    process's).
+    """
     scenario = load_scenario(case.scenario_file)
     case_dir = out_dir / case.name
     bag = case_dir / "bag"
@@ -111,8 +121,11 @@ def run_case(test: TestFile, case: Case, out_dir: Path, controller: str | None) 
     external = controller is not None
     plant_params = {"startup_timeout": test.ready_timeout, "lockstep_timeout": 0.25,
                     "faults": faults_json(case.faults), "fault_seed": 1}
+    env = dict(os.environ)
+    if domain is not None:
+        env["ROS_DOMAIN_ID"] = str(domain)
     graph = Graph(scenario, bag, test.mode, external_controller=external, overwrite=True,
-                  log_dir=logs, overrides={"plant": plant_params})
+                  log_dir=logs, env=env, overrides={"plant": plant_params})
     problems: list[str] = []
     started = time.monotonic()
     proc: subprocess.Popen[bytes] | None = None
@@ -122,7 +135,8 @@ def run_case(test: TestFile, case: Case, out_dir: Path, controller: str | None) 
         if external:
             log_file = (logs / "controller_under_test.log").open("wb")
             proc = subprocess.Popen(_controller_command(controller, case.scenario_file,
-                                                        test.mode),
+                                                        test.mode,
+                                                        graph.env.get("ROS_DOMAIN_ID", "0")),
                                     env={**graph.env,
                                          "HYDROBENCH_SCENARIO": str(case.scenario_file),
                                          "HYDROBENCH_CLOCK_MODE": test.mode},
@@ -173,19 +187,43 @@ def run_case(test: TestFile, case: Case, out_dir: Path, controller: str | None) 
                        bag if bag.exists() else None, wall)
 
 
+def job_domains(jobs: int, base: int | None = None) -> list[int]:
+    """The DDS domains of ``jobs`` parallel cases: ROS_DOMAIN_ID (``base``) and the ones
+    after it, kept in 0..101 (ids above can collide with Linux's ephemeral ports)."""
+    if base is None:
+        base = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
+    return [(base + i) % 102 for i in range(jobs)]
+
+
 def run_test_file(test: TestFile, out_dir: Path, controller: str | None,
-                  progress: bool = True) -> list[CaseOutcome]:
-    """Every case of the test file, then the Markdown and JUnit reports in ``out_dir``."""
-    outcomes = []
-    for i, case in enumerate(test.cases, 1):
-        if progress:
-            print(f"[{i}/{len(test.cases)}] {case.name} ...", file=sys.stderr, flush=True)
-        outcome = run_case(test, case, out_dir, controller)
+                  progress: bool = True, jobs: int = 1,
+                  domains: list[int] | None = None) -> list[CaseOutcome]:
+    """Every case of the test file, then the Markdown and JUnit reports in ``out_dir``.
+
+    ``jobs`` cases run at a time, each on one of ``domains`` (default ``job_domains``).
+    """
+    total = len(test.cases)
+    jobs = max(1, min(jobs, total))
+    free: queue.SimpleQueue[int | None] = queue.SimpleQueue()
+    for domain in (domains or job_domains(jobs))[:jobs] if jobs > 1 else [None]:
+        free.put(domain)
+
+    def one(i: int, case: Case) -> CaseOutcome:
+        domain = free.get()
+        try:
+            if progress:
+                print(f"[{i}/{total}] {case.name} ...", file=sys.stderr, flush=True)
+            outcome = run_case(test, case, out_dir, controller, domain)
+        finally:
+            free.put(domain)
         if progress:
             verdict = "PASS" if outcome.passed else "FAIL"
-            print(f"[{i}/{len(test.cases)}] {case.name}: {verdict} ({outcome.wall_time:.1f} s)",
+            print(f"[{i}/{total}] {case.name}: {verdict} ({outcome.wall_time:.1f} s)",
                   file=sys.stderr, flush=True)
-        outcomes.append(outcome)
+        return outcome
+
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        outcomes = list(pool.map(one, range(1, total + 1), test.cases))
     plots = {}
     label, scale = {"length": ("position (mm)", 1e3), "angle": ("angle (rad)", 1.0),
                     "angular_velocity": ("speed (rad/s)", 1.0)}[test.output_kind]
