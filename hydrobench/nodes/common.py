@@ -474,8 +474,9 @@ def run(prog: str, make: Callable[[argparse.Namespace], BenchNode],
         signal.signal(signal.SIGINT, on_signal)
         signal.signal(signal.SIGTERM, on_signal)
         while not node.done.done():
-            # a finite timeout: without one this executor busy-waits
-            executor.spin_until_future_complete(node.done, timeout_sec=1.0)
+            # a finite timeout: without one this executor busy-waits; a short one, as SIGINT
+            # and SIGTERM are handled (request_stop) only when it returns
+            executor.spin_until_future_complete(node.done, timeout_sec=0.1)
         node.finish(executor)
         return node.exit_code
     finally:

@@ -76,6 +76,8 @@ def plan(scenario: Any, output: str | os.PathLike[str], mode: str = LOCKSTEP, *,
     scenario_file = str(Path(scenario.file).resolve())
     recorder = 1 if record else 0
     common: dict[str, Any] = {'scenario': scenario_file, 'clock_mode': mode}
+    # the recorder stamps other topics on sim time; signal and controller never read the ROS
+    # clock (stamps and /clock messages serve them), so they spare a /clock reader each
     sim = {'use_sim_time': mode == LOCKSTEP}
     lockstep = mode == LOCKSTEP
     # the joint state feeds the recorder, the controller and, in real time, the signal (it
@@ -101,11 +103,11 @@ def plan(scenario: Any, output: str | os.PathLike[str], mode: str = LOCKSTEP, *,
         },
         # its output's readers: the plant alone (lockstep closed loop: the setpoints sent
         # ahead), else the plant or controller and the recorder
-        'signal': {**common, **sim,
+        'signal': {**common,
                    'expect_subscribers': 1 if lockstep and closed else 1 + recorder},
     }
     if own_controller:
-        nodes['controller'] = {**common, **sim, 'expect_subscribers': 1 + recorder}
+        nodes['controller'] = {**common, 'expect_subscribers': 1 + recorder}
     if record:
         nodes['recorder'] = {**common, **sim, 'output': str(Path(output).resolve())}
     for name, params in (overrides or {}).items():

@@ -1,0 +1,178 @@
+"""Node-graph benchmark: `hydrobench run` start-up, lockstep speed and shutdown.
+
+For position_servo and open_loop_step in lockstep, and position_servo in real time, one
+`hydrobench run` each (a separate process, as a user runs it), with the node logs read for
+the times of the plant's tick 0 and last tick and the recorder's closed bag:
+
+* start-up: from starting `hydrobench run` to tick 0 (target <= 1 s);
+* ticking: simulated time over the wall time from tick 0 to the last tick, as a multiple
+  of real time (target >= 5x in lockstep);
+* shutdown: from the last tick to the closed bag (target <= 0.5 s), and to the end of the
+  `hydrobench run` process.
+
+The baseline, run in the same benchmark run on the same DDS, is a bare rclpy ping-pong
+between two processes (events executor, raw Float64): one lockstep tick needs at least one
+such round trip (state out, command back), so ``tick / round trip`` says how close to the
+transport's limit the graph runs. Not a test: ``python benchmarks/bench_graph.py`` (DDS on
+localhost, ROS_DOMAIN_ID from the environment or the process id).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+PING = """
+import sys, time
+import rclpy
+from rclpy.experimental import EventsExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+from std_msgs.msg import Float64
+role, n = sys.argv[1], int(sys.argv[2])
+rclpy.init()
+node = rclpy.create_node('bench_' + role)
+qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+raw = b'\\x00\\x01\\x00\\x00' + bytes(8)
+executor = EventsExecutor()
+done = Future()
+out, back = ('/bench_graph/ping', '/bench_graph/pong')[::1 if role == 'ping' else -1]
+pub = node.create_publisher(Float64, out, qos)
+count = [0, 0.0]
+def on_message(msg):
+    if role == 'pong':
+        pub.publish(msg)
+        return
+    count[0] += 1
+    if count[0] == 1:
+        count[1] = time.perf_counter()
+    if count[0] <= n:
+        pub.publish(raw)
+    else:
+        done.set_result(True)
+sub = node.create_subscription(Float64, back, on_message, qos, raw=True)
+executor.add_node(node)
+if role == 'pong':
+    print('ready', flush=True)
+    while not done.done() and rclpy.ok():
+        executor.spin_until_future_complete(done, timeout_sec=0.2)
+else:
+    while pub.get_subscription_count() < 1 or sub.get_publisher_count() < 1:
+        time.sleep(0.005)
+    time.sleep(0.3)
+    pub.publish(raw)
+    executor.spin_until_future_complete(done, timeout_sec=60)
+    print(json.dumps({'round_trips': n, 'seconds': time.perf_counter() - count[1]})
+          if done.done() else '{}', flush=True)
+"""
+
+LOG_STAMP = re.compile(r'^\[\w+\] \[(\d+)\.(\d+)\] \[(\w+)\]: (.*)$')
+
+
+def ping_pong(n: int, env: dict[str, str]) -> float:
+    """Mean round trip (s) of ``n`` ping-pongs between two rclpy processes."""
+    script = 'import json\n' + PING
+    pong = subprocess.Popen([sys.executable, '-c', script, 'pong', '0'], env=env,
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        pong.stdout.readline()
+        ping = subprocess.run([sys.executable, '-c', script, 'ping', str(n)], env=env,
+                              capture_output=True, text=True, timeout=120)
+        result = json.loads(ping.stdout.strip().splitlines()[-1])
+    finally:
+        pong.terminate()
+        pong.wait(10)
+    return result['seconds'] / result['round_trips']
+
+
+def _events(log_dir: Path) -> dict[str, float]:
+    """Wall times (s since the epoch) of the log lines the figures need."""
+    wanted = {'plant': ('graph connected: tick 0', 'scenario done'),
+              'recorder': ('closed ',)}
+    found: dict[str, float] = {}
+    for node, texts in wanted.items():
+        for line in (log_dir / f'{node}.log').read_text().splitlines():
+            match = LOG_STAMP.match(line)
+            if not match:
+                continue
+            stamp = int(match[1]) + int(match[2]) / 10 ** len(match[2])
+            for text in texts:
+                if match[4].startswith(text) and text not in found:
+                    found[text] = stamp
+    return found
+
+
+def graph_run(scenario: Path, mode: str, env: dict[str, str]) -> dict[str, float]:
+    """One ``hydrobench run``: start-up, ticking speed and shutdown figures."""
+    from hydrobench.config.scenario import load_scenario
+
+    loaded = load_scenario(scenario)
+    with tempfile.TemporaryDirectory(prefix='bench_graph_') as tmp:
+        logs = Path(tmp) / 'logs'
+        cmd = [sys.executable, '-m', 'hydrobench.cli.main', 'run', str(scenario), '-o',
+               str(Path(tmp) / 'bag'), f'--{mode}', '--log-dir', str(logs), '--timeout', '120']
+        start = time.time()
+        subprocess.run(cmd, env=env, check=True, capture_output=True, timeout=180)
+        end = time.time()
+        events = _events(logs)
+    tick0, last, closed = (events['graph connected: tick 0'], events['scenario done'],
+                           events['closed '])
+    return {
+        'scenario': loaded.name, 'mode': mode, 'simulated_s': loaded.duration,
+        'wall_s': end - start,
+        'start_to_tick0_s': tick0 - start,
+        'ticking_x_real_time': loaded.duration / (last - tick0),
+        'tick_ms': 1e3 * (last - tick0) / round(loaded.duration * loaded.rate),
+        'last_tick_to_closed_bag_s': closed - last,
+        'last_tick_to_exit_s': end - last,
+    }
+
+
+def main() -> int:
+    """Run the baseline and the graph runs; print the table and the JSON."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--round-trips', type=int, default=3000, help='ping-pongs of the baseline')
+    parser.add_argument('--json', help='also write the figures to this file')
+    args = parser.parse_args()
+    from hydrobench.nodes.graph import node_env
+
+    env = node_env()
+    env.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 80 + 20))
+    scenarios = REPO / 'config' / 'scenarios'
+    runs = [graph_run(scenarios / 'position_servo.yaml', 'lockstep', env),
+            graph_run(scenarios / 'open_loop_step.yaml', 'lockstep', env),
+            graph_run(scenarios / 'position_servo.yaml', 'realtime', env)]
+    round_trip = ping_pong(args.round_trips, env)
+    header = (f"{'run':<26} {'start->tick 0':>13} {'x real time':>11} {'tick':>9} "
+              f"{'tick/RTT':>8} {'last->bag':>9} {'last->exit':>10} {'wall':>6}")
+    print(f'baseline: rclpy ping-pong between two processes, {round_trip * 1e6:.0f} us '
+          'per round trip')
+    print(header)
+    print('-' * len(header))
+    for r in runs:
+        ratio = r['tick_ms'] * 1e-3 / round_trip
+        print(f"{r['scenario'] + ' ' + r['mode']:<26} {r['start_to_tick0_s']:>11.2f} s "
+              f"{r['ticking_x_real_time']:>10.1f}x {r['tick_ms'] * 1e3:>6.0f} us "
+              f"{ratio:>8.2f} {r['last_tick_to_closed_bag_s']:>7.2f} s "
+              f"{r['last_tick_to_exit_s']:>8.2f} s {r['wall_s']:>5.1f}s")
+    print('targets: start->tick 0 <= 1 s, lockstep >= 5x real time, last tick -> closed bag '
+          '<= 0.5 s')
+    result = {'round_trip_s': round_trip, 'runs': runs}
+    print(json.dumps(result))
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
