@@ -10,11 +10,16 @@ the times of the plant's tick 0 and last tick and the recorder's closed bag:
 * shutdown: from the last tick to the closed bag (target <= 0.5 s), and to the end of the
   `hydrobench run` process.
 
-The baseline, run in the same benchmark run on the same DDS, is a bare rclpy ping-pong
-between two processes (events executor, raw Float64): one lockstep tick needs at least one
-such round trip (state out, command back), so ``tick / round trip`` says how close to the
-transport's limit the graph runs. Not a test: ``python benchmarks/bench_graph.py`` (DDS on
-localhost, ROS_DOMAIN_ID from the environment or the process id).
+And `hydrobench hil config/hil/position_servo.yaml` (4 cases, 6.5 s simulated) serially and
+with ``--jobs 2``: wall time over simulated time (target <= 1.25 with two jobs), the serial
+run being the baseline.
+
+The baseline of the graph runs, measured in the same benchmark run on the same DDS, is a
+bare rclpy ping-pong between two processes (events executor, raw Float64): one lockstep
+tick needs at least one such round trip (state out, command back), so ``tick / round
+trip`` says how close to the transport's limit the graph runs. Not a test: ``python
+benchmarks/bench_graph.py`` (DDS on localhost, ROS_DOMAIN_ID from the environment or the
+process id).
 """
 
 from __future__ import annotations
@@ -138,6 +143,25 @@ def graph_run(scenario: Path, mode: str, env: dict[str, str]) -> dict[str, float
     }
 
 
+def hil_run(jobs: int, env: dict[str, str]) -> dict[str, float]:
+    """The shipped HIL test file with ``jobs`` cases at a time: wall time and verdicts."""
+    from hydrobench.hil.spec import load_test_file
+
+    test_file = REPO / 'config' / 'hil' / 'position_servo.yaml'
+    with tempfile.TemporaryDirectory(prefix='bench_hil_') as tmp:
+        simulated = sum(c.duration for c in load_test_file(test_file, Path(tmp) / 'c').cases)
+        start = time.monotonic()
+        done = subprocess.run([sys.executable, '-m', 'hydrobench.cli.main', 'hil',
+                               str(test_file), '-o', str(Path(tmp) / 'report'), '--json',
+                               '--quiet', '--jobs', str(jobs)], env=env, capture_output=True,
+                              text=True, timeout=600)
+        wall = time.monotonic() - start
+    verdict = json.loads(done.stdout)
+    return {'jobs': jobs, 'simulated_s': simulated, 'wall_s': wall,
+            'wall_over_simulated': wall / simulated,
+            'passed': [c['passed'] for c in verdict['cases']]}
+
+
 def main() -> int:
     """Run the baseline and the graph runs; print the table and the JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -153,6 +177,7 @@ def main() -> int:
             graph_run(scenarios / 'open_loop_step.yaml', 'lockstep', env),
             graph_run(scenarios / 'position_servo.yaml', 'realtime', env)]
     round_trip = ping_pong(args.round_trips, env)
+    hil = [hil_run(jobs, env) for jobs in (1, 2)]
     header = (f"{'run':<26} {'start->tick 0':>13} {'x real time':>11} {'tick':>9} "
               f"{'tick/RTT':>8} {'last->bag':>9} {'last->exit':>10} {'wall':>6}")
     print(f'baseline: rclpy ping-pong between two processes, {round_trip * 1e6:.0f} us '
@@ -167,7 +192,11 @@ def main() -> int:
               f"{r['last_tick_to_exit_s']:>8.2f} s {r['wall_s']:>5.1f}s")
     print('targets: start->tick 0 <= 1 s, lockstep >= 5x real time, last tick -> closed bag '
           '<= 0.5 s')
-    result = {'round_trip_s': round_trip, 'runs': runs}
+    for h in hil:
+        print(f"hil position_servo.yaml, --jobs {h['jobs']}: {h['wall_s']:.1f} s for "
+              f"{h['simulated_s']:g} s simulated ({h['wall_over_simulated']:.2f}x; target "
+              f"<= 1.25x with 2 jobs), verdicts {h['passed']}")
+    result = {'round_trip_s': round_trip, 'runs': runs, 'hil': hil}
     print(json.dumps(result))
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2))

@@ -19,11 +19,33 @@ from test_graph_support import (
 )
 
 from hydrobench.config.scenario import load_scenario
-from hydrobench.nodes.graph import node_env
+from hydrobench.nodes.graph import GraphResult, node_env
 
 pytestmark = pytest.mark.ros
 
 FOREIGN = Path(__file__).with_name('foreign_controller.py')
+
+
+def _run_with_foreign(tmp_path: Path, path: Path, mode: str,
+                      options: list[str] | None = None) -> GraphResult:
+    """Run the graph with the foreign controller (started first) into tmp_path/bag."""
+    logs = tmp_path / 'logs'
+    logs.mkdir(exist_ok=True)
+    env = node_env()
+    env.pop('PYTHONPATH', None)  # the foreign controller must not need hydrobench
+    with (logs.parent / 'foreign.log').open('wb') as out:
+        foreign = subprocess.Popen([sys.executable, str(FOREIGN), '200', *(options or [])],
+                                   env=env, stdout=out, stderr=subprocess.STDOUT)
+        graph = start_graph(load_scenario(path), tmp_path / 'bag', mode, logs,
+                            external_controller=True)
+        try:
+            return graph.wait(120)
+        except Exception as exc:
+            raise AssertionError(f'{exc}\n{dump_logs(logs)}') from exc
+        finally:
+            graph.close()
+            foreign.terminate()
+            foreign.wait(10)
 
 
 def test_foreign_controller_closes_the_loop(ros_env: dict[str, str], tmp_path: Path) -> None:
@@ -34,22 +56,7 @@ def test_foreign_controller_closes_the_loop(ros_env: dict[str, str], tmp_path: P
 
     path = write_scenario(tmp_path, POSITION_SERVO, 2.0, 'position_servo')
     bag = tmp_path / 'bag'
-    logs = tmp_path / 'logs'
-    env = node_env()
-    env.pop('PYTHONPATH', None)  # the foreign controller must not need hydrobench
-    with (logs.parent / 'foreign.log').open('wb') as out:
-        foreign = subprocess.Popen([sys.executable, str(FOREIGN), '200'], env=env,
-                                   stdout=out, stderr=subprocess.STDOUT)
-        graph = start_graph(load_scenario(path), bag, 'realtime', logs,
-                            external_controller=True)
-        try:
-            result = graph.wait(90)
-        except Exception as exc:
-            raise AssertionError(f'{exc}\n{dump_logs(logs)}') from exc
-        finally:
-            graph.close()
-            foreign.terminate()
-            foreign.wait(10)
+    result = _run_with_foreign(tmp_path, path, 'realtime')
     assert 'controller' not in result.returncodes
     t, x = series(bag, '/bench/cylinder/joint_state', 'position')
     rel = (t - t[0]) / 1e9
@@ -75,22 +82,7 @@ def test_naive_controller_gets_the_offline_result_in_lockstep(
     path = write_scenario(tmp_path, POSITION_SERVO, 1.5, 'position_servo')
     bag = tmp_path / 'bag'
     logs = tmp_path / 'logs'
-    env = node_env()
-    env.pop('PYTHONPATH', None)
-    logs.mkdir()
-    with (logs / 'foreign.log').open('wb') as out:
-        foreign = subprocess.Popen([sys.executable, str(FOREIGN), '200', *options], env=env,
-                                   stdout=out, stderr=subprocess.STDOUT)
-        graph = start_graph(load_scenario(path), bag, 'lockstep', logs,
-                            external_controller=True)
-        try:
-            result = graph.wait(120)
-        except Exception as exc:
-            raise AssertionError(f'{exc}\n{dump_logs(logs)}') from exc
-        finally:
-            graph.close()
-            foreign.terminate()
-            foreign.wait(10)
+    result = _run_with_foreign(tmp_path, path, 'lockstep', options)
     assert set(result.returncodes) == {'plant', 'signal', 'recorder'}
     assert 'lockstep: no command' not in (logs / 'plant.log').read_text()
     assert_equals_offline(bag, path)  # position, pressures, command ... to 1e-9
