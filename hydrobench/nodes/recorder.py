@@ -203,8 +203,17 @@ class RecorderNode(C.BenchNode):
                                                key=lambda m: m[0]):
             self._write(name, msgtype, t_ns, raw)
         self.released = index + 1
+        if self.released % C.PROGRESS_EVERY == 0:
+            # lockstep flow control: ticks with every topic in, so that no publisher (a
+            # foreign one with a short history) runs too far ahead of any topic's reader
+            self._report(self.released)
         if self.released % self.flush_ticks == 0 and not self.closed:
             self.writer.flush()
+
+    def _report(self, ticks: int) -> None:
+        if not self.done.done():
+            self.progress.data = ticks
+            self.progress_pub.publish(self.progress)
 
     def _on_reference(self, name: str, msgtype: str, raw: bytes) -> None:
         self.last_message = time.monotonic()
@@ -223,9 +232,8 @@ class RecorderNode(C.BenchNode):
         self.counts[name] += 1
         if self._keep(index):
             self._write_tick(index, name, msgtype, t_ns, raw)
-        if self.ref_count % C.PROGRESS_EVERY == 0 and not self.done.done():
-            self.progress.data = self.ref_count
-            self.progress_pub.publish(self.progress)
+        if not self.lockstep and self.ref_count % C.PROGRESS_EVERY == 0:
+            self._report(self.ref_count)
         for topic, queue in self.pending.items():
             while queue and self.counts[topic] < self.ref_count:
                 self._write_paired(topic, self.types[topic], queue.popleft())
@@ -278,7 +286,9 @@ class RecorderNode(C.BenchNode):
             return
         if not self.lockstep:
             self.writer.flush()
-        used = [self.counts[t] for t in self.paired if self.counts[t] > 0]
+        # lockstep: a topic with a publisher that has not delivered yet still needs them all
+        used = [self.counts[t] for t in self.paired
+                if self.counts[t] > 0 or (self.active is not None and t in self.active)]
         keep_from = min(used) if used else self.ref_base
         if len(self.refs) > MAX_REFERENCES:
             keep_from = max(keep_from, self.ref_count - MAX_REFERENCES)
