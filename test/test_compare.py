@@ -30,12 +30,8 @@ DT = 1e-3
 @pytest.fixture()
 def hydrobench(monkeypatch: pytest.MonkeyPatch):  # noqa: ANN201
     """``hydrobench.cli.main.main`` with the data subcommands registered."""
-    from hydrobench.cli import data as cli_data
     from hydrobench.cli import main as cli
 
-    ext = cli._extensions
-    if cli_data.register not in ext():
-        monkeypatch.setattr(cli, '_extensions', lambda: [*ext(), cli_data.register])
     return cli.main
 
 
@@ -259,3 +255,30 @@ def test_report_functions_directly(tmp_path: Path) -> None:
     md = write_report(result, tmp_path / 'r.md', reference='a', candidate='b', plots=[png],
                       max_nrmse=0.01)
     assert 'FAIL: p_a' in md.read_text()
+
+
+def test_fft_correlation_is_scipy_signal_correlate() -> None:
+    from scipy import fft, signal
+
+    from hydrobench.analysis.compare import _correlate, _fast_len
+
+    assert [_fast_len(n) for n in range(1, 3000)] == [
+        fft.next_fast_len(n, real=True) for n in range(1, 3000)]
+    rng = np.random.default_rng(4)
+    for na, nb in ((1000, 800), (37, 1001), (6001, 6001)):
+        a, b = rng.normal(size=na), rng.normal(size=nb)
+        assert np.array_equal(_correlate(a, b), signal.correlate(a, b, 'full', method='fft'))
+
+
+def test_sub_sample_lag_is_the_least_mismatch_of_a_fine_scan() -> None:
+    from hydrobench.analysis.compare import _mismatch, _refine
+
+    rng = np.random.default_rng(8)
+    n = np.arange(400, dtype=np.float64)
+    for true in (3.37, -5.81, 0.5):
+        a = np.sin(n / 17.0) + 0.3 * np.sin(n / 5.3) + 0.01 * rng.normal(size=len(n))
+        b = np.interp(n + true, n, a)
+        lag = round(true)
+        scan = np.arange(lag - 1.0, lag + 1.0 + 1e-9, 1e-4)
+        brute = scan[int(np.argmin([_mismatch(a, b, x) for x in scan]))]
+        assert _refine(a, b, lag) == pytest.approx(brute, abs=1.5e-4)

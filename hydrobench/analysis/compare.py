@@ -16,12 +16,12 @@ sides are resampled linearly on one uniform grid over their overlap, and per sig
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
+from typing import Any
 
 import numpy as np
-from scipy import signal as sps
-from scipy.optimize import minimize_scalar
 
 from hydrobench.model.errors import HydrobenchError
 
@@ -155,8 +155,8 @@ def _peak_lag(a: np.ndarray, b: np.ndarray, max_lag: int | None) -> float:
     b = b - b.mean()
     if not a.any() or not b.any():
         raise CompareError('a constant signal cannot be cross-correlated')
-    corr = sps.correlate(a, b, mode='full', method='fft')
-    lags = sps.correlation_lags(len(a), len(b), mode='full')
+    corr = _correlate(a, b)
+    lags = np.arange(1 - len(b), len(a))
     allowed = np.ones(len(lags), dtype=bool)
     if max_lag is not None:
         allowed &= np.abs(lags) <= max_lag
@@ -166,11 +166,57 @@ def _peak_lag(a: np.ndarray, b: np.ndarray, max_lag: int | None) -> float:
         raise CompareError('the records overlap too little to cross-correlate')
     corr = np.where(allowed, corr / np.maximum(overlap, 1), -np.inf)
     lag = int(lags[int(np.argmax(corr))])
-    best = minimize_scalar(lambda x: _mismatch(a, b, x), bounds=(lag - 1.0, lag + 1.0),
-                           method='bounded', options={'xatol': 1e-3})
-    if best.success and math.isfinite(best.fun) and best.fun < _mismatch(a, b, lag):
-        return float(best.x)
-    return float(lag)
+    return _refine(a, b, lag)
+
+
+def _refine(a: np.ndarray, b: np.ndarray, lag: int) -> float:
+    """The lag in [lag - 1, lag + 1] with the least ``_mismatch`` (sub-sample).
+
+    Between two whole lags ``a`` is interpolated linearly over a fixed overlap, so the
+    mismatch there is exactly a quadratic in the fraction: three values inside each of the
+    two unit intervals give it, and its vertex (kept inside) is that interval's minimum;
+    the whole lags are candidates too (an exact search where a bounded 1-D minimiser would
+    iterate to a tolerance).
+    """
+    best, best_x = _mismatch(a, b, lag), float(lag)
+    candidates: list[float] = [lag - 1.0, lag + 1.0]
+    for lo in (lag - 1.0, float(lag)):
+        f1, f2, f3 = (_mismatch(a, b, lo + s) for s in (0.25, 0.5, 0.75))
+        curvature = f1 - 2.0 * f2 + f3
+        if math.isfinite(curvature) and curvature > 0.0:
+            vertex = 0.5 - 0.25 * (f3 - f1) / (2.0 * curvature)
+            candidates.append(lo + min(1.0, max(0.0, vertex)))
+    for x in candidates:
+        value = _mismatch(a, b, x)
+        if value < best:
+            best, best_x = value, x
+    return best_x
+
+
+def _fast_len(n: int) -> int:
+    """The smallest 2^i 3^j 5^k >= n: the transform length scipy.fft.next_fast_len(n,
+    real=True) picks."""
+    best = 1 << max(0, (n - 1).bit_length())
+    p5 = 1
+    while p5 < best:
+        p35 = p5
+        while p35 < best:
+            size = p35 << max(0, (-(-n // p35) - 1).bit_length())
+            best = min(best, size)
+            p35 *= 3
+        p5 *= 5
+    return best
+
+
+def _correlate(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """sum_n a[n + L] b[n] for every lag L = 1 - len(b) .. len(a) - 1, through the FFT.
+
+    The numbers of scipy.signal.correlate(a, b, 'full', method='fft') (same transform
+    length, same pocketfft), without importing scipy.signal (seconds on a cold start).
+    """
+    n = len(a) + len(b) - 1
+    size = _fast_len(n)
+    return np.fft.irfft(np.fft.rfft(a, size) * np.fft.rfft(b[::-1], size), size)[:n]
 
 
 def _mismatch(a: np.ndarray, b: np.ndarray, lag: float) -> float:
@@ -339,3 +385,31 @@ def compare(ref: SeriesMap, cand: SeriesMap, signals: Sequence[str] | None = Non
         result[n] = metrics(grid, y, yhat, steady_fraction=steady_fraction,
                             max_lag=delay_max_lag)
     return Comparison(alignment, grid, out_ref, out_cand, result, step, notes)
+
+
+DATED_NS = 10**17
+"""Origins after 1973-03-03 (ns since 1970) are dates, earlier ones run times."""
+
+
+def compare_runs(reference: Any, candidate: Any, signals: Sequence[str] | None = None, *,
+                 reference_map: Any = None, candidate_map: Any = None,
+                 align_method: str = 'auto', align_signal: str | None = None,
+                 dt: float | None = None, max_lag: float | None = None) -> Comparison:
+    """Compare two runs: each a bag, CSV or .mat path (read with its mapping), a
+    :class:`~hydrobench.io.measurements.MeasuredRun` or a simulated ``Run``.
+
+    Their absolute start times set the first guess of the alignment offset (s), as
+    ``hydrobench compare`` does, when both clocks are comparable: both runs dated (recorded
+    bags, dated exports) or neither (files, simulated runs); a date against an undated run
+    gives no offset. ``dt`` and ``max_lag`` are in s.
+    """
+    from hydrobench.io.measurements import read_measurement
+
+    if isinstance(reference, (str, os.PathLike)):
+        reference = read_measurement(reference, reference_map)
+    if isinstance(candidate, (str, os.PathLike)):
+        candidate = read_measurement(candidate, candidate_map, actuator=reference.actuator)
+    dated = [run.origin_ns > DATED_NS for run in (reference, candidate)]
+    base = (candidate.origin_ns - reference.origin_ns) / 1e9 if dated[0] == dated[1] else 0.0
+    return compare(reference.series(), candidate.series(), signals, align_method=align_method,
+                   align_signal=align_signal, dt=dt, max_lag=max_lag, base_offset=base)

@@ -17,17 +17,12 @@ from typing import Any
 
 import numpy as np
 
-from hydrobench.circuits.base import Circuit, Result, input_table
-from hydrobench.circuits.parameters import (
-    DAMPING_SPEC,
-    Param,
-    load_component,
-    spool_valve_vector,
-)
+from hydrobench.circuits.base import Circuit, Result, input_table, outlet_volume, sweep_chart
 from hydrobench.model._jit import kernel
 from hydrobench.model.components import flow_control_2way as fcv
-from hydrobench.model.orifice import turbulent_flow
-from hydrobench.model.volume import pressure_rate_bounded
+from hydrobench.model.components import spec as S
+from hydrobench.model.components import spool_valve
+from hydrobench.model.components.spec import Param
 
 BE = 0
 VOLUME = 1
@@ -39,42 +34,15 @@ STATES = ("p2", "x")
 OUTPUTS = ("q1", "p1", "qe1", "qe2")
 
 SPEC = {
-    "valve": {
-        "compensator_diameter": Param("length", "mm", positive=True),
-        "discharge_coefficient": Param("number", positive=True),
-        "jet_angle": Param("angle", "deg"),
-        "spring_rate": Param("stiffness", "N/mm", positive=True),
-        "setting": Param("pressure", "bar", "compensator pressure drop", positive=True),
-        "max_opening": Param("length", "mm", positive=True),
-        "density": Param("density", "kg/m^3", positive=True),
-        "smoothing": Param("pressure", "Pa", positive=True),
-        **DAMPING_SPEC,
-        "throttle_area": Param("area", "mm^2", positive=True),
-    },
+    "valve": fcv.SPEC,
     "test_circuit": {
-        "bulk_modulus": Param("pressure", "GPa", positive=True),
-        "volume": Param("volume", "l", positive=True),
-        "supply_pressure": Param("pressure", "bar", positive=True),
+        "bulk_modulus": S.BULK_MODULUS, "volume": S.VOLUME, "supply_pressure": S.PRESSURE,
         "throttle_areas": Param("list", "mm^2", columns=("area", "")),
-        "sweep_p2_high": Param("pressure", "bar", positive=True),
-        "sweep_p2_low": Param("pressure", "bar", positive=True),
-        "ramp_time": Param("time", "s", positive=True),
-        "step_k1": Param("orifice", "l/(min*bar^0.5)", positive=True),
-        "step_k2": Param("orifice", "l/(min*bar^0.5)", min=0.0),
-        "step_time": Param("time", "ms", min=0.0),
-        "step_duration": Param("time", "ms", positive=True),
+        "sweep_p2_high": S.PRESSURE, "sweep_p2_low": S.PRESSURE, "ramp_time": S.DURATION,
+        "step_k1": S.ORIFICE, "step_k2": S.ORIFICE_OR_ZERO, "step_time": S.INSTANT_MS,
+        "step_duration": S.DURATION_MS,
     },
 }
-
-
-def load() -> dict[str, dict[str, Any]]:
-    """The shipped parameter set, SI."""
-    return load_component("flow_control_valve_2way", SPEC)
-
-
-def valve_vector(valve: dict[str, Any]) -> np.ndarray:
-    """The component's parameter vector from the SI ``valve`` section."""
-    return spool_valve_vector(valve, valve["compensator_diameter"])
 
 
 @kernel
@@ -86,14 +54,10 @@ def rhs(t, y, p, tt, uu, dy, out) -> None:
     k1 = np.interp(t, tt, uu[0])
     k2 = np.interp(t, tt, uu[1])
     q1 = fcv.flow(x, p[THROTTLE], p[PS], p2, vp)
-    qe1 = turbulent_flow(k1, p2, vp[fcv.DP0])
-    qe2 = turbulent_flow(k2, p2, vp[fcv.DP0])
-    dy[0] = pressure_rate_bounded(p[BE], p[VOLUME], q1 - qe1 - qe2, 0.0, y[0], 0.0)
+    dy[0], qe1, qe2 = outlet_volume(p[BE], p[VOLUME], q1, k1, k2, y[0], vp[fcv.DP0])
     dy[1] = fcv.velocity(x, p[THROTTLE], p[PS], p2, vp)
-    out[0] = q1
-    out[1] = fcv.intermediate_pressure(x, p[THROTTLE], p[PS], p2, vp)
-    out[2] = qe1
-    out[3] = qe2
+    p1 = fcv.intermediate_pressure(x, p[THROTTLE], p[PS], p2, vp)
+    out[0], out[1], out[2], out[3] = q1, p1, qe1, qe2
 
 
 @kernel
@@ -103,15 +67,14 @@ def project(y, p) -> None:
     y[1] = min(max(y[1], 0.0), p[OFFSET + fcv.X_MAX])
 
 
-def build(values: dict[str, dict[str, Any]] | None = None,
+def build(values: dict[str, dict[str, Any]],
           inputs: tuple[np.ndarray, np.ndarray] | None = None,
           throttle: float | None = None) -> Circuit:
     """The test circuit; default inputs: the k2 step of Fig. 67 (settled before it)."""
-    values = load() if values is None else values
     valve, rig = values["valve"], values["test_circuit"]
     at = valve["throttle_area"] if throttle is None else throttle
     params = np.concatenate(([rig["bulk_modulus"], rig["volume"], rig["supply_pressure"], at],
-                             valve_vector(valve)))
+                             spool_valve.vector(valve)))
     if inputs is None:
         k1, k2, ts = rig["step_k1"], rig["step_k2"], rig["step_time"]
         inputs = input_table([(0.0, [k1, 0.0]), (ts, [k1, 0.0]), (ts, [k1, k2]),
@@ -121,17 +84,11 @@ def build(values: dict[str, dict[str, Any]] | None = None,
                    OUTPUTS, {"p2": (0.0, np.inf), "x": (0.0, valve["max_opening"])})
 
 
-def step_response(realtime: bool = False) -> Result:
+def step_response(values: dict[str, dict[str, Any]], realtime: bool = False) -> Result:
     """p2, x and Q1 after the consumer k2 is switched on (Fig. 67), from rest."""
-    circuit = build().settled(0.2)
-    duration = load()["test_circuit"]["step_duration"]
+    circuit = build(values).settled(0.2)
+    duration = values["test_circuit"]["step_duration"]
     return circuit.realtime(duration) if realtime else circuit.offline(duration, 1201)
-
-
-def nominal_flow(valve: dict[str, Any], throttle: float) -> float:
-    """Qn = Cd At sqrt(2 dp_set / rho) in m^3/s, the flow the compensator aims at."""
-    return (valve["discharge_coefficient"] * throttle
-            * math.sqrt(2.0 * valve["setting"] / valve["density"]))
 
 
 def sweep_inputs(values: dict[str, dict[str, Any]], throttle: float,
@@ -143,7 +100,7 @@ def sweep_inputs(values: dict[str, dict[str, Any]], throttle: float,
     sweep_p2_low, so that ps - p2 covers both the open compensator and its control range.
     """
     rig = values["test_circuit"]
-    qn = nominal_flow(values["valve"], throttle)
+    qn = spool_valve.compensated_flow(values["valve"], throttle)
     start, end, duration = rig["sweep_p2_high"], rig["sweep_p2_low"], rig["ramp_time"]
     rows = [(0.0, [0.0, 0.0])]
     t_open = 0.2 * duration
@@ -153,12 +110,7 @@ def sweep_inputs(values: dict[str, dict[str, Any]], throttle: float,
     return input_table(rows)
 
 
-def chart(areas: list[float] | None = None) -> list[tuple[float, Result]]:
+def chart(values: dict[str, dict[str, Any]],
+          areas: list[float] | None = None) -> list[tuple[float, Result]]:
     """(At, result) of the slow k1 sweep for each throttle area (Fig. 66)."""
-    values = load()
-    rig = values["test_circuit"]
-    runs = []
-    for at in rig["throttle_areas"] if areas is None else areas:
-        circuit = build(values, sweep_inputs(values, at), throttle=at).settled(0.2)
-        runs.append((at, circuit.offline(rig["ramp_time"], 801, max_step=0.01)))
-    return runs
+    return sweep_chart(build, sweep_inputs, values, areas)

@@ -8,6 +8,7 @@ each problem named against the file that wrote it.
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -15,7 +16,7 @@ from typing import Any
 from hydrobench.config.bench import BENCH
 from hydrobench.config.errors import ConfigError, Issue
 from hydrobench.config.loader import load_layered, load_yaml
-from hydrobench.config.schema import Field, Section, validate
+from hydrobench.config.schema import Field, ListField, Section, validate
 from hydrobench.config.units import UnitError, describe_value, to_si
 from hydrobench.control import stimuli as signals
 from hydrobench.control.pid import ANTI_WINDUP, PIDGains
@@ -32,6 +33,10 @@ CIRCUITS = {
 }
 
 STIMULUS_KINDS = ("steps", "ramp", "sine", "chirp", "square", "table")
+
+PLOT_PANELS = ("pressures", "supply", "position", "velocity", "command", "spool", "flows",
+               "flow_curve", "stribeck", "tracking", "error")
+"""Panels a scenario's ``plot:`` may name (drawn by hydrobench.analysis.run_plot)."""
 
 SCENARIO = Section({
     "description": Field("string", ""),
@@ -59,6 +64,8 @@ SCENARIO = Section({
         "pressure_a": Field("pressure", 50, unit="bar", doc="gauge, held"),
         "pressure_b": Field("pressure", 50, unit="bar", doc="gauge, held"),
     }),
+    "plot": ListField("string", min_len=1, doc="panels of `simulate --plot`, top to bottom "
+                      "(PLOT_PANELS); default by circuit"),
     "stimulus": Field("string", doc="placeholder: validated by parse_stimulus"),
     "bench_overrides": Field("string", doc="placeholder: merged into the bench"),
 })
@@ -79,6 +86,7 @@ class Scenario:
     controller: PIDGains | None
     valve_test: dict[str, float]
     description: str = ""
+    plot: tuple[str, ...] | None = None
 
     @property
     def actuator(self) -> str:
@@ -204,25 +212,49 @@ def parse_stimulus(raw: Any, kind: str, unit: str, file: str) -> signals.Stimulu
     return stimulus
 
 
-def load_scenario(path: str | os.PathLike[str]) -> Scenario:
-    """Load and validate a scenario file and the bench it names (ConfigError on problems)."""
+def nest_dotted(values: Mapping[str, Any]) -> dict[str, Any]:
+    """``{"cylinder.mass": v}`` as ``{"cylinder": {"mass": v}}`` (nested keys kept)."""
+    out: dict[str, Any] = {}
+    for key, value in values.items():
+        section = out
+        *parents, leaf = str(key).split(".")
+        for part in parents:
+            section = section.setdefault(part, {})
+        section[leaf] = value
+    return out
+
+
+def load_scenario(path: str | os.PathLike[str],
+                  overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """Load and validate a scenario file and the bench it names (ConfigError on problems).
+
+    ``overrides`` are bench keys, dotted or nested, in the units a file accepts; they apply
+    after the file's ``bench_overrides`` and their issues are reported as 'overrides'.
+    """
     file = os.fspath(path)
     raw = load_yaml(file)
     stimulus_raw = raw.pop("stimulus", {"kind": "steps"})
-    overrides = raw.pop("bench_overrides", None) or {}
-    if not isinstance(overrides, dict):
+    inline = raw.pop("bench_overrides", None) or {}
+    if not isinstance(inline, dict):
         raise ConfigError(file, "bench_overrides", "must be a mapping of bench keys")
     top = validate(raw, SCENARIO, file)
     if top["output_rate"] > top["rate"]:
         raise ConfigError(file, "output_rate", "must not exceed rate")
+    for i, panel in enumerate(top["plot"] or ()):
+        if panel not in PLOT_PANELS:
+            raise ConfigError(file, f"plot[{i}]", f"unknown panel {panel!r} (allowed: "
+                              f"{', '.join(PLOT_PANELS)})")
     actuator, closed, kind, unit = CIRCUITS[top["circuit"]]
     bench_file = str(Path(file).parent / top["bench"])
-    layer = dict(overrides)
+    layer = dict(inline)
     layer.setdefault("actuator", actuator)
     if layer["actuator"] != actuator:
         raise ConfigError(file, "bench_overrides.actuator",
                           f"circuit {top['circuit']} needs actuator {actuator}")
-    bench = load_layered(bench_file, BENCH, [(file, layer)])
+    layers: list[tuple[str, Mapping[str, Any]]] = [(file, layer)]
+    if overrides:
+        layers.append(("overrides", nest_dotted(overrides)))
+    bench = load_layered(bench_file, BENCH, layers)
     stimulus = parse_stimulus(stimulus_raw, kind, unit, file)
     gains = None
     if closed:
@@ -237,4 +269,4 @@ def load_scenario(path: str | os.PathLike[str]) -> Scenario:
         name=Path(file).stem, file=file, bench=bench, circuit=top["circuit"],
         duration=top["duration"], rate=top["rate"], output_rate=top["output_rate"],
         stimulus=stimulus, controller=gains, valve_test=top["valve_test"],
-        description=top["description"])
+        description=top["description"], plot=tuple(top["plot"]) if top["plot"] else None)

@@ -1,31 +1,62 @@
 """Pack a validated bench configuration (nested dict of SI values) into kernel arrays.
 
-The configuration schema lives in :mod:`hydrobench.config.bench`; this module
-only turns its SI values into the flat vectors of :mod:`layout`, deriving the
-quantities the equations use (areas, K values, leakage conductances, pump flow).
+The configuration schema lives in :mod:`hydrobench.config.bench`, which also reads the
+placed components' parameter sets (``config.bench.placed_values``); this module only
+turns SI values into the flat vectors of :mod:`layout`, deriving the quantities the
+equations use (areas, K values, leakage conductances, pump flow).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from hydrobench.config.errors import ConfigError
 from hydrobench.model import layout as L
+from hydrobench.model import load
 from hydrobench.model.components import accumulator as acc
+from hydrobench.model.components import (
+    counterbalance,
+    relief_poppet,
+    spool_valve,
+)
 from hydrobench.model.cylinder import piston_areas
 from hydrobench.model.friction import LUGRE, STRIBECK
 from hydrobench.model.motor import leakage_conductance
 from hydrobench.model.orifice import k_from_nominal
 from hydrobench.model.supply import FIRST_ORDER, FIXED_PUMP, IDEAL, INTEGRATOR, PRESSURE_CONTROLLED
-from hydrobench.model.valve import edge_table, geometric_edge_table
+from hydrobench.model.valve import (
+    CENTRE_EDGES,
+    centre_path_table,
+    edge_table,
+    geometric_edge_table,
+)
 
 EDGE_NAMES = ("PA", "PB", "AT", "BT")
 _OPENS_POSITIVE = {"PA": True, "PB": False, "AT": False, "BT": True}
 _SUPPLY_MODES = {"ideal": IDEAL, "pump": FIXED_PUMP, "pressure_controlled": PRESSURE_CONTROLLED}
+
+
+_CYLINDER_KEYS = ((L.STROKE, "stroke"), (L.V0_A, "dead_volume_a"), (L.V0_B, "dead_volume_b"),
+                  (L.MASS, "mass"), (L.LOAD, "load_force"), (L.CYL_LEAK, "internal_leakage"))
+_FRICTION_KEYS = ((L.FS, "static_force"), (L.FC, "coulomb_force"), (L.VS, "stribeck_velocity"),
+                  (L.VISCOUS, "viscous"), (L.V_SGN, "sign_velocity"),
+                  (L.FC_PRESSURE, "pressure_coefficient"), (L.SIGMA0, "sigma0"),
+                  (L.SIGMA1, "sigma1"))
+_MOTOR_KEYS = ((L.DISPLACEMENT, "displacement"), (L.INERTIA, "inertia"),
+               (L.ROT_VISCOUS, "viscous"), (L.LOAD_TORQUE, "load_torque"),
+               (L.ETA_HM, "hydromechanical_efficiency"), (L.LINE_V_A, "line_volume_a"),
+               (L.LINE_V_B, "line_volume_b"))
+"""(parameter index, SI key) of the values packed as they are."""
+
+
+def _copy(p: np.ndarray, section: Mapping[str, Any], keys: tuple[tuple[int, str], ...]) -> None:
+    """p[index] = section[key] for each (index, key)."""
+    for index, key in keys:
+        p[index] = section[key]
 
 
 @dataclass(frozen=True)
@@ -55,16 +86,21 @@ def edge_array(valve: dict[str, Any], density: float) -> np.ndarray:
     """Table of the edges PA, PB, AT, BT (valve.edge_coefficient): K(U) samples and lap.
 
     An edge takes the datasheet's 3-point table, its own K values, or its geometry
-    (Eq. 2.30-2.36 with the oil ``density`` in kg/m^3).
+    (Eq. 2.30-2.36 with the oil ``density`` in kg/m^3). The centre type (valve.CENTRES)
+    underlaps its centre edges by ``centre_lap`` V unless an edge has its own overlap; a
+    tandem centre adds the P->T path as a fifth row.
     """
     from hydrobench.model.components.geometry import SHAPES
 
     k_full, k_zero = valve_k_values(valve)
-    shared = {"k_zero": k_zero, "k_full": k_full, "overlap": valve["overlap"]}
+    centre = valve.get("centre") or "closed"
+    centre_lap = valve.get("centre_lap") or 0.0
     custom = valve.get("edges") or {}
     rows = []
     for name in EDGE_NAMES:
         given = custom.get(name.lower()) or {}
+        lap = -centre_lap if name in CENTRE_EDGES[centre] else valve["overlap"]
+        shared = {"k_zero": k_zero, "k_full": k_full, "overlap": lap}
         edge = {key: given[key] if given.get(key) is not None else value
                 for key, value in shared.items()}
         geometry = given.get("geometry")
@@ -83,84 +119,64 @@ def edge_array(valve: dict[str, Any], density: float) -> np.ndarray:
         else:
             rows.append(edge_table(edge["k_zero"], edge["k_full"], _OPENS_POSITIVE[name],
                                    edge["overlap"]))
+    if centre == "tandem":
+        rows.append(centre_path_table(k_full, centre_lap))
     return np.array(rows, dtype=np.float64)
 
 
-def _component(kind: str, given: Any, key: str) -> dict[str, Any]:
-    """SI values of a placed component; a ConfigError (file, key, problem) if they are bad."""
-    from hydrobench.config.bench import component_values
-
-    try:
-        return component_values(kind, given)
-    except ValueError as exc:
-        raise ConfigError("bench", key, str(exc)) from None
-
-
-def _pack_relief(p: np.ndarray, relief: dict[str, Any]) -> None:
+def _pack_relief(p: np.ndarray, model: str, values: Mapping[str, Any]) -> None:
     """The dynamic relief valve's block (spool Eq. 2.61-2.74 or poppet Eq. 2.31-2.60)."""
-    from hydrobench.circuits import relief_valve
-
-    if relief["model"] == "static":
-        return
-    variant = relief_valve.SPOOL if relief["model"] == "spool" else relief_valve.POPPET
-    values = _component(f"relief_{relief['model']}", relief["parameters"],
-                        "supply.relief_valve.parameters")
-    block = relief_valve.valve_vector(variant, values)
-    p[L.PRV_MODEL] = L.PRV_SPOOL if variant == relief_valve.SPOOL else L.PRV_POPPET
+    if model == "spool":
+        block = spool_valve.vector(values)
+        p[L.PRV_MODEL] = L.PRV_SPOOL
+    else:
+        block = relief_poppet.vector(values)
+        p[L.PRV_MODEL] = L.PRV_POPPET
     p[L.PRV_BLOCK:L.PRV_BLOCK + block.size] = block
 
 
-def _pack_accumulator(p: np.ndarray, y: np.ndarray, section: dict[str, Any] | None,
-                      p_gauge: float) -> None:
-    """The accumulator's block (Eq. 2.120-2.124) and its initial oil volume, m^3.
+def _pack_accumulator(p: np.ndarray, y: np.ndarray, values: Mapping[str, Any],
+                      v0: float | None, p_gauge: float) -> None:
+    """The accumulator's block (Eq. 2.120-2.124) and its initial oil volume ``v0`` m^3.
 
     Default start: charged to ``p_gauge`` Pa, i.e. V_oil from Eq. 2.124 inverted.
     """
-    from hydrobench.circuits import accumulator as circuit
-
-    if section is None:
-        return
-    values = _component("accumulator", section["parameters"], "supply.accumulator.parameters")
-    block = circuit.accumulator_vector(values)
+    block = acc.vector(values)
     block[acc.P_ATM] = p[L.P_ATM]
     p[L.ACC_ON] = 1.0
     p[L.ACC_BLOCK:L.ACC_BLOCK + block.size] = block
-    v0 = section["initial_oil_volume"]
     if v0 is None:
         p0_abs = block[acc.P_GAS0] + block[acc.P_ATM]
         p_abs = max(p_gauge + block[acc.P_ATM], p0_abs)
         v0 = block[acc.V_MAX] * (1.0 - (p0_abs / p_abs) ** (1.0 / block[acc.KAPPA]))
-    if v0 >= block[acc.V_MAX]:
-        raise ConfigError("bench", "supply.accumulator.initial_oil_volume",
-                          f"must be below the accumulator's volume {block[acc.V_MAX]:g} m^3")
     y[L.V_ACC] = v0
 
 
-def _pack_line(p: np.ndarray, base: int, line: dict[str, Any], name: str) -> None:
+def _pack_line(p: np.ndarray, base: int, line: dict[str, Any],
+               values: Mapping[str, Any] | None) -> None:
     """A counterbalance (Eq. 2.105-2.109) or flow control valve (Eq. 2.88-2.100) block."""
-    from hydrobench.circuits import counterbalance, flow_control_2way
-
     p[base + L.LINE_VOLUME] = line["line_volume"]
+    if values is None:
+        return
     if line["counterbalance"] is not None:
-        values = _component("counterbalance", line["counterbalance"]["parameters"],
-                            f"lines.{name}.counterbalance.parameters")
-        block = counterbalance.valve_vector(values)
+        block = counterbalance.vector(values)
         p[base + L.LINE_KIND] = L.LINE_COUNTERBALANCE
-    elif line["flow_control"] is not None:
-        section = line["flow_control"]
-        values = _component("flow_control", section["parameters"],
-                            f"lines.{name}.flow_control.parameters")
-        block = flow_control_2way.valve_vector(values)
+    else:
+        block = spool_valve.vector(values)
         p[base + L.LINE_KIND] = L.LINE_FLOW_CONTROL
         p[base + L.LINE_THROTTLE] = values["throttle_area"]
-        p[base + L.LINE_METER_OUT] = 1.0 if section["orientation"] == "meter_out" else 0.0
-    else:
-        return
+        meter_out = line["flow_control"]["orientation"] == "meter_out"
+        p[base + L.LINE_METER_OUT] = 1.0 if meter_out else 0.0
     p[base + L.LINE_COMP:base + L.LINE_COMP + block.size] = block
 
 
-def pack(cfg: dict[str, Any]) -> PackedBench:
-    """Pack the SI bench configuration ``cfg`` into parameter, edge and state arrays."""
+def pack(cfg: dict[str, Any], placed: Mapping[str, Mapping[str, Any]]) -> PackedBench:
+    """Pack the SI bench configuration ``cfg`` into parameter, edge and state arrays.
+
+    ``placed`` holds the SI values of the components the bench places, keyed
+    ``supply.relief_valve``, ``supply.accumulator``, ``lines.a``, ``lines.b``
+    (``hydrobench.config.bench.placed_values``).
+    """
     p = np.zeros(L.N_PARAMS)
     fluid = cfg["fluid"]
     p_atm = fluid["atmospheric_pressure"]
@@ -176,6 +192,7 @@ def pack(cfg: dict[str, Any]) -> PackedBench:
     p[L.SPOOL_OMEGA] = 2.0 * math.pi * valve["natural_frequency"]
     p[L.SPOOL_ZETA] = valve["damping"]
     edges = edge_array(valve, cfg["fluid"]["density"])
+    p[L.VALVE_COMP_DP] = valve.get("compensator_pressure_drop") or 0.0
 
     supply = cfg["supply"]
     mode = _SUPPLY_MODES[supply["type"]]
@@ -204,38 +221,24 @@ def pack(cfg: dict[str, Any]) -> PackedBench:
         p[L.ACTUATOR] = 0.0
         p[L.AREA_A] = area_a
         p[L.AREA_B] = area_b
-        p[L.STROKE] = cyl["stroke"]
-        p[L.V0_A] = cyl["dead_volume_a"]
-        p[L.V0_B] = cyl["dead_volume_b"]
-        p[L.MASS] = cyl["mass"]
-        p[L.LOAD] = cyl["load_force"]
-        p[L.CYL_LEAK] = cyl["internal_leakage"]
+        _copy(p, cyl, _CYLINDER_KEYS)
+        table = cyl.get("load_table")
+        if table is not None:
+            load.pack_table(p, table["position"], table["force"], table["mass"],
+                            table["scale"])
         x0 = cyl["initial_position"]
         y[L.X] = cyl["stroke"] / 2.0 if x0 is None else x0
         fr = cfg["friction"]
         p[L.FRICTION_MODEL] = LUGRE if fr["model"] == "lugre" else STRIBECK
-        p[L.FS] = fr["static_force"]
-        p[L.FC] = fr["coulomb_force"]
-        p[L.VS] = fr["stribeck_velocity"]
-        p[L.VISCOUS] = fr["viscous"]
-        p[L.V_SGN] = fr["sign_velocity"]
-        p[L.FC_PRESSURE] = fr["pressure_coefficient"]
-        p[L.SIGMA0] = fr["sigma0"]
-        p[L.SIGMA1] = fr["sigma1"]
+        _copy(p, fr, _FRICTION_KEYS)
         init = cyl
     else:
         mot = cfg["motor"]
         p[L.ACTUATOR] = 1.0
-        p[L.DISPLACEMENT] = mot["displacement"]
-        p[L.INERTIA] = mot["inertia"]
-        p[L.ROT_VISCOUS] = mot["viscous"]
-        p[L.LOAD_TORQUE] = mot["load_torque"]
+        _copy(p, mot, _MOTOR_KEYS)
         p[L.MOTOR_LEAK] = leakage_conductance(mot["displacement"], mot["nominal_speed"],
                                               mot["nominal_pressure_drop"],
                                               mot["volumetric_efficiency"])
-        p[L.ETA_HM] = mot["hydromechanical_efficiency"]
-        p[L.LINE_V_A] = mot["line_volume_a"]
-        p[L.LINE_V_B] = mot["line_volume_b"]
         y[L.X] = mot["initial_angle"]
         init = mot
         p[L.SIGMA0] = 1.0
@@ -251,13 +254,16 @@ def pack(cfg: dict[str, Any]) -> PackedBench:
     y[L.PS] = p_supply
     y[L.QPC] = 0.0
     if mode != IDEAL:
-        _pack_relief(p, supply.get("relief_valve") or {"model": "static"})
-        _pack_accumulator(p, y, supply.get("accumulator"), supply["pressure"])
+        if "supply.relief_valve" in placed:
+            _pack_relief(p, supply["relief_valve"]["model"], placed["supply.relief_valve"])
+        if "supply.accumulator" in placed:
+            _pack_accumulator(p, y, placed["supply.accumulator"],
+                              supply["accumulator"]["initial_oil_volume"], supply["pressure"])
     lines = cfg.get("lines")
     if lines is not None:
         for base, name, node, chamber in ((L.LINE_A, "a", L.PNA, L.PA),
                                           (L.LINE_B, "b", L.PNB, L.PB)):
-            _pack_line(p, base, lines[name], name)
+            _pack_line(p, base, lines[name], placed.get(f"lines.{name}"))
             if p[base + L.LINE_KIND] != L.LINE_NONE:
                 y[node] = y[chamber]
     return PackedBench(params=p, edges=edges, initial_state=y, actuator=actuator)

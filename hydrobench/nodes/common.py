@@ -485,3 +485,54 @@ def run(prog: str, make: Callable[[argparse.Namespace], BenchNode],
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+BURST_GAP_NS = NS
+"""A rejection or clamp after this long without one starts a new burst (logged again)."""
+
+
+class Burst:
+    """Counts events and says when one starts a new burst (for once-per-burst logging)."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self.in_burst = 0
+        self._last = -(1 << 62)
+
+    def hit(self, now_ns: int) -> bool:
+        """Count one event at ``now_ns``; True if it starts a burst."""
+        self.count += 1
+        new = now_ns - self._last > BURST_GAP_NS
+        self._last = now_ns
+        self.in_burst = 1 if new else self.in_burst + 1
+        return new
+
+
+def make_faults(text: str, seed: int) -> Any:
+    """The fault injector of the ``faults`` parameter (None without faults)."""
+    if not text.strip():
+        return None
+    import json
+
+    from hydrobench.simulation.faults import FaultError, FaultInjector, faults_from_config
+
+    try:
+        items = json.loads(text)
+        if not isinstance(items, list):
+            raise ValueError('not a list')
+        return FaultInjector(faults_from_config(items), seed=int(seed))
+    except (ValueError, FaultError) as exc:
+        raise NodeConfigError(f'parameter faults: {exc}') from None
+
+
+def make_plant(scenario: Any, bench_file: str) -> Any:
+    """The scenario's plant (as the offline run builds it), or an open-loop bench plant."""
+    from hydrobench.simulation.offline import make_plant
+    from hydrobench.simulation.plant import Plant
+
+    if scenario is not None:
+        return make_plant(scenario)
+    from hydrobench.config.bench import BENCH
+    from hydrobench.config.loader import load
+
+    return Plant(load(bench_file, BENCH))

@@ -30,7 +30,6 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
-from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -38,31 +37,14 @@ from std_msgs.msg import Float64, Float64MultiArray, UInt64
 
 from hydrobench.io import topics as T
 from hydrobench.nodes import common as C
+from hydrobench.nodes.foxglove_view import declare_live_view
 
 COMMAND_LIMIT_V = 10.0
-BURST_GAP_NS = C.NS
-"""A rejection or clamp after this long without one starts a new burst (logged again)."""
+BURST_GAP_NS = C.BURST_GAP_NS
 CATCH_UP = 20
 """Real time: missed ticks published late (at most this many); beyond, they are skipped."""
 RECORDER_TIMEOUT_NS = 10 * C.NS
 """Lockstep: stop waiting for a recorder that reported no progress for this long."""
-
-
-class _Burst:
-    """Counts events and says when one starts a new burst (for once-per-burst logging)."""
-
-    def __init__(self) -> None:
-        self.count = 0
-        self.in_burst = 0
-        self._last = -(1 << 62)
-
-    def hit(self, now_ns: int) -> bool:
-        """Count one event at ``now_ns``; True if it starts a burst."""
-        self.count += 1
-        new = now_ns - self._last > BURST_GAP_NS
-        self._last = now_ns
-        self.in_burst = 1 if new else self.in_burst + 1
-        return new
 
 
 class PlantNode(C.BenchNode):
@@ -113,8 +95,8 @@ class PlantNode(C.BenchNode):
         if duration < 0:
             raise C.NodeConfigError('parameter duration: must be >= 0')
 
-        self.plant = _make_plant(scenario, bench_file)
-        self.faults = _make_faults(
+        self.plant = C.make_plant(scenario, bench_file)
+        self.faults = C.make_faults(
             C.declare(self, 'faults', '', 'faults to inject: a JSON list of SI fault mappings '
                       '(hydrobench.simulation.faults.Fault fields), e.g. [{"kind": "sensor_noise", '
                       '"signal": "position", "std": 1e-4}]'),
@@ -136,6 +118,7 @@ class PlantNode(C.BenchNode):
         depth = C.LOCKSTEP_DEPTH if self.lockstep else None
         qos = C.bench_qos(1000)  # a reader may fall 1 s behind without losing a sample
         self.sensors = C.SampleMessages(self, self.plant.actuator, qos)
+        self.view = declare_live_view(self, self.plant.actuator, self.lockstep)
         self.clock_pub = self.create_publisher(ClockMsg, T.CLOCK_TOPIC.name, qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS.name, 10)
         self.command_sub = self.create_subscription(
@@ -146,8 +129,7 @@ class PlantNode(C.BenchNode):
         self.blocked_since_ns = 0
         self.setpoint_pub = None
         self.setpoints: collections.deque[float] = collections.deque()
-        self.setpoint_base = 0
-        """Tick of ``setpoints[0]``."""
+        self.setpoint_base = 0  # the tick of setpoints[0]
         self.awaiting_setpoint = False
         self.setpoint_wait_since_ns = 0
         self.setpoints_missing = False
@@ -166,8 +148,8 @@ class PlantNode(C.BenchNode):
         self.last_command_ns = time.monotonic_ns()
         self.last_command_tick = 0
         self.received = 0
-        self.rejected = _Burst()
-        self.clamped = _Burst()
+        self.rejected = C.Burst()
+        self.clamped = C.Burst()
         self.missing = 0
         self.watchdog_tripped = False
         self.watchdog_trips = 0
@@ -220,6 +202,7 @@ class PlantNode(C.BenchNode):
         ok = (self.sensors.joint.get_subscription_count() >= self.expect_subscribers
               and C.matched(self.sensors.sensor_publishers, self.expect_sensor_subscribers)
               and self.command_sub.get_publisher_count() >= self.expect_command_publishers
+              and (self.view is None or self.view.ready())
               and (self.setpoint_pub is None or (
                   self.setpoint_pub.get_subscription_count() >= self.expect_setpoint_subscribers
                   and self.ahead_sub.get_publisher_count() >= 1)))
@@ -271,6 +254,9 @@ class PlantNode(C.BenchNode):
         now = time.monotonic_ns()
         value = C.cdr_float64(raw)
         self.received += 1
+        if self.view is not None:  # lockstep: the k-th command belongs to tick k
+            self.view.command(raw, (self.received - 1) * self.period_ns if self.lockstep
+                              else time.time_ns())
         if self.awaiting_reply:
             self.round_trip.add(now - self.published_at_ns)
             self.awaiting_reply = False
@@ -386,6 +372,8 @@ class PlantNode(C.BenchNode):
         self.published_at_ns = time.monotonic_ns()
         self.awaiting_reply = True
         self.window_ticks += 1
+        if self.view is not None:
+            self.view.tick(sample, t_ns)
 
     def _advance_to(self, k: int, command: float) -> bool:
         """Advance the model to tick ``k`` holding ``command``; False if the solver failed."""
@@ -496,7 +484,8 @@ class PlantNode(C.BenchNode):
                 self.blocked_since_ns = time.monotonic_ns()
             return
         self.blocked = False
-        if self.setpoint_pub is not None and not self._setpoint_ready(self.k):
+        if self.setpoint_pub is not None and not (
+                self.setpoints_missing or self.k < self.setpoint_base + len(self.setpoints)):
             if not self.awaiting_setpoint:
                 self.awaiting_setpoint = True
                 self.setpoint_wait_since_ns = time.monotonic_ns()
@@ -504,9 +493,6 @@ class PlantNode(C.BenchNode):
         self.awaiting_setpoint = False
         self._publish_tick(self.k)
         self._wait_for_command()
-
-    def _setpoint_ready(self, k: int) -> bool:
-        return self.setpoints_missing or k < self.setpoint_base + len(self.setpoints)
 
     def _setpoint(self, k: int) -> float:
         """The setpoint of tick ``k`` (the last one known when the signal stopped sending)."""
@@ -693,38 +679,10 @@ class PlantNode(C.BenchNode):
         else:
             array.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(array)
+        if self.view is not None:
+            self.view.diagnostics(array, C.stamp_to_ns(array.header.stamp))
         self.window_ticks = 0
         self.window_late = 0
-
-
-def _make_faults(text: str, seed: int) -> Any:
-    """The fault injector of the ``faults`` parameter (None without faults)."""
-    if not text.strip():
-        return None
-    import json
-
-    from hydrobench.simulation.faults import FaultError, FaultInjector, faults_from_config
-
-    try:
-        items = json.loads(text)
-        if not isinstance(items, list):
-            raise ValueError('not a list')
-        return FaultInjector(faults_from_config(items), seed=int(seed))
-    except (ValueError, FaultError) as exc:
-        raise C.NodeConfigError(f'parameter faults: {exc}') from None
-
-
-def _make_plant(scenario: Any, bench_file: str) -> Any:
-    """The scenario's plant (as the offline run builds it), or an open-loop bench plant."""
-    from hydrobench.simulation.offline import make_plant
-    from hydrobench.simulation.plant import Plant
-
-    if scenario is not None:
-        return make_plant(scenario)
-    from hydrobench.config.bench import BENCH
-    from hydrobench.config.loader import load
-
-    return Plant(load(bench_file, BENCH))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
