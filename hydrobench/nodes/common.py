@@ -49,6 +49,12 @@ RECORDER_PROGRESS = '/bench/recorder/progress'
 """std_msgs/UInt64: ticks (joint states) the recorder has taken; lockstep flow control."""
 PROGRESS_EVERY = 50
 """The recorder reports its progress every this many ticks."""
+SIGNAL_AHEAD = '/bench/signal/ahead'
+"""std_msgs/Float64MultiArray, lockstep closed loop: the signal's setpoints of the coming
+ticks sent ahead to the plant, which publishes each on /bench/setpoint just before its
+tick's state; data[0] is the first tick's index, data[1:] the values of consecutive ticks."""
+AHEAD_TICKS = 500
+"""Lockstep: how many ticks ahead of the plant's /clock the signal node sends its values."""
 
 EXIT_CONFIG = 2
 EXIT_SOLVER = 3
@@ -175,7 +181,8 @@ class SampleMessages:
         self._until_refresh = REFRESH_EVERY
 
     def publish(self, sample: Any, t_ns: int) -> None:
-        """Publish ``sample`` stamped ``t_ns``; the joint state goes last (it is the trigger).
+        """Publish ``sample`` stamped ``t_ns``; the joint state goes first (it is the trigger:
+        the other topics go out while a controller computes its answer).
 
         A sensor topic nobody subscribes is skipped: with volatile durability its message
         would be dropped anyway. Subscribers are re-counted every REFRESH_EVERY ticks.
@@ -184,15 +191,15 @@ class SampleMessages:
         if self._until_refresh <= 0:
             self.refresh()
         sec, nsec = divmod(t_ns, NS)
+        self.joint.publish(self.joint_struct.pack(
+            CDR_LE, sec, nsec, 1, b'', 1, len(self.joint_name), self.joint_name,
+            1, sample.position, 1, sample.velocity, 1, sample.effort))
         pack = FLOAT64_CDR.pack
         for pub, field in self.active_floats:
             pub.publish(pack(CDR_LE, getattr(sample, field)))
         pack = FLUID_PRESSURE_CDR.pack
         for pub, field in self.active_pressures:
             pub.publish(pack(CDR_LE, sec, nsec, 1, b'', getattr(sample, field), 0.0))
-        self.joint.publish(self.joint_struct.pack(
-            CDR_LE, sec, nsec, 1, b'', 1, len(self.joint_name), self.joint_name,
-            1, sample.position, 1, sample.velocity, 1, sample.effort))
 
 
 def clock_cdr(t_ns: int) -> bytes:
@@ -467,8 +474,9 @@ def run(prog: str, make: Callable[[argparse.Namespace], BenchNode],
         signal.signal(signal.SIGINT, on_signal)
         signal.signal(signal.SIGTERM, on_signal)
         while not node.done.done():
-            # a finite timeout: without one this executor busy-waits
-            executor.spin_until_future_complete(node.done, timeout_sec=1.0)
+            # a finite timeout: without one this executor busy-waits; a short one, as SIGINT
+            # and SIGTERM are handled (request_stop) only when it returns
+            executor.spin_until_future_complete(node.done, timeout_sec=0.1)
         node.finish(executor)
         return node.exit_code
     finally:
@@ -477,3 +485,54 @@ def run(prog: str, make: Callable[[argparse.Namespace], BenchNode],
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+BURST_GAP_NS = NS
+"""A rejection or clamp after this long without one starts a new burst (logged again)."""
+
+
+class Burst:
+    """Counts events and says when one starts a new burst (for once-per-burst logging)."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self.in_burst = 0
+        self._last = -(1 << 62)
+
+    def hit(self, now_ns: int) -> bool:
+        """Count one event at ``now_ns``; True if it starts a burst."""
+        self.count += 1
+        new = now_ns - self._last > BURST_GAP_NS
+        self._last = now_ns
+        self.in_burst = 1 if new else self.in_burst + 1
+        return new
+
+
+def make_faults(text: str, seed: int) -> Any:
+    """The fault injector of the ``faults`` parameter (None without faults)."""
+    if not text.strip():
+        return None
+    import json
+
+    from hydrobench.simulation.faults import FaultError, FaultInjector, faults_from_config
+
+    try:
+        items = json.loads(text)
+        if not isinstance(items, list):
+            raise ValueError('not a list')
+        return FaultInjector(faults_from_config(items), seed=int(seed))
+    except (ValueError, FaultError) as exc:
+        raise NodeConfigError(f'parameter faults: {exc}') from None
+
+
+def make_plant(scenario: Any, bench_file: str) -> Any:
+    """The scenario's plant (as the offline run builds it), or an open-loop bench plant."""
+    from hydrobench.simulation.offline import make_plant
+    from hydrobench.simulation.plant import Plant
+
+    if scenario is not None:
+        return make_plant(scenario)
+    from hydrobench.config.bench import BENCH
+    from hydrobench.config.loader import load
+
+    return Plant(load(bench_file, BENCH))
