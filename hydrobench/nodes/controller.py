@@ -11,7 +11,6 @@ lockstep the graph delivers tick k's setpoint before tick k's state (docs/interf
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import sys
 from collections.abc import Sequence
@@ -151,11 +150,7 @@ class ControllerNode(C.BenchNode):
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``controller`` executable."""
-
-    def make(own: argparse.Namespace) -> ControllerNode:
-        return ControllerNode(own.scenario)
-
-    return C.run('controller', make, argv)
+    return C.run('controller', lambda own: ControllerNode(own.scenario), argv)
 
 
 if __name__ == '__main__':

@@ -23,7 +23,6 @@ came for ``watchdog_timeout``. /diagnostics reports all of it once a second.
 
 from __future__ import annotations
 
-import argparse
 import collections
 import math
 import sys
@@ -687,11 +686,7 @@ class PlantNode(C.BenchNode):
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``plant`` executable."""
-
-    def make(own: argparse.Namespace) -> PlantNode:
-        return PlantNode(own.scenario)
-
-    return C.run('plant', make, argv)
+    return C.run('plant', lambda own: PlantNode(own.scenario), argv)
 
 
 if __name__ == '__main__':

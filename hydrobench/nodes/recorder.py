@@ -20,7 +20,6 @@ and close the bag. In lockstep the recorder ends by itself after the final tick.
 
 from __future__ import annotations
 
-import argparse
 import collections
 import importlib
 import shutil
@@ -345,11 +344,7 @@ def _make_room(path: Path, overwrite: bool) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``recorder`` executable."""
-
-    def make(own: argparse.Namespace) -> RecorderNode:
-        return RecorderNode(own.scenario)
-
-    return C.run('recorder', make, argv)
+    return C.run('recorder', lambda own: RecorderNode(own.scenario), argv)
 
 
 if __name__ == '__main__':

@@ -17,7 +17,6 @@ subscriptions, so no message is lost to a subscriber that is not there yet.
 
 from __future__ import annotations
 
-import argparse
 import sys
 import threading
 import time
@@ -162,11 +161,7 @@ class SignalNode(C.BenchNode):
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``signal`` executable."""
-
-    def make(own: argparse.Namespace) -> SignalNode:
-        return SignalNode(own.scenario)
-
-    return C.run('signal', make, argv)
+    return C.run('signal', lambda own: SignalNode(own.scenario), argv)
 
 
 if __name__ == '__main__':
