@@ -21,7 +21,9 @@ NODES = ('plant', 'signal', 'controller', 'recorder')
 
 def _declared(node: str) -> set[str]:
     text = (REPO / 'hydrobench' / 'nodes' / f'{node}.py').read_text()
-    names = set(re.findall(r"declare\(\s*self,\s*'(\w+)'", text))
+    if node == 'plant':  # the live view's parameters are the plant's, declared beside it
+        text += (REPO / 'hydrobench' / 'nodes' / 'foxglove_view.py').read_text()
+    names = set(re.findall(r"declare\(\s*(?:self|node),\s*'(\w+)'", text))
     names.add('clock_mode')  # common.clock_mode
     if 'load_scenario_param' in text:
         names.add('scenario')

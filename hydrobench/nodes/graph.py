@@ -95,10 +95,11 @@ def plan(scenario: Any, output: str | os.PathLike[str], mode: str = LOCKSTEP, *,
             'expect_setpoint_subscribers': recorder + 1 if lockstep and closed else 0,
             # after the last tick, stay until the recorder has it all (it then unsubscribes)
             'linger': 30.0 if record else 0.0,
-            # lockstep flow control: never more than this many ticks ahead of the recorder;
-            # below the depth 100 a foreign controller's publisher offers (docs/interface.md)
-            # so that a recorder starved of CPU loses none of its commands
-            'recorder_window': (90 if external_controller else 300) if record and lockstep
+            # lockstep flow control: never more than this many ticks ahead of the recorder,
+            # below the depth of the publishers it reads (the plant's 1000; 100 for a foreign
+            # controller's, docs/interface.md) so that a recorder starved of CPU loses no
+            # message; a shorter window throttles the plant (300 ran open_loop_step at 0.25x)
+            'recorder_window': (90 if external_controller else 900) if record and lockstep
             else 0,
         },
         # its output's readers: the plant alone (lockstep closed loop: the setpoints sent

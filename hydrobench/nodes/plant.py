@@ -587,7 +587,9 @@ class PlantNode(C.BenchNode):
         if not self.finished:
             self.finished = True
             self._join_tick_thread()
-            C.flush_publishers(self.sensors.publishers, 1.0)
+            # as long as the recorder may take to drain (its drain_timeout): a recorder
+            # that lags still receives every tick published before the stop
+            C.flush_publishers(self.sensors.publishers, 3.0)
 
     def _join_tick_thread(self) -> None:
         """Wait (bounded) for the tick thread to see ``finished`` and leave its loop."""
