@@ -7,10 +7,13 @@ import argparse
 import subprocess
 import sys
 from importlib import import_module
+from pathlib import Path
 
 import pytest
 
 from hydrobench.cli.main import VERB_GROUPS
+
+SCENARIO = Path(__file__).resolve().parents[1] / 'config' / 'scenarios' / 'open_loop_step.yaml'
 
 
 @pytest.mark.parametrize('group', sorted(VERB_GROUPS))
@@ -50,3 +53,30 @@ def test_a_verb_imports_only_its_group() -> None:
     loaded = _loaded_after("from hydrobench.cli.main import build_parser\n"
                            "build_parser(['simulate', 'x.yaml', '-o', 'b'])")
     assert not {m for m in loaded if m.startswith('hydrobench.cli.') and m != 'hydrobench.cli.main'}
+
+
+def test_simulate_imports_only_what_the_run_uses(tmp_path) -> None:
+    """A whole ``simulate`` (bag written) loads no test circuit (scipy.integrate), no bag
+    reader (rosbags' reader and typestores), no plotting, no ROS and no other verb group."""
+    bag = tmp_path / 'bag'
+    loaded = _loaded_after(
+        'from hydrobench.cli.main import main\n'
+        f'assert main(["simulate", {str(SCENARIO)!r}, "-o", {str(bag)!r}, "--quiet"]) == 0')
+    assert (bag / 'metadata.yaml').is_file()
+    assert 'hydrobench.simulation.runs' in loaded and 'hydrobench.io.bag_writer' in loaded
+    for unused in ('scipy.integrate', 'hydrobench.io.bag_reader',
+                   'rosbags.highlevel', 'matplotlib', 'rclpy', 'hydrobench.analysis',
+                   'hydrobench.nodes', 'pandas'):
+        assert not {m for m in loaded if m == unused or m.startswith(unused + '.')}, unused
+    assert not {m for m in loaded if m.startswith('hydrobench.circuits.')}
+    assert not {m for m in loaded if m.startswith('hydrobench.cli.')} - {'hydrobench.cli.main'}
+
+
+def test_a_placed_component_loads_its_spec_without_the_integrators() -> None:
+    """Reading a component's spec (as a bench with a placed relief valve does) imports its
+    test circuit's module but neither scipy.integrate nor the circuits' compiled stepper."""
+    loaded = _loaded_after('from hydrobench.config.components import component_spec\n'
+                           'assert component_spec("relief_spool")[2]')
+    assert 'hydrobench.circuits.relief_valve' in loaded
+    assert 'hydrobench.circuits.accumulator' not in loaded
+    assert not {m for m in loaded if m.startswith('scipy.integrate')}

@@ -17,7 +17,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from hydrobench.circuits.stepper import REALTIME_STEP, integrate
 from hydrobench.model._jit import kernel
@@ -137,6 +136,8 @@ class Circuit:
     def offline(self, t_end: float, samples: int = 2001, *, method: str = "BDF",
                 rtol: float = 1e-7, max_step: float = np.inf) -> Result:
         """Integrate to ``t_end`` with solve_ivp; ``samples`` equally spaced output times."""
+        from scipy.integrate import solve_ivp  # 0.7 s to import: only offline runs need it
+
         t_eval = np.linspace(0.0, t_end, samples)
         breaks = np.unique(np.concatenate(([0.0], self.tt[(self.tt > 0.0) & (self.tt < t_end)],
                                            [t_end])))

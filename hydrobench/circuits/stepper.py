@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from functools import cache
 
 import numpy as np
 
@@ -68,7 +69,6 @@ def _compiled(func: Callable) -> Callable:
     return numba.njit(signature, cache=True)(func)
 
 
-@_compiled
 def ros2_run(rhs, project, y0, p, tt, uu, t0, t_end, h, scales, every, n_out):  # noqa: ANN001, ANN201
     """Integrate from t0 to t_end in ROS2 steps of h; keep every ``every``-th state.
 
@@ -125,6 +125,12 @@ def ros2_run(rhs, project, y0, p, tt, uu, t0, t_end, h, scales, every, n_out):  
     return times[:kept], states[:kept], OK
 
 
+@cache
+def _loop() -> Callable:
+    """:func:`ros2_run` compiled (loaded from the disk cache) on first use, not on import."""
+    return _compiled(ros2_run)
+
+
 def integrate(rhs: Callable, project: Callable, y0: np.ndarray, p: np.ndarray, tt: np.ndarray,
               uu: np.ndarray, t_end: float, *, scales: np.ndarray, step: float = REALTIME_STEP,
               t0: float = 0.0, every: int = 1, n_out: int = 1) -> tuple[np.ndarray, np.ndarray]:
@@ -139,10 +145,10 @@ def integrate(rhs: Callable, project: Callable, y0: np.ndarray, p: np.ndarray, t
     def vector(a: np.ndarray) -> np.ndarray:
         return np.ascontiguousarray(a, dtype=np.float64)
 
-    times, states, status = ros2_run(rhs, project, vector(y0), vector(p), vector(tt),
-                                     np.ascontiguousarray(np.atleast_2d(uu), dtype=np.float64),
-                                     float(t0), float(t_end), float(step), vector(scales),
-                                     int(every), int(n_out))
+    times, states, status = _loop()(rhs, project, vector(y0), vector(p), vector(tt),
+                                    np.ascontiguousarray(np.atleast_2d(uu), dtype=np.float64),
+                                    float(t0), float(t_end), float(step), vector(scales),
+                                    int(every), int(n_out))
     if status != OK:
         raise StepperError(f"fixed-step integration: non-finite state after t = "
                            f"{times[-1]:.6g} s")

@@ -12,7 +12,6 @@ import argparse
 import json
 import math
 import sys
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -57,6 +56,8 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
 
 def cmd_fit(args: argparse.Namespace) -> int:
     """``hydrobench fit`` / ``calibrate``."""
+    from dataclasses import replace
+
     from hydrobench.analysis import fit as FT
     from hydrobench.analysis.sensitivity import parse_parameters
 

@@ -18,28 +18,19 @@ import math
 import os
 import re
 from collections.abc import Mapping
+from importlib import import_module
 from pathlib import Path
 from typing import Any
 
-from hydrobench.circuits.accumulator import SPEC as ACCUMULATOR_SPEC
-from hydrobench.circuits.counterbalance import SPEC as COUNTERBALANCE_SPEC
-from hydrobench.circuits.directional_valve import SPEC_CV as CV_SPEC
-from hydrobench.circuits.directional_valve import SPEC_SOLENOID as SOLENOID_SPEC
-from hydrobench.circuits.flow_control_2way import SPEC as FLOW_CONTROL_2WAY_SPEC
-from hydrobench.circuits.flow_control_3way import SPEC as FLOW_CONTROL_3WAY_SPEC
-from hydrobench.circuits.pressure_reducing import SPEC as REDUCING_SPEC
-from hydrobench.circuits.relief_valve import POPPET, SPOOL
-from hydrobench.circuits.relief_valve import SPECS as RELIEF_SPECS
-from hydrobench.circuits.restriction import SPEC as RESTRICTION_SPEC
-from hydrobench.circuits.semi_empirical_relief import SPEC as SEMI_EMPIRICAL_RELIEF_SPEC
+import hydrobench.circuits
 from hydrobench.config.errors import ConfigError, Issue
 from hydrobench.config.loader import load_yaml
 from hydrobench.config.units import KINDS, UnitError, describe_value, from_si, to_si
 from hydrobench.model.components.spec import EDGE_COMMON, EDGE_KEYS, Param
 
-__all__ = ["COMPONENTS_DIR", "EXTRA_KINDS", "Param", "SHIPPED", "component_values", "convert",
-           "datasheet_value", "describe", "load", "load_component", "quantity_to_si",
-           "relief_kind", "shipped"]
+__all__ = ["COMPONENTS_DIR", "EXTRA_KINDS", "SHIPPED", "Param",  # noqa: F822 (SHIPPED: PEP 562)
+           "component_values", "convert", "datasheet_value", "describe", "load",
+           "load_component", "quantity_to_si", "relief_kind", "shipped", "shipped_spec"]
 
 COMPONENTS_DIR = Path(os.environ.get("HYDROBENCH_COMPONENTS_DIR")
                       or Path(__file__).resolve().parents[2] / "config" / "components")
@@ -225,26 +216,43 @@ def describe(values: Mapping[str, Mapping[str, Any]],
     return rows
 
 
-SHIPPED: dict[str, dict[str, Mapping[str, Param]]] = {
-    "relief_valve_spool": RELIEF_SPECS[SPOOL],
-    "relief_valve_poppet": RELIEF_SPECS[POPPET],
-    "pressure_reducing_valve": REDUCING_SPEC,
-    "flow_control_valve_2way": FLOW_CONTROL_2WAY_SPEC,
-    "flow_control_valve_3way": FLOW_CONTROL_3WAY_SPEC,
-    "counterbalance_valve": COUNTERBALANCE_SPEC,
-    "accumulator": ACCUMULATOR_SPEC,
-    "proportional_valve": SOLENOID_SPEC,
-    "semi_empirical_directional": CV_SPEC,
-    "semi_empirical_relief": SEMI_EMPIRICAL_RELIEF_SPEC,
-    "restriction_table": RESTRICTION_SPEC,
+_SHIPPED_AT: dict[str, tuple[str, str, str | None]] = {
+    "relief_valve_spool": ("relief_valve", "SPECS", "SPOOL"),
+    "relief_valve_poppet": ("relief_valve", "SPECS", "POPPET"),
+    "pressure_reducing_valve": ("pressure_reducing", "SPEC", None),
+    "flow_control_valve_2way": ("flow_control_2way", "SPEC", None),
+    "flow_control_valve_3way": ("flow_control_3way", "SPEC", None),
+    "counterbalance_valve": ("counterbalance", "SPEC", None),
+    "accumulator": ("accumulator", "SPEC", None),
+    "proportional_valve": ("directional_valve", "SPEC_SOLENOID", None),
+    "semi_empirical_directional": ("directional_valve", "SPEC_CV", None),
+    "semi_empirical_relief": ("semi_empirical_relief", "SPEC", None),
+    "restriction_table": ("restriction", "SPEC", None),
 }
-"""File name (``config/components/<name>.yaml``) -> {section: spec}: each component's
-section (its spec in model.components) and its test circuit's (in circuits)."""
+"""File name -> (module of hydrobench.circuits, its spec's name, the key of a variant): where
+each shipped file's spec lives, so that only the circuit a caller names is imported (the
+package itself, imported above, is only a docstring)."""
+
+
+def shipped_spec(name: str) -> dict[str, Mapping[str, Param]]:
+    """{section: spec} of the shipped file ``name`` (a key of :data:`SHIPPED`); imports
+    only that file's test circuit (the circuits pull in scipy.integrate and their kernels)."""
+    module_name, attribute, variant = _SHIPPED_AT[name]
+    module = import_module(f"{hydrobench.circuits.__name__}.{module_name}")
+    spec = getattr(module, attribute)
+    return spec if variant is None else spec[getattr(module, variant)]
+
+
+def __getattr__(name: str) -> Any:
+    """``SHIPPED`` (every shipped spec) on first use (PEP 562), importing every circuit."""
+    if name == "SHIPPED":
+        return {file: shipped_spec(file) for file in _SHIPPED_AT}
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def shipped(name: str) -> dict[str, dict[str, Any]]:
     """The shipped parameter set ``name`` (a key of :data:`SHIPPED`) in SI."""
-    return load_component(name, SHIPPED[name])
+    return load_component(name, shipped_spec(name))
 
 
 PLACEABLE = {
@@ -289,7 +297,7 @@ def component_spec(kind: str) -> tuple[str, str, Mapping[str, Param]]:
     if kind not in PLACEABLE:
         raise ValueError(f"unknown component kind {kind!r}")
     name, section = PLACEABLE[kind]
-    return name, section, SHIPPED[name][section]
+    return name, section, shipped_spec(name)[section]
 
 
 def relief_kind(given: str | Mapping[str, Any]) -> str:

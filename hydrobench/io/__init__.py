@@ -1,7 +1,8 @@
 """Bag I/O of the bench: topic contract, MCAP rosbag2 writer and readers. No rclpy here.
 
-``hydrobench.io.topics`` is plain data; the bag functions (which pull in rosbags, ~0.15 s to
-import) load on first use, so ROS nodes that only need topic names stay quick to start.
+``hydrobench.io.topics`` is plain data; the bag functions load on first use, each from its
+own module (the readers pull in rosbags' typestores, ~0.25 s to import), so ROS nodes that
+only need topic names, and a run that only writes, stay quick to start.
 """
 
 from __future__ import annotations
@@ -50,5 +51,7 @@ def __getattr__(name: str) -> Any:
     if name in _BAG_NAMES:
         from hydrobench.io import bag
 
-        return getattr(bag, name)
+        value = getattr(bag, name)
+        globals()[name] = value
+        return value
     raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
