@@ -4,6 +4,8 @@ heavy for ``--help``."""
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import subprocess
 import sys
 from importlib import import_module
@@ -12,6 +14,8 @@ from pathlib import Path
 import pytest
 
 from hydrobench.cli.main import VERB_GROUPS
+from hydrobench.io.topics import TOPICS
+from hydrobench.io.typestore import TYPESTORE, msgdef
 
 SCENARIO = Path(__file__).resolve().parents[1] / 'config' / 'scenarios' / 'open_loop_step.yaml'
 
@@ -24,11 +28,11 @@ def test_verb_table_matches_what_each_group_registers(group: str) -> None:
     assert tuple(sub.choices) == VERB_GROUPS[group]
 
 
-def _loaded_after(code: str) -> set[str]:
+def _loaded_after(code: str, env: dict[str, str] | None = None) -> set[str]:
     probe = (f'import sys\n{code}\n'
              'print(" ".join(sorted(m for m in sys.modules)))')
     out = subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True,
-                         check=True).stdout
+                         check=True, env=env).stdout
     return set(out.split())
 
 
@@ -58,6 +62,8 @@ def test_a_verb_imports_only_its_group() -> None:
 def test_simulate_imports_only_what_the_run_uses(tmp_path) -> None:
     """A whole ``simulate`` (bag written) loads no test circuit (scipy.integrate), no bag
     reader (rosbags' reader and typestores), no plotting, no ROS and no other verb group."""
+    for topic in TOPICS.values():
+        msgdef(topic.msgtype)  # the writer's definitions on disk, as after any first run
     bag = tmp_path / 'bag'
     loaded = _loaded_after(
         'from hydrobench.cli.main import main\n'
@@ -66,7 +72,7 @@ def test_simulate_imports_only_what_the_run_uses(tmp_path) -> None:
     assert 'hydrobench.simulation.runs' in loaded and 'hydrobench.io.bag_writer' in loaded
     for unused in ('scipy.integrate', 'hydrobench.io.bag_reader',
                    'rosbags.highlevel', 'matplotlib', 'rclpy', 'hydrobench.analysis',
-                   'hydrobench.nodes', 'pandas'):
+                   'hydrobench.nodes', 'pandas', 'rosbags.typesys.stores'):
         assert not {m for m in loaded if m == unused or m.startswith(unused + '.')}, unused
     assert not {m for m in loaded if m.startswith('hydrobench.circuits.')}
     assert not {m for m in loaded if m.startswith('hydrobench.cli.')} - {'hydrobench.cli.main'}
@@ -80,3 +86,38 @@ def test_a_placed_component_loads_its_spec_without_the_integrators() -> None:
     assert 'hydrobench.circuits.relief_valve' in loaded
     assert 'hydrobench.circuits.accumulator' not in loaded
     assert not {m for m in loaded if m.startswith('scipy.integrate')}
+
+
+_DEFINITIONS = ('import json, sys\nfrom hydrobench.io.topics import TOPICS\n'
+                'from hydrobench.io.typestore import is_known, msgdef\n'
+                'assert all(is_known(t.msgtype) for t in TOPICS.values())\n'
+                'found = {t.msgtype: msgdef(t.msgtype) for t in TOPICS.values()}\n'
+                'built = "rosbags.typesys.stores.ros2_kilted" in sys.modules\n'
+                'assert not is_known("hydrobench_msgs/msg/Nothing")\n'
+                'print(json.dumps(found))\nprint(built)\n')
+
+
+def _definitions(env: dict[str, str]) -> tuple[dict[str, list[str]], bool]:
+    """(msgtype -> [text, RIHS01] as a fresh process reads them, whether it built the store)."""
+    probe = _DEFINITIONS
+    out = subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True,
+                         check=True, env=env).stdout.splitlines()
+    return json.loads(out[-2]), out[-1] == 'True'
+
+
+def test_the_writers_message_definitions_come_from_disk_once_known(tmp_path) -> None:
+    """The first process builds rosbags' Kilted store and keeps the bench's definitions; the
+    next reads them without building the store; a corrupt file is rebuilt. Each time the
+    definitions are the store's own."""
+    expected = {t.msgtype: [TYPESTORE.generate_msgdef(t.msgtype, ros_version=2)[0],
+                            TYPESTORE.hash_rihs01(t.msgtype)] for t in TOPICS.values()}
+    env = {**os.environ, 'HYDROBENCH_CACHE_DIR': str(tmp_path)}
+    first, built = _definitions(env)
+    assert first == expected and built
+    (kept,) = tmp_path.glob('msgdefs-*.json')
+    second, built = _definitions(env)
+    assert second == expected and not built
+    kept.write_text('{"sensor_msgs/msg/JointState": ["truncated', encoding='utf-8')
+    third, built = _definitions(env)
+    assert third == expected and built
+    assert json.loads(kept.read_text(encoding='utf-8')) == expected

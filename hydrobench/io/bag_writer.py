@@ -56,7 +56,7 @@ from hydrobench.io.topics import (
     OFFERED_QOS_PROFILES_YAML,
     TOPICS,
 )
-from hydrobench.io.typestore import TYPESTORE, msgdef
+from hydrobench.io.typestore import is_known, msgdef
 
 DEFAULT_CHUNK_SIZE = 1 << 20
 """Uncompressed MCAP chunk size after which a chunk is closed and flushed (bytes)."""
@@ -159,7 +159,7 @@ class BagWriter:
         contract = TOPICS.get(name)
         if contract is not None and contract.msgtype != msgtype:
             raise BagError(f'{self.path}: the bench defines {name} as {contract.msgtype}')
-        if msgtype not in TYPESTORE.fielddefs:
+        if not is_known(msgtype):
             raise BagError(f'{self.path}: unknown message type {msgtype} for {name}')
         if self._closed:
             raise BagError(f'bag {self.path} is closed')

@@ -20,6 +20,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
+from hydrobench.model.cache import cache_root
+
 F = TypeVar("F", bound=Callable[..., Any])
 
 JIT_ENABLED = os.environ.get("HYDROBENCH_NO_JIT", "") not in ("1", "true", "yes")
@@ -39,9 +41,7 @@ def _source_hash() -> str:
 
 def cache_dir() -> Path:
     """Directory of the compiled kernels of this exact source."""
-    base = os.environ.get("HYDROBENCH_CACHE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "hydrobench")
-    return Path(base) / f"numba-{_source_hash()}"
+    return cache_root() / f"numba-{_source_hash()}"
 
 
 if JIT_ENABLED:
