@@ -1,18 +1,25 @@
 """Benchmark of what a user waits for before anything happens: ``hydrobench --help`` and a
 whole-process ``hydrobench simulate`` of open_loop_step (6 s simulated, bag written).
 
-The baseline, run in the same benchmark, is the bare interpreter (``python -c pass``) of the
-same venv. Each command runs ``--repeat`` times after one warm-up run (which fills the
-kernel cache); the median wall time is reported. Targets (issue 13): --help <= 0.15 s,
+Baselines, run in the same benchmark: the bare interpreter of the same venv
+(``python -c pass``) and ``python -c "import numpy"``; for where simulate's time goes, the
+whole-process imports of the libraries it cannot do without (numba for the kernels,
+scipy.optimize for the plant's rest state). Every command runs ``--repeat`` times, the
+commands interleaved round by round after one warm-up round (which fills the kernel and
+message-definition caches); the best (shortest) wall time of each is reported, since other
+load only ever adds time. The commands run with Python's bytecode cache, as an installed
+package does, kept in a private ``PYTHONPYCACHEPREFIX`` (so even under
+``PYTHONDONTWRITEBYTECODE=1`` hydrobench's own modules are not compiled anew each start);
+``--as-is`` keeps the caller's environment instead. Targets (issue 13): --help <= 0.15 s,
 simulate <= 0.4 s.
 
-Run: python benchmarks/bench_startup.py [--repeat 7]
+Run: python benchmarks/bench_startup.py [--repeat 7] [--as-is]
 """
 
 from __future__ import annotations
 
 import argparse
-import statistics
+import os
 import subprocess
 import sys
 import tempfile
@@ -25,40 +32,58 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import summary  # noqa: E402
 
 
-def wall(cmd: list[str], repeat: int) -> float:
-    """Median wall time (s) of ``cmd`` over ``repeat`` runs after a warm-up."""
-    subprocess.run(cmd, check=True, capture_output=True, cwd=REPO)
-    times = []
+def best_walls(cases: list[list[str]], repeat: int, env: dict[str, str]) -> list[float]:
+    """Best wall time (s) of each command over ``repeat`` interleaved rounds after a warm-up."""
+    for cmd in cases:
+        subprocess.run(cmd, check=True, capture_output=True, cwd=REPO, env=env)
+    best = [float('inf')] * len(cases)
     for _ in range(repeat):
-        start = time.perf_counter()
-        subprocess.run(cmd, check=True, capture_output=True, cwd=REPO)
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+        for i, cmd in enumerate(cases):
+            start = time.perf_counter()
+            subprocess.run(cmd, check=True, capture_output=True, cwd=REPO, env=env)
+            best[i] = min(best[i], time.perf_counter() - start)
+    return best
 
 
 def main() -> int:
     """Print the table and add the figures to the summary."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--repeat', type=int, default=7)
+    parser.add_argument('--as-is', action='store_true',
+                        help="keep the caller's bytecode settings (no private cache)")
     args = parser.parse_args()
-    exe = [sys.executable, '-m', 'hydrobench']
+    py = sys.executable
+    exe = [py, '-m', 'hydrobench']
     with tempfile.TemporaryDirectory() as tmp:
         cases = [
-            ('bare interpreter (baseline)', [sys.executable, '-c', 'pass'], None),
+            ('python -c pass (baseline)', [py, '-c', 'pass'], None),
+            ('python -c "import numpy" (baseline)', [py, '-c', 'import numpy'], None),
+            ('python -c "import numba"', [py, '-c', 'import numba'], None),
+            ('python -c "import numba, scipy.optimize"',
+             [py, '-c', 'import numba, scipy.optimize'], None),
             ('hydrobench --help', [*exe, '--help'], 0.15),
             ('hydrobench simulate open_loop_step', [
                 *exe, 'simulate', 'config/scenarios/open_loop_step.yaml', '-o',
                 str(Path(tmp) / 'bag'), '--overwrite', '--quiet'], 0.4),
         ]
-        results = [(name, wall(cmd, args.repeat), target) for name, cmd, target in cases]
-    base = results[0][1]
-    print('| command | median wall s | x bare interpreter | target |\n|---|---|---|---|')
-    for name, seconds, target in results:
+        env = dict(os.environ)
+        if not args.as_is:
+            env.pop('PYTHONDONTWRITEBYTECODE', None)
+            env['PYTHONPYCACHEPREFIX'] = str(Path(tmp) / 'pycache')
+        walls = best_walls([cmd for _, cmd, _ in cases], args.repeat, env)
+    bare, numpy = walls[0], walls[1]
+    cached = 'as the caller runs' if args.as_is else 'with a bytecode cache'
+    print(f'best of {args.repeat}, interleaved, {cached}\n'
+          '| command | best wall s | x python -c pass | x import numpy | target |\n'
+          '|---|---|---|---|---|')
+    for (name, _, target), seconds in zip(cases, walls, strict=True):
         goal = '' if target is None else f'<= {target} s'
-        print(f'| {name} | {seconds:.3f} | {seconds / base:.1f} | {goal} |')
+        print(f'| {name} | {seconds:.3f} | {seconds / bare:.2f} | {seconds / numpy:.2f} '
+              f'| {goal} |')
         if target is not None:
-            summary.add('startup', name, seconds, 's', baseline=f'python -c pass {base:.3f} s',
-                        ratio=seconds / base, target=goal)
+            summary.add('startup', name, seconds, 's',
+                        baseline=f'python -c pass {bare:.3f} s, import numpy {numpy:.3f} s',
+                        ratio=seconds / bare, target=goal)
     return 0
 
 
