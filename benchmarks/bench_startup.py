@@ -13,12 +13,17 @@ package does, kept in a private ``PYTHONPYCACHEPREFIX`` (so even under
 ``--as-is`` keeps the caller's environment instead. Targets (issue 13): --help <= 0.15 s,
 simulate <= 0.4 s.
 
-Run: python benchmarks/bench_startup.py [--repeat 7] [--as-is]
+``--phases`` also splits a simulate process into its phases (imports, numba's one-off
+target set-up that every first kernel call pays, even from the cache, and the run itself
+with its bag), each the best over the rounds.
+
+Run: python benchmarks/bench_startup.py [--repeat 7] [--as-is] [--phases]
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
 import os
 import subprocess
 import sys
@@ -45,12 +50,59 @@ def best_walls(cases: list[list[str]], repeat: int, env: dict[str, str]) -> list
     return best
 
 
+PHASES = '''
+import sys, time
+start = time.perf_counter()
+marks = [('python', start)]
+def mark(name):
+    marks.append((name, time.perf_counter()))
+import numpy; mark('numpy')
+import numba; mark('numba')
+import scipy.optimize; mark('scipy')
+from hydrobench.simulation.runs import simulate
+import hydrobench.io.bag_writer, hydrobench.io.samples; mark('hydrobench')
+from numba.core.registry import cpu_target
+cpu_target.target_context.refresh(); mark('target')
+simulate(sys.argv[1], bag=sys.argv[2], overwrite=True); mark('simulate')
+simulate(sys.argv[1]); mark('again')
+print(repr([(n, t - start) for n, t in marks]))
+'''
+"""A simulate process split by phase (run with ``python -c PHASES scenario bag``)."""
+PHASE_NAMES = {
+    'python': 'interpreter start (python -c pass)',
+    'numpy': 'import numpy',
+    'numba': 'import numba',
+    'scipy': 'import scipy.optimize (rest state)',
+    'hydrobench': 'import hydrobench (simulate, bag writer)',
+    'target': "numba's target set-up (first kernel call, even from the cache)",
+    'simulate': 'simulate(): kernels from the cache, settle, run, bag',
+    'again': '(after: the same simulate() again, kernels loaded, no bag)',
+}
+
+
+def phases(repeat: int, env: dict[str, str], bag: Path, bare: float) -> list[tuple[str, float]]:
+    """Best duration (s) of each phase of a simulate process over ``repeat`` runs."""
+    best: dict[str, float] = {}
+    for _ in range(repeat + 1):
+        out = subprocess.run([sys.executable, '-c', PHASES, 'config/scenarios/open_loop_step.yaml',
+                              str(bag)], check=True, capture_output=True, text=True, cwd=REPO,
+                             env=env).stdout
+        marks = ast.literal_eval(out.strip().splitlines()[-1])
+        spans = {'python': bare}
+        for (_, before), (name, after) in zip(marks, marks[1:], strict=False):
+            spans[name] = after - before
+        for name, seconds in spans.items():
+            best[name] = min(best.get(name, float('inf')), seconds)
+    return [(PHASE_NAMES[name], seconds) for name, seconds in best.items()]
+
+
 def main() -> int:
     """Print the table and add the figures to the summary."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--repeat', type=int, default=7)
     parser.add_argument('--as-is', action='store_true',
                         help="keep the caller's bytecode settings (no private cache)")
+    parser.add_argument('--phases', action='store_true', help='split simulate by phase too')
     args = parser.parse_args()
     py = sys.executable
     exe = [py, '-m', 'hydrobench']
@@ -71,7 +123,8 @@ def main() -> int:
             env.pop('PYTHONDONTWRITEBYTECODE', None)
             env['PYTHONPYCACHEPREFIX'] = str(Path(tmp) / 'pycache')
         walls = best_walls([cmd for _, cmd, _ in cases], args.repeat, env)
-    bare, numpy = walls[0], walls[1]
+        bare, numpy = walls[0], walls[1]
+        split = phases(args.repeat, env, Path(tmp) / 'bag', bare) if args.phases else []
     cached = 'as the caller runs' if args.as_is else 'with a bytecode cache'
     print(f'best of {args.repeat}, interleaved, {cached}\n'
           '| command | best wall s | x python -c pass | x import numpy | target |\n'
@@ -84,6 +137,12 @@ def main() -> int:
             summary.add('startup', name, seconds, 's',
                         baseline=f'python -c pass {bare:.3f} s, import numpy {numpy:.3f} s',
                         ratio=seconds / bare, target=goal)
+    if split:
+        print(f'\nsimulate by phase (best of {args.repeat} each; the sum of bests is below the '
+              'best whole)\n| phase | s |\n|---|---|')
+        for name, seconds in split:
+            print(f'| {name} | {seconds:.3f} |')
+        print(f'| sum | {sum(s for _, s in split[:-1]):.3f} |')
     return 0
 
 
