@@ -236,7 +236,7 @@ package itself, imported above, is only a docstring)."""
 
 def shipped_spec(name: str) -> dict[str, Mapping[str, Param]]:
     """{section: spec} of the shipped file ``name`` (a key of :data:`SHIPPED`); imports
-    only that file's test circuit (the circuits pull in scipy.integrate and their kernels)."""
+    only that file's test circuit, not the others and their kernels."""
     module_name, attribute, variant = _SHIPPED_AT[name]
     module = import_module(f"{hydrobench.circuits.__name__}.{module_name}")
     spec = getattr(module, attribute)
@@ -246,7 +246,9 @@ def shipped_spec(name: str) -> dict[str, Mapping[str, Param]]:
 def __getattr__(name: str) -> Any:
     """``SHIPPED`` (every shipped spec) on first use (PEP 562), importing every circuit."""
     if name == "SHIPPED":
-        return {file: shipped_spec(file) for file in _SHIPPED_AT}
+        value = {file: shipped_spec(file) for file in _SHIPPED_AT}
+        globals()[name] = value
+        return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
