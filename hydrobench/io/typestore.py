@@ -14,7 +14,6 @@ import json
 import os
 import tempfile
 from functools import cache
-from importlib.metadata import version
 from typing import Any
 
 from hydrobench.model.cache import cache_root
@@ -40,6 +39,8 @@ def __getattr__(name: str) -> Any:
 
 
 def _cache_file() -> str:
+    from importlib.metadata import version
+
     return str(cache_root() / f'msgdefs-{STORE.lower()}-rosbags-{version("rosbags")}.json')
 
 
