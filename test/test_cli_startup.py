@@ -121,3 +121,15 @@ def test_the_writers_message_definitions_come_from_disk_once_known(tmp_path) -> 
     third, built = _definitions(env)
     assert third == expected and built
     assert json.loads(kept.read_text(encoding='utf-8')) == expected
+
+
+def test_one_missing_definition_brings_every_bench_type(tmp_path) -> None:
+    """Asking for one type on an empty cache keeps every bench topic's type, as the store
+    defines it, so a later writer of any bench topic does not build the store again."""
+    env = {**os.environ, 'HYDROBENCH_CACHE_DIR': str(tmp_path)}
+    subprocess.run([sys.executable, '-c', 'from hydrobench.io.typestore import msgdef\n'
+                    'msgdef("sensor_msgs/msg/JointState")'], check=True, env=env)
+    (kept,) = tmp_path.glob('msgdefs-*.json')
+    assert json.loads(kept.read_text(encoding='utf-8')) == {
+        t.msgtype: [TYPESTORE.generate_msgdef(t.msgtype, ros_version=2)[0],
+                    TYPESTORE.hash_rihs01(t.msgtype)] for t in TOPICS.values()}

@@ -16,6 +16,7 @@ import tempfile
 from functools import cache
 from typing import Any
 
+from hydrobench.io.topics import TOPICS
 from hydrobench.model.cache import cache_root
 
 STORE = 'ROS2_KILTED'
@@ -58,10 +59,14 @@ def _cached() -> dict[str, list[str]]:
             if isinstance(v, list) and len(v) == 2 and all(isinstance(s, str) for s in v)}
 
 
-def _keep(msgtype: str, text: str, rihs01: str) -> None:
-    """Add one definition to the file (written whole, then renamed); silent if not writable."""
+def _keep(msgtypes: set[str]) -> None:
+    """Add the definitions of ``msgtypes`` (known types) from the store to the file (written
+    whole, then renamed); silent if not writable."""
+    store = _store()
     kept = _cached()
-    kept[msgtype] = [text, rihs01]
+    for msgtype in msgtypes:
+        kept[msgtype] = [store.generate_msgdef(msgtype, ros_version=2)[0],
+                         store.hash_rihs01(msgtype)]
     path = _cache_file()
     try:
         os.makedirs(os.path.dirname(path), exist_ok=True)
@@ -83,16 +88,18 @@ def is_known(msgtype: str) -> bool:
 
 
 def msgdef(msgtype: str) -> tuple[str, str]:
-    """Message definition text and RIHS01 hash of a Kilted type (KeyError if unknown)."""
+    """Message definition text and RIHS01 hash of a Kilted type (KeyError if unknown).
+
+    The first type missing from the file brings every type of the bench's topics in with
+    it, so that the store is built once, not once per type.
+    """
     kept = _cached().get(msgtype)
-    if kept is not None:
-        return kept[0], kept[1]
-    store = _store()
-    if msgtype not in store.fielddefs:
-        raise KeyError(msgtype)
-    text, rihs01 = store.generate_msgdef(msgtype, ros_version=2)[0], store.hash_rihs01(msgtype)
-    _keep(msgtype, text, rihs01)
-    return text, rihs01
+    if kept is None:
+        if msgtype not in _store().fielddefs:
+            raise KeyError(msgtype)
+        _keep({msgtype, *(topic.msgtype for topic in TOPICS.values())})
+        kept = _cached()[msgtype]
+    return kept[0], kept[1]
 
 
 def schema_store(msgtype: str, encoding: str, text: str) -> Any:
