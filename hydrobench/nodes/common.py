@@ -31,11 +31,12 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import FluidPressure, JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, UInt8MultiArray
 
 from hydrobench.io import samples as S
 from hydrobench.io import topics as T
 from hydrobench.model.errors import HydrobenchError
+from hydrobench.nodes import bulk as B
 
 NS = 1_000_000_000
 REALTIME = 'realtime'
@@ -161,23 +162,29 @@ class SampleMessages:
         self.joint_name = S.JOINT_NAMES[actuator].encode() + b'\x00'
         self.joint_struct = joint_state_cdr(S.JOINT_NAMES[actuator])
         self.joint = node.create_publisher(JointState, S.joint_topic(actuator), qos)
+        self.bulk_pub = node.create_publisher(UInt8MultiArray, B.BULK_TOPIC, qos)
+        self.bulk = B.BulkBuffer()
+        self.joint_slot = len(self.floats) + len(self.pressures)
         self.refresh()
 
     @property
     def sensor_publishers(self) -> list[Publisher]:
-        """Every publisher except the joint state's."""
+        """Every publisher except the joint state's and the bulk feed's."""
         return [p for p, _ in self.floats] + [p for p, _ in self.pressures]
 
     @property
     def publishers(self) -> list[Publisher]:
-        """Every publisher, the joint state's last."""
-        return [*self.sensor_publishers, self.joint]
+        """Every publisher, the bulk feed's and then the joint state's last."""
+        return [*self.sensor_publishers, self.bulk_pub, self.joint]
 
     def refresh(self) -> None:
-        """Re-read which sensor topics have subscribers (the others are not published)."""
+        """Re-read which sensor topics have subscribers (the others are not published) and
+        whether the bulk feed has one."""
         self.active_floats = [(p, f) for p, f in self.floats if p.get_subscription_count()]
         self.active_pressures = [(p, f) for p, f in self.pressures
                                  if p.get_subscription_count()]
+        self.active = {p for p, _ in (*self.active_floats, *self.active_pressures)}
+        self.bulk_active = self.bulk_pub.get_subscription_count() > 0
         self._until_refresh = REFRESH_EVERY
 
     def publish(self, sample: Any, t_ns: int) -> None:
@@ -186,20 +193,47 @@ class SampleMessages:
 
         A sensor topic nobody subscribes is skipped: with volatile durability its message
         would be dropped anyway. Subscribers are re-counted every REFRESH_EVERY ticks.
+        With a bulk reader every message also goes into the bulk feed, sent every
+        BULK_TICKS ticks (and by ``send_bulk``).
         """
         self._until_refresh -= 1
         if self._until_refresh <= 0:
             self.refresh()
         sec, nsec = divmod(t_ns, NS)
-        self.joint.publish(self.joint_struct.pack(
+        joint = self.joint_struct.pack(
             CDR_LE, sec, nsec, 1, b'', 1, len(self.joint_name), self.joint_name,
-            1, sample.position, 1, sample.velocity, 1, sample.effort))
+            1, sample.position, 1, sample.velocity, 1, sample.effort)
+        self.joint.publish(joint)
+        if self.bulk_active:
+            self._publish_bulk(sample, sec, nsec, joint)
+            return
         pack = FLOAT64_CDR.pack
         for pub, field in self.active_floats:
             pub.publish(pack(CDR_LE, getattr(sample, field)))
         pack = FLUID_PRESSURE_CDR.pack
         for pub, field in self.active_pressures:
             pub.publish(pack(CDR_LE, sec, nsec, 1, b'', getattr(sample, field), 0.0))
+
+    def _publish_bulk(self, sample: Any, sec: int, nsec: int, joint: bytes) -> None:
+        bulk = self.bulk
+        bulk.add(self.joint_slot, joint)
+        cdrs = [FLOAT64_CDR.pack(CDR_LE, getattr(sample, field)) for _, field in self.floats]
+        cdrs += [FLUID_PRESSURE_CDR.pack(CDR_LE, sec, nsec, 1, b'', getattr(sample, field), 0.0)
+                 for _, field in self.pressures]
+        for slot, cdr in enumerate(cdrs):
+            bulk.add(slot, cdr)
+        if self.active_floats or self.active_pressures:  # someone else reads them one by one
+            for (pub, _), cdr in zip((*self.floats, *self.pressures), cdrs, strict=True):
+                if pub in self.active:
+                    pub.publish(cdr)
+        if bulk.end_tick():
+            self.send_bulk()
+
+    def send_bulk(self) -> None:
+        """Publish the ticks held for the bulk feed (none: nothing)."""
+        raw = self.bulk.take()
+        if raw is not None:
+            self.bulk_pub.publish(raw)
 
 
 def clock_cdr(t_ns: int) -> bytes:
@@ -536,3 +570,4 @@ def make_plant(scenario: Any, bench_file: str) -> Any:
     from hydrobench.config.loader import load
 
     return Plant(load(bench_file, BENCH))
+

@@ -14,6 +14,7 @@ closes the bag). No ROS import here: this module is plain process management.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -26,8 +27,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+from hydrobench.control.pid import PIDGains
 from hydrobench.io.bag_dir import prepare_bag_dir
 from hydrobench.model.errors import HydrobenchError
+from hydrobench.nodes import stimulus_param
 
 LOCKSTEP = 'lockstep'
 REALTIME = 'realtime'
@@ -82,12 +85,13 @@ def plan(scenario: Any, output: str | os.PathLike[str], mode: str = LOCKSTEP, *,
     lockstep = mode == LOCKSTEP
     # the joint state feeds the recorder, the controller and, in real time, the signal (it
     # takes tick 0's time from it); in lockstep the signal follows /clock
-    joint_readers = recorder + (1 if closed else 0) + (0 if lockstep else 1)
+    # (the recorder takes it, and the other sensor topics, from the plant's bulk feed)
+    joint_readers = (1 if closed else 0) + (0 if lockstep else 1)
     nodes: dict[str, dict[str, Any]] = {
         'plant': {
             **common,
             'expect_subscribers': joint_readers,
-            'expect_sensor_subscribers': recorder,
+            'expect_bulk_subscribers': recorder,
             'expect_command_publishers': 1,
             # lockstep closed loop: the plant publishes the setpoints the signal sends ahead,
             # each before its tick's state
@@ -107,10 +111,29 @@ def plan(scenario: Any, output: str | os.PathLike[str], mode: str = LOCKSTEP, *,
         'signal': {**common,
                    'expect_subscribers': 1 if lockstep and closed else 1 + recorder},
     }
+    # the other nodes get what they need of the scenario as parameters: only the plant
+    # loads it (a load imports the model; it took each node process about a second)
+    stimulus = stimulus_param.to_json(scenario.stimulus)
+    if stimulus:
+        nodes['signal'] = {'clock_mode': mode, 'stimulus': stimulus, 'rate': scenario.rate,
+                           'duration': scenario.duration, 'actuator': scenario.actuator,
+                           'output': 'setpoint' if closed else 'command',
+                           'expect_subscribers': nodes['signal']['expect_subscribers']}
     if own_controller:
-        nodes['controller'] = {**common, 'expect_subscribers': 1 + recorder}
+        gains = scenario.controller or PIDGains()
+        nodes['controller'] = {
+            'clock_mode': mode, 'expect_subscribers': 1 + recorder, 'rate': scenario.rate,
+            'actuator': scenario.actuator,
+            'measurement': 'velocity' if scenario.circuit == 'motor_velocity_servo'
+            else 'position',
+            **{f.name: getattr(gains, f.name) for f in dataclasses.fields(gains)}}
     if record:
-        nodes['recorder'] = {**common, **sim, 'output': str(Path(output).resolve())}
+        nodes['recorder'] = {
+            'clock_mode': mode, **sim, 'output': str(Path(output).resolve()), 'bulk': True,
+            'actuator': scenario.actuator, 'rate': scenario.rate,
+            'decimation': max(1, round(scenario.rate / scenario.output_rate)),
+            'final_tick': round(scenario.duration * scenario.rate),
+            'scenario_name': scenario.name}
     for name, params in (overrides or {}).items():
         if name not in nodes:
             raise GraphError(f'no node {name!r} in this graph (nodes: {", ".join(nodes)})')

@@ -30,13 +30,14 @@ import threading
 import time
 from collections.abc import Sequence
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, Float64MultiArray, UInt64
 
 from hydrobench.io import topics as T
 from hydrobench.nodes import common as C
 from hydrobench.nodes.foxglove_view import declare_live_view
+from hydrobench.nodes.plant_diagnostics import PlantDiagnostics
 
 COMMAND_LIMIT_V = 10.0
 BURST_GAP_NS = C.BURST_GAP_NS
@@ -46,7 +47,7 @@ RECORDER_TIMEOUT_NS = 10 * C.NS
 """Lockstep: stop waiting for a recorder that reported no progress for this long."""
 
 
-class PlantNode(C.BenchNode):
+class PlantNode(PlantDiagnostics, C.BenchNode):
     """The bench model as a ROS 2 node (see the module docstring)."""
 
     def __init__(self, scenario_arg: str = '') -> None:
@@ -68,6 +69,9 @@ class PlantNode(C.BenchNode):
         self.expect_sensor_subscribers = C.declare(
             self, 'expect_sensor_subscribers', 0,
             'subscriptions each other sensor topic waits for before tick 0')
+        self.expect_bulk_subscribers = C.declare(
+            self, 'expect_bulk_subscribers', 0,
+            'subscriptions of the bulk feed (the recorder) to wait for before tick 0')
         self.expect_command_publishers = C.declare(
             self, 'expect_command_publishers', 1, 'command publishers to wait for before tick 0')
         self.startup_timeout_ns = round(C.NS * C.declare(
@@ -200,6 +204,8 @@ class PlantNode(C.BenchNode):
         now = time.monotonic_ns()
         ok = (self.sensors.joint.get_subscription_count() >= self.expect_subscribers
               and C.matched(self.sensors.sensor_publishers, self.expect_sensor_subscribers)
+              and (self.sensors.bulk_pub.get_subscription_count()
+                   >= self.expect_bulk_subscribers)
               and self.command_sub.get_publisher_count() >= self.expect_command_publishers
               and (self.view is None or self.view.ready())
               and (self.setpoint_pub is None or (
@@ -481,6 +487,7 @@ class PlantNode(C.BenchNode):
             if not self.blocked:
                 self.blocked = True
                 self.blocked_since_ns = time.monotonic_ns()
+                self.sensors.send_bulk()  # the recorder's progress may wait on these ticks
             return
         self.blocked = False
         if self.setpoint_pub is not None and not (
@@ -552,6 +559,7 @@ class PlantNode(C.BenchNode):
         self.finished = True
         self.waiting = False
         self._join_tick_thread()
+        self.sensors.send_bulk()
         if self.check_timer is not None:
             self.check_timer.cancel()
         self._publish_diagnostics()
@@ -560,7 +568,8 @@ class PlantNode(C.BenchNode):
         self.linger_timer = self.create_timer(0.02, self._linger, clock=C.steady_clock())
 
     def _linger(self) -> None:
-        listening = any(p.get_subscription_count() for p in self.sensors.sensor_publishers)
+        listening = any(p.get_subscription_count()
+                        for p in [*self.sensors.sensor_publishers, self.sensors.bulk_pub])
         if listening and time.monotonic_ns() - self.done_at_ns < self.linger_ns:
             return
         self.linger_timer.cancel()
@@ -574,6 +583,7 @@ class PlantNode(C.BenchNode):
         self.solver_error = str(exc)
         self.finished = True
         self._join_tick_thread()
+        self.sensors.send_bulk()
         if self.check_timer is not None:
             self.check_timer.cancel()
         self.get_logger().error(f'solver failed, plant stopped: {exc}')
@@ -587,6 +597,7 @@ class PlantNode(C.BenchNode):
         if not self.finished:
             self.finished = True
             self._join_tick_thread()
+            self.sensors.send_bulk()
             # as long as the recorder may take to drain (its drain_timeout): a recorder
             # that lags still receives every tick published before the stop
             C.flush_publishers(self.sensors.publishers, 3.0)
@@ -595,95 +606,6 @@ class PlantNode(C.BenchNode):
         """Wait (bounded) for the tick thread to see ``finished`` and leave its loop."""
         if self.tick_thread is not None and not self._in_tick_thread():
             self.tick_thread.join(timeout=1.0)
-
-    # ---- diagnostics ----------------------------------------------------------------
-
-    def _diagnostics_timer(self) -> None:
-        """Publish /diagnostics; while ticking in real time, leave it to the next tick.
-
-        Done right after a tick's own work, the diagnostics use the slack before the next
-        tick instead of landing, at an arbitrary phase, just before one and making it late.
-        """
-        if self.tick_thread is not None and not self.finished:
-            self.diagnostics_due = True
-        else:
-            self._publish_diagnostics()
-
-    def _publish_diagnostics(self) -> None:
-        """One DiagnosticArray: timing, commands, watchdog, solver and CPU of the plant."""
-        if self.realtime is not None and self.started:
-            self.realtime.apply()
-        wall, cpu = time.monotonic(), time.process_time()
-        cpu_share = (cpu - self.cpu_mark[1]) / max(wall - self.cpu_mark[0], 1e-9)
-        self.cpu_mark = (wall, cpu)
-        n, p50, p99, top = self.lateness.window()
-        total_n, total_p50, total_p99, total_max = self.lateness.total()
-        rt_n, rt_p50, rt_p99, rt_max = self.round_trip.window()
-        rt_total = self.round_trip.total()
-        rejected_now = self.rejected.count - self.window_rejected
-        self.window_rejected = self.rejected.count
-        status = DiagnosticStatus(name='hydrobench: plant', hardware_id='hydrobench')
-        if self.solver_error:
-            status.level, status.message = DiagnosticStatus.ERROR, 'solver failed'
-        elif self.watchdog_tripped:
-            status.level, status.message = DiagnosticStatus.WARN, 'no valve command: valve at 0 V'
-        elif self.free_running:
-            status.level, status.message = DiagnosticStatus.WARN, 'lockstep: commands missing'
-        elif self.window_late or rejected_now:
-            status.level = DiagnosticStatus.WARN
-            status.message = 'late ticks' if self.window_late else 'rejected commands'
-        elif not self.started:
-            status.level, status.message = DiagnosticStatus.OK, 'waiting for the graph'
-        else:
-            status.level, status.message = DiagnosticStatus.OK, 'running'
-        values = {
-            'clock_mode': self.mode,
-            'started': self.started,
-            'tick': self.k,
-            'sim_time_s': f'{self.plant.time:.6f}',
-            'tick_rate_hz': f'{C.NS / self.period_ns:g}',
-            'ticks_window': self.window_ticks,
-            'lateness_p50_us': f'{p50:.1f}',
-            'lateness_p99_us': f'{p99:.1f}',
-            'lateness_max_us': f'{top:.1f}',
-            'lateness_samples': n,
-            'ticks_late_window': self.window_late,
-            'ticks_late_total': self.ticks_late,
-            'ticks_skipped_total': self.ticks_skipped,
-            'ticks_caught_up_total': self.ticks_caught_up,
-            'lateness_total_samples': total_n,
-            'lateness_total_p50_us': f'{total_p50:.0f}',
-            'lateness_total_p99_us': f'{total_p99:.0f}',
-            'lateness_total_max_us': f'{total_max:.1f}',
-            'round_trip_p50_us': f'{rt_p50:.1f}',
-            'round_trip_p99_us': f'{rt_p99:.1f}',
-            'round_trip_max_us': f'{rt_max:.1f}',
-            'round_trip_samples': rt_n,
-            'round_trip_total_p50_us': f'{rt_total[1]:.0f}',
-            'round_trip_total_p99_us': f'{rt_total[2]:.0f}',
-            'commands_received': self.received,
-            'commands_rejected': self.rejected.count,
-            'commands_clamped': self.clamped.count,
-            'commands_missing': self.missing,
-            'command_applied_v': f'{self.plant.command:.6g}',
-            'watchdog': 'tripped' if self.watchdog_tripped else 'ok',
-            'watchdog_trips': self.watchdog_trips,
-            'watchdog_tripped_after_s': f'{self.watchdog_silence_ns / 1e9:.4f}',
-            'solver': self.solver_error or 'ok',
-            'cpu_percent': f'{100.0 * cpu_share:.1f}',
-            'realtime_threads': 0 if self.realtime is None else len(self.realtime.done),
-        }
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        array = DiagnosticArray(status=[status])
-        if self.lockstep:
-            C.set_stamp(array.header.stamp, self.k * self.period_ns)
-        else:
-            array.header.stamp = self.get_clock().now().to_msg()
-        self.diag_pub.publish(array)
-        if self.view is not None:
-            self.view.diagnostics(array, C.stamp_to_ns(array.header.stamp))
-        self.window_ticks = 0
-        self.window_late = 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -29,10 +29,11 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from std_msgs.msg import UInt64
+from std_msgs.msg import UInt8MultiArray, UInt64
 
 from hydrobench.io import samples as S
 from hydrobench.io import topics as T
+from hydrobench.nodes import bulk as B
 from hydrobench.nodes import common as C
 
 STAMPED = (T.FLUID_PRESSURE, T.JOINT_STATE, T.DIAGNOSTIC_ARRAY)
@@ -105,10 +106,14 @@ class RecorderNode(C.BenchNode):
         self.final_tick = C.declare(self, 'final_tick', final_tick,
                                     'last tick (always kept; lockstep: end after it), -1: none')
         rate = C.declare(self, 'rate', rate, "the plant's tick rate, Hz (finds the final tick)")
+        name = C.declare(self, 'scenario_name', scenario.name if scenario else '',
+                         "the scenario's name, in the bag's metadata")
         chunk_size = C.declare(self, 'chunk_size', 256 * 1024, 'MCAP chunk size, bytes')
         flush_period = C.declare(self, 'flush_period', 1.0, 'flush the open chunk every, s')
         self.drain_s = C.declare(self, 'drain_timeout', 3.0,
                                  'on SIGINT/SIGTERM: at most this long to take queued messages')
+        bulk = C.declare(self, 'bulk', False, "take the plant's sensor topics and joint state "
+                         f'from its bulk feed ({B.BULK_TOPIC}), not one subscription each')
         if not output:
             raise C.NodeConfigError('give the output parameter: the bag directory')
         if actuator not in S.JOINT_NAMES:
@@ -125,8 +130,8 @@ class RecorderNode(C.BenchNode):
         path = Path(output)
         _make_room(path, overwrite)
         custom = {'hydrobench.clock_mode': self.mode}
-        if scenario is not None:
-            custom['hydrobench.scenario'] = scenario.name
+        if name:
+            custom['hydrobench.scenario'] = name
         self.writer = BagWriter(path, chunk_size=chunk_size, custom_data=custom)
         self.path = path
 
@@ -148,10 +153,21 @@ class RecorderNode(C.BenchNode):
         self.released = 0
         self.active: set[str] | None = None
         self.subs = {}
+        carried = B.bulk_topics(actuator) if bulk else []
+        self.slots: dict[int, Callable[[bytes], None]] = {}
+        self.slot_names: dict[int, str] = {}
+        self.bulk_present: set[str] = set()
         for name, msgtype in self.types.items():
             callback = self._callback_for(name, msgtype)
+            if name in carried:
+                self.slots[carried.index(name)] = callback
+                self.slot_names[carried.index(name)] = name
+                continue
             self.subs[name] = self.create_subscription(
                 message_class(msgtype), name, callback, qos, raw=True)
+        if bulk:
+            self.bulk_sub = self.create_subscription(UInt8MultiArray, B.BULK_TOPIC,
+                                                     self._on_bulk, qos, raw=True)
         self.progress_pub = self.create_publisher(UInt64, C.RECORDER_PROGRESS, 10)
         self.progress = UInt64()
         # lockstep flushes every flush_period of sim time, at a tick boundary, so that chunks
@@ -227,6 +243,17 @@ class RecorderNode(C.BenchNode):
             self.progress.data = ticks
             self.progress_pub.publish(self.progress)
 
+    def _on_bulk(self, raw: bytes) -> None:
+        """Ticks of the plant's bulk feed: each message to its topic's callback, in order."""
+        slots = self.slots
+        for records in B.unpack(raw):
+            if self.t0_ns is None:  # the topics a tick is complete with (see _on_reference)
+                self.bulk_present = {self.slot_names[s] for s, _ in records if s in slots}
+            for slot, cdr in records:
+                callback = slots.get(slot)
+                if callback is not None:
+                    callback(cdr)
+
     def _on_reference(self, name: str, msgtype: str, raw: bytes) -> None:
         self.last_message = time.monotonic()
         index = self.ref_count
@@ -235,7 +262,9 @@ class RecorderNode(C.BenchNode):
             self.t0_ns = t_ns
             # the handshake has every publisher in place before tick 0: these are the topics
             # a tick is complete with
-            self.active = {t for t in self.tick_topics if self.subs[t].get_publisher_count()}
+            self.active = {t for t in self.tick_topics
+                           if t in self.subs and self.subs[t].get_publisher_count()}
+            self.active |= self.bulk_present
             self.active.add(name)
         if self.final_tick >= 0 and t_ns - self.t0_ns >= self.final_offset_ns:
             self.final_seen = True

@@ -29,6 +29,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 from hydrobench.io import samples as S
 from hydrobench.io import topics as T
 from hydrobench.nodes import common as C
+from hydrobench.nodes import stimulus_param
 
 OUTPUTS = ('auto', 'command', 'setpoint')
 
@@ -38,12 +39,22 @@ class SignalNode(C.BenchNode):
 
     def __init__(self, scenario_arg: str = '') -> None:
         super().__init__('signal')
-        scenario = C.load_scenario_param(self, scenario_arg)
-        if scenario is None:
+        stimulus = C.declare(self, 'stimulus', '', 'the stimulus as JSON, SI (the launcher '
+                             'gives it, sparing the scenario load): {"kind": "Steps", ...}')
+        scenario = None if stimulus else C.load_scenario_param(self, scenario_arg)
+        if scenario is None and not stimulus:
             raise C.NodeConfigError('give the scenario parameter: a scenario YAML file')
-        self.stimulus = scenario.stimulus
+        try:
+            self.stimulus = scenario.stimulus if scenario else stimulus_param.from_json(stimulus)
+        except ValueError as exc:
+            raise C.NodeConfigError(f'parameter stimulus: {exc}') from None
         self.mode = C.clock_mode(self)
-        rate = C.declare(self, 'rate', scenario.rate, 'tick rate of the plant, Hz')
+        rate = C.declare(self, 'rate', scenario.rate if scenario else 1000.0,
+                         'tick rate of the plant, Hz')
+        duration = C.declare(self, 'duration', scenario.duration if scenario else 0.0,
+                             'run length, s (0: until stopped)')
+        actuator = C.declare(self, 'actuator', scenario.actuator if scenario else 'cylinder',
+                             "'cylinder' or 'motor': whose joint state starts real time")
         output = C.declare(self, 'output', 'auto',
                            "'command', 'setpoint' or 'auto' (setpoint if the loop is closed)")
         self.expect_subscribers = C.declare(
@@ -52,11 +63,13 @@ class SignalNode(C.BenchNode):
             raise C.NodeConfigError(f'parameter output: must be one of {OUTPUTS}, got {output!r}')
         if not rate > 0:
             raise C.NodeConfigError('parameter rate: must be > 0')
+        if actuator not in S.JOINT_NAMES:
+            raise C.NodeConfigError("parameter actuator: must be 'cylinder' or 'motor'")
         if output == 'auto':
-            output = 'setpoint' if scenario.closed_loop else 'command'
+            output = 'setpoint' if scenario is not None and scenario.closed_loop else 'command'
         self.lockstep = self.mode == C.LOCKSTEP
         self.period_ns = C.period_ns(rate)
-        self.final_tick = round(scenario.duration * rate) if scenario.duration > 0 else -1
+        self.final_tick = round(duration * rate) if duration > 0 else -1
         self.batched = self.lockstep and output == 'setpoint'
         if self.batched:
             topic, msgtype = C.SIGNAL_AHEAD, Float64MultiArray
@@ -66,7 +79,7 @@ class SignalNode(C.BenchNode):
         # as the plant's: a reader may fall 1 s behind (1000 ticks) without losing a value
         self.pub = self.create_publisher(msgtype, topic, C.bench_qos(1000))
         self.msg = Float64()
-        self.trigger_topic = S.joint_topic(scenario.actuator)
+        self.trigger_topic = S.joint_topic(actuator)
         self.sub = None
         self.ready = False
         if self.lockstep:  # at once: the plant may tick as soon as the output is matched

@@ -1,0 +1,89 @@
+"""The plant's messages of several ticks in one: the recorder's bulk feed (BULK_TOPIC).
+
+A tick's sensor topics and joint state are a dozen messages; read one subscription each,
+they cost the recorder a callback each (the larger part of a lockstep tick's CPU) and the
+plant a publish each. With the bulk feed the plant packs the CDR bytes it publishes, the
+same bytes, into one std_msgs/UInt8MultiArray every BULK_TICKS ticks, and publishes a topic
+one by one only while something else subscribes it (a controller the joint state).
+
+Payload (the array's data): for each tick, ``uint16`` record count, then per record
+``uint8`` slot (index in ``bulk_topics``), ``uint32`` length and that many CDR bytes (the
+message as published on its own topic, encapsulation header included). Little endian.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Iterator
+
+from hydrobench.io import samples as S
+
+BULK_TOPIC = '/bench/plant/bulk'
+"""std_msgs/UInt8MultiArray: the plant's sensor topics and joint state of BULK_TICKS ticks."""
+BULK_TICKS = 20
+"""Ticks per bulk message (also sent at the run's end and when the plant waits for the
+recorder, so flow control never waits on a tick held here)."""
+
+_COUNT = struct.Struct('<H')
+_RECORD = struct.Struct('<BI')
+_HEADER = struct.Struct('<4sIII')
+"""CDR of UInt8MultiArray up to its data: encapsulation, no dims, data_offset, length."""
+_CDR_LE = b'\x00\x01\x00\x00'
+
+
+def bulk_topics(actuator: str) -> list[str]:
+    """The topics a bulk record's slot indexes: the plant's floats, pressures, joint state."""
+    return [*(t for t, _ in S.FLOAT_FIELDS), *(t for t, _ in S.PRESSURE_FIELDS),
+            S.joint_topic(actuator)]
+
+
+class BulkBuffer:
+    """The plant side: records added tick by tick, ``take()`` the message to publish."""
+
+    def __init__(self) -> None:
+        self.parts: list[bytes] = []
+        self.ticks = 0
+        self._tick: list[bytes] = []
+
+    def add(self, slot: int, cdr: bytes) -> None:
+        """One message of the current tick."""
+        self._tick.append(_RECORD.pack(slot, len(cdr)))
+        self._tick.append(cdr)
+
+    def end_tick(self) -> bool:
+        """Close the current tick; True once BULK_TICKS ticks are held."""
+        if self._tick:
+            self.parts.append(_COUNT.pack(len(self._tick) // 2))
+            self.parts.extend(self._tick)
+            self._tick = []
+            self.ticks += 1
+        return self.ticks >= BULK_TICKS
+
+    def take(self) -> bytes | None:
+        """The CDR of the UInt8MultiArray holding the closed ticks (None if none), emptied."""
+        if not self.ticks:
+            return None
+        data = b''.join(self.parts)
+        self.parts = []
+        self.ticks = 0
+        return _HEADER.pack(_CDR_LE, 0, 0, len(data)) + data
+
+
+def unpack(raw: bytes) -> Iterator[list[tuple[int, bytes]]]:
+    """The ticks of a bulk message, each a list of (slot, CDR bytes) in publishing order."""
+    if len(raw) < _HEADER.size or raw[1] != 1:
+        return
+    _, dims, _, length = _HEADER.unpack_from(raw, 0)
+    if dims:
+        return
+    view = memoryview(raw)
+    pos, end = _HEADER.size, min(len(raw), _HEADER.size + length)
+    while pos + _COUNT.size <= end:
+        (count,), pos = _COUNT.unpack_from(raw, pos), pos + _COUNT.size
+        records = []
+        for _ in range(count):
+            slot, size = _RECORD.unpack_from(raw, pos)
+            pos += _RECORD.size
+            records.append((slot, bytes(view[pos:pos + size])))
+            pos += size
+        yield records
