@@ -164,7 +164,7 @@ class SampleMessages:
         self.joint = node.create_publisher(JointState, S.joint_topic(actuator), qos)
         self.bulk_pub = node.create_publisher(UInt8MultiArray, B.BULK_TOPIC, qos)
         self.bulk = B.BulkBuffer()
-        self.joint_slot = len(self.floats) + len(self.pressures)
+        self.joint_slot = B.JOINT_SLOT
         self.refresh()
 
     @property
@@ -455,6 +455,16 @@ def _noop() -> None:
     pass
 
 
+def _process_age() -> float:
+    """Seconds since this process started (Linux /proc; 0 elsewhere)."""
+    try:
+        ticks = int(open('/proc/self/stat').read().rsplit(')', 1)[1].split()[19])
+        uptime = float(open('/proc/uptime').read().split()[0])
+    except (OSError, ValueError, IndexError):
+        return 0.0
+    return max(0.0, uptime - ticks / os.sysconf('SC_CLK_TCK'))
+
+
 def node_arguments(prog: str, argv: Sequence[str] | None) -> tuple[argparse.Namespace, list[str]]:
     """Split ``argv`` into this node's own options and the ROS arguments for rclpy.init."""
     full = list(sys.argv if argv is None else [prog, *argv])
@@ -476,6 +486,7 @@ def run(prog: str, make: Callable[[argparse.Namespace], BenchNode],
     Configuration errors print ``prog: error: ...`` and give EXIT_CONFIG, no traceback.
     """
     own, full = node_arguments(prog, argv)
+    started = time.monotonic() - _process_age()
     from hydrobench.config.errors import ConfigError
 
     try:
@@ -512,6 +523,8 @@ def run(prog: str, make: Callable[[argparse.Namespace], BenchNode],
             # and SIGTERM are handled (request_stop) only when it returns
             executor.spin_until_future_complete(node.done, timeout_sec=0.1)
         node.finish(executor)
+        node.get_logger().info(f'exit: {time.process_time():.2f} s CPU, '
+                               f'{time.monotonic() - started:.2f} s since the process began')
         return node.exit_code
     finally:
         signal.signal(signal.SIGINT, signal.SIG_DFL)

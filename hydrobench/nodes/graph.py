@@ -31,6 +31,7 @@ from hydrobench.control.pid import PIDGains
 from hydrobench.io.bag_dir import prepare_bag_dir
 from hydrobench.model.errors import HydrobenchError
 from hydrobench.nodes import stimulus_param
+from hydrobench.nodes.bulk import bulk_topics
 
 LOCKSTEP = 'lockstep'
 REALTIME = 'realtime'
@@ -79,24 +80,23 @@ def plan(scenario: Any, output: str | os.PathLike[str], mode: str = LOCKSTEP, *,
     scenario_file = str(Path(scenario.file).resolve())
     recorder = 1 if record else 0
     common: dict[str, Any] = {'scenario': scenario_file, 'clock_mode': mode}
-    # the recorder stamps other topics on sim time; signal and controller never read the ROS
-    # clock (stamps and /clock messages serve them), so they spare a /clock reader each
-    sim = {'use_sim_time': mode == LOCKSTEP}
     lockstep = mode == LOCKSTEP
-    # the joint state feeds the recorder, the controller and, in real time, the signal (it
-    # takes tick 0's time from it); in lockstep the signal follows /clock
-    # (the recorder takes it, and the other sensor topics, from the plant's bulk feed)
+    # the joint state feeds the controller and, in real time, the signal (it takes tick 0's
+    # time from it); the recorder takes it and the other sensor topics (lockstep: setpoint
+    # and command too) from the plant's bulk feed, and the lockstep signal follows the ticks
+    # there: a lockstep tick is then a publish to each reader that needs it at once
     joint_readers = (1 if closed else 0) + (0 if lockstep else 1)
     nodes: dict[str, dict[str, Any]] = {
         'plant': {
             **common,
             'expect_subscribers': joint_readers,
-            'expect_bulk_subscribers': recorder,
+            # the recorder and (lockstep: it follows the ticks there) the signal
+            'expect_bulk_subscribers': recorder + (1 if lockstep else 0),
             'expect_command_publishers': 1,
             # lockstep closed loop: the plant publishes the setpoints the signal sends ahead,
             # each before its tick's state
             'publish_setpoint': lockstep and closed,
-            'expect_setpoint_subscribers': recorder + 1 if lockstep and closed else 0,
+            'expect_setpoint_subscribers': 1 if lockstep and closed else 0,
             # after the last tick, stay until the recorder has it all (it then unsubscribes)
             'linger': 30.0 if record else 0.0,
             # lockstep flow control: never more than this many ticks ahead of the recorder,
@@ -108,8 +108,8 @@ def plan(scenario: Any, output: str | os.PathLike[str], mode: str = LOCKSTEP, *,
         },
         # its output's readers: the plant alone (lockstep closed loop: the setpoints sent
         # ahead), else the plant or controller and the recorder
-        'signal': {**common,
-                   'expect_subscribers': 1 if lockstep and closed else 1 + recorder},
+        'signal': {**common, 'expect_subscribers': 1 if lockstep else 1 + recorder,
+                   'follow_bulk': lockstep},
     }
     # the other nodes get what they need of the scenario as parameters: only the plant
     # loads it (a load imports the model; it took each node process about a second)
@@ -118,18 +118,20 @@ def plan(scenario: Any, output: str | os.PathLike[str], mode: str = LOCKSTEP, *,
         nodes['signal'] = {'clock_mode': mode, 'stimulus': stimulus, 'rate': scenario.rate,
                            'duration': scenario.duration, 'actuator': scenario.actuator,
                            'output': 'setpoint' if closed else 'command',
-                           'expect_subscribers': nodes['signal']['expect_subscribers']}
+                           'expect_subscribers': 1 if lockstep else 1 + recorder,
+                           'follow_bulk': lockstep}
     if own_controller:
         gains = scenario.controller or PIDGains()
         nodes['controller'] = {
-            'clock_mode': mode, 'expect_subscribers': 1 + recorder, 'rate': scenario.rate,
+            'clock_mode': mode, 'expect_subscribers': 1 if lockstep else 1 + recorder,
+            'rate': scenario.rate,
             'actuator': scenario.actuator,
             'measurement': 'velocity' if scenario.circuit == 'motor_velocity_servo'
             else 'position',
             **{f.name: getattr(gains, f.name) for f in dataclasses.fields(gains)}}
     if record:
         nodes['recorder'] = {
-            'clock_mode': mode, **sim, 'output': str(Path(output).resolve()), 'bulk': True,
+            'clock_mode': mode, 'output': str(Path(output).resolve()), 'bulk': True,
             'actuator': scenario.actuator, 'rate': scenario.rate,
             'decimation': max(1, round(scenario.rate / scenario.output_rate)),
             'final_tick': round(scenario.duration * scenario.rate),
@@ -138,6 +140,14 @@ def plan(scenario: Any, output: str | os.PathLike[str], mode: str = LOCKSTEP, *,
         if name not in nodes:
             raise GraphError(f'no node {name!r} in this graph (nodes: {", ".join(nodes)})')
         nodes[name].update(params)
+    if 'recorder' in nodes:
+        # the recorder's own clock stamps only topics that are not the plant's tick topics
+        # (which carry or pair with the plant's stamps): sim time for those in lockstep
+        own = set(bulk_topics(scenario.actuator))
+        topics = nodes['recorder'].get('topics', own)
+        nodes['recorder'].setdefault(
+            'use_sim_time', lockstep and any(t.partition('=')[0].strip() not in own
+                                             for t in topics))
     return nodes
 
 

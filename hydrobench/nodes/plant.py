@@ -35,6 +35,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, Float64MultiArray, UInt64
 
 from hydrobench.io import topics as T
+from hydrobench.nodes import bulk as B
 from hydrobench.nodes import common as C
 from hydrobench.nodes.foxglove_view import declare_live_view
 from hydrobench.nodes.plant_diagnostics import PlantDiagnostics
@@ -136,7 +137,10 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
         self.awaiting_setpoint = False
         self.setpoint_wait_since_ns = 0
         self.setpoints_missing = False
+        if self.lockstep:  # the recorder's feed carries what it would read one by one
+            self.sensors.bulk.mask |= 1 << B.COMMAND_SLOT
         if self.lockstep and self.setpoint_from_signal:
+            self.sensors.bulk.mask |= 1 << B.SETPOINT_SLOT
             self.setpoint_pub = self.create_publisher(Float64, T.SETPOINT.name, qos)
             self.ahead_sub = self.create_subscription(
                 Float64MultiArray, C.SIGNAL_AHEAD, self._on_ahead, C.bench_qos(1000))
@@ -286,6 +290,8 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
                 self.watchdog_tripped = False
                 self.get_logger().info('valve commands are back')
         if self.lockstep and not self.finished:
+            # to the recorder as received (a bulk feed nobody reads is dropped when sent)
+            self.sensors.bulk.add(B.COMMAND_SLOT, raw)
             # an open-loop signal sends its commands ahead, also before tick 0: the k-th
             # command received is the one of tick k
             if self.free_running:
@@ -364,7 +370,10 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
             t_ns = k * self.period_ns
             self.clock_pub.publish(C.clock_cdr(t_ns))
             if self.setpoint_pub is not None:
-                self.setpoint_pub.publish(C.FLOAT64_CDR.pack(C.CDR_LE, self._setpoint(k)))
+                setpoint = C.FLOAT64_CDR.pack(C.CDR_LE, self._setpoint(k))
+                self.setpoint_pub.publish(setpoint)
+                if self.sensors.bulk_active:
+                    self.sensors.bulk.add(B.SETPOINT_SLOT, setpoint)
         else:
             t_ns = self.t0_ns + k * self.period_ns
         sample = self.plant.sample()
@@ -513,6 +522,9 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
         if self.finished:
             return
         now = time.monotonic_ns()
+        if self.awaiting_setpoint or self.blocked or (
+                self.waiting and now - self.wait_since_ns > 2_000_000):
+            self.sensors.send_bulk()  # what the plant waits for may wait on these ticks
         if self.awaiting_setpoint and now - self.setpoint_wait_since_ns > self.lockstep_timeout_ns:
             self.get_logger().warning(f'lockstep: no setpoint for tick {self.k} within '
                                       f'{self.lockstep_timeout_ns / 1e9:g} s: holding the last')

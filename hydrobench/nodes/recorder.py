@@ -153,7 +153,9 @@ class RecorderNode(C.BenchNode):
         self.released = 0
         self.active: set[str] | None = None
         self.subs = {}
-        carried = B.bulk_topics(actuator) if bulk else []
+        # in lockstep the plant forwards setpoint and command too (nobody else sends them)
+        carried = B.bulk_topics(actuator)[:None if self.lockstep else B.JOINT_SLOT + 1] \
+            if bulk else []
         self.slots: dict[int, Callable[[bytes], None]] = {}
         self.slot_names: dict[int, str] = {}
         self.bulk_present: set[str] = set()
@@ -248,7 +250,9 @@ class RecorderNode(C.BenchNode):
         slots = self.slots
         for records in B.unpack(raw):
             if self.t0_ns is None:  # the topics a tick is complete with (see _on_reference)
-                self.bulk_present = {self.slot_names[s] for s, _ in records if s in slots}
+                carried = B.mask(raw)
+                self.bulk_present = {name for s, name in self.slot_names.items()
+                                     if carried >> s & 1}
             for slot, cdr in records:
                 callback = slots.get(slot)
                 if callback is not None:

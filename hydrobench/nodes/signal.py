@@ -24,10 +24,11 @@ from collections.abc import Sequence
 
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray
+from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
 from hydrobench.io import samples as S
 from hydrobench.io import topics as T
+from hydrobench.nodes import bulk as B
 from hydrobench.nodes import common as C
 from hydrobench.nodes import stimulus_param
 
@@ -82,7 +83,13 @@ class SignalNode(C.BenchNode):
         self.trigger_topic = S.joint_topic(actuator)
         self.sub = None
         self.ready = False
-        if self.lockstep:  # at once: the plant may tick as soon as the output is matched
+        follow_bulk = C.declare(self, 'follow_bulk', False, "lockstep: follow the plant's "
+                                'ticks on its bulk feed (every 20 ticks), not on /clock')
+        self.follows_bulk = self.lockstep and follow_bulk
+        if self.follows_bulk:  # at once: the plant may tick when output is matched
+            self.clock_sub = self.create_subscription(
+                UInt8MultiArray, B.BULK_TOPIC, self._on_bulk, C.bench_qos(1000), raw=True)
+        elif self.lockstep:
             self.clock_sub = self.create_subscription(
                 ClockMsg, T.CLOCK_TOPIC.name, self._on_clock, C.bench_qos(1000), raw=True)
         self.sent = 0
@@ -114,6 +121,13 @@ class SignalNode(C.BenchNode):
         if self.ready:
             self._send_ahead(C.cdr_stamp_ns(raw) // self.period_ns)
 
+    def _on_bulk(self, raw: bytes) -> None:
+        if self.ready:
+            stamps = [C.cdr_stamp_ns(cdr) for group in B.unpack(raw) for slot, cdr in group
+                      if slot == B.JOINT_SLOT]
+            if stamps:
+                self._send_ahead(max(stamps) // self.period_ns)
+
     def _send_ahead(self, tick: int) -> None:
         """Send the values up to ``tick + AHEAD_TICKS`` (and not beyond the last tick), in
         batches of at least half of that."""
@@ -133,6 +147,10 @@ class SignalNode(C.BenchNode):
                 self.pub.publish(self.msg)
         self.sent = until + 1
         self.published += len(values)
+        if self.sent > self.final_tick >= 0 and self.follows_bulk:
+            # all sent: leave the feed, whose last reader the plant lingers for (the recorder)
+            self.destroy_subscription(self.clock_sub)
+            self.follows_bulk = False
 
     # ---- real time --------------------------------------------------------------------
 
