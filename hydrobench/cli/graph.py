@@ -30,6 +30,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     run.add_argument('--overwrite', action='store_true', help='replace an existing bag')
     run.add_argument('--external-controller', action='store_true',
                      help='start no controller: one of your own closes the loop')
+    run.add_argument('--composed', action='store_true',
+                     help='lockstep: run every node in one process (one executor, one start-up, '
+                     'no round trip between processes per tick); the log is DIR/graph.log')
     run.add_argument('--log-dir', help='write each node\'s output to DIR/<node>.log')
     run.add_argument('--timeout', type=float, help='give up after this many seconds')
     run.add_argument('--json', action='store_true', help='print a JSON summary')
@@ -75,7 +78,7 @@ def cmd_run(args: argparse.Namespace) -> int:
               '(docs/live_view.md)', file=sys.stderr)
     result = run_graph(scenario, Path(args.output), args.mode, overwrite=args.overwrite,
                        external_controller=args.external_controller, log_dir=args.log_dir,
-                       timeout=args.timeout, overrides=overrides)
+                       timeout=args.timeout, overrides=overrides, composed=args.composed)
     summary = {'scenario': scenario.file, 'bag': args.output, 'mode': args.mode,
                'wall_time_s': round(result.wall_time, 3), 'exit': result.returncodes,
                'interrupted': result.interrupted}

@@ -28,6 +28,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                      help="run this many cases at a time, each graph on its own DDS domain "
                      "(ROS_DOMAIN_ID and the ones after it, or --domains)")
     hil.add_argument("--domains", help="comma-separated ROS_DOMAIN_IDs of the parallel cases")
+    hil.add_argument("--separate-processes", action="store_true",
+                     help="lockstep: each node of a case's graph in its own process (default: "
+                     "one process per graph, as hydrobench run --composed)")
     hil.add_argument("--json", action="store_true", help="print the verdicts as JSON")
     hil.add_argument("--quiet", action="store_true", help="no progress lines")
     hil.set_defaults(func=cmd_hil)
@@ -61,6 +64,7 @@ def cmd_hil(args: argparse.Namespace) -> int:
             raise HydrobenchError(f"--domains: give {args.jobs} different ids in 0..232, "
                                   f"got {args.domains}")
     outcomes = run_test_file(test, out, controller, progress=not args.quiet, jobs=args.jobs,
+                             composed=not args.separate_processes,
                              domains=domains)
     failed = [o for o in outcomes if not o.passed]
     if args.json:

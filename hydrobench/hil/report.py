@@ -28,15 +28,16 @@ class CaseOutcome:
 
 
 def plot_case(outcome: CaseOutcome, path: Path, output_label: str, scale: float) -> None:
-    """Setpoint and output, valve command and chamber pressures of one case."""
-    import matplotlib
+    """Setpoint and output, valve command and chamber pressures of one case.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    Drawn on a Figure of its own (no pyplot state), so parallel cases plot in their threads.
+    """
+    from matplotlib.figure import Figure
 
     rec = outcome.record
     assert rec is not None
-    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
+    fig = Figure(figsize=(8, 7))
+    axes = fig.subplots(3, 1, sharex=True)
     axes[0].plot(rec.time, rec.setpoint * scale, "k--", label="setpoint")
     axes[0].plot(rec.time, rec.output * scale, label="output")
     axes[0].set_ylabel(output_label)
@@ -54,7 +55,6 @@ def plot_case(outcome: CaseOutcome, path: Path, output_label: str, scale: float)
         ax.grid(True, alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
 
 
 def write_markdown(path: Path, title: str, outcomes: list[CaseOutcome], plots: dict[str, str],

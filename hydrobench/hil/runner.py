@@ -107,11 +107,12 @@ def _diagnostics_timeouts(log: Path | None) -> int:
 
 
 def run_case(test: TestFile, case: Case, out_dir: Path, controller: str | None,
-             domain: int | None = None) -> CaseOutcome:
+             domain: int | None = None, composed: bool = True) -> CaseOutcome:
     """One case: graph + controller under test, bag, verdict (never hangs past the budget).
 
     ``domain``: the ROS_DOMAIN_ID of the case's graph and controller (default: this
-    process's).
+    process's). ``composed``: in lockstep, the graph's nodes in one process (one start-up;
+    the verdicts are those of separate processes).
     """
     scenario = load_scenario(case.scenario_file)
     case_dir = out_dir / case.name
@@ -125,7 +126,8 @@ def run_case(test: TestFile, case: Case, out_dir: Path, controller: str | None,
     if domain is not None:
         env["ROS_DOMAIN_ID"] = str(domain)
     graph = Graph(scenario, bag, test.mode, external_controller=external, overwrite=True,
-                  log_dir=logs, env=env, overrides={"plant": plant_params})
+                  log_dir=logs, env=env, overrides={"plant": plant_params},
+                  composed=composed and test.mode == "lockstep")
     problems: list[str] = []
     started = time.monotonic()
     proc: subprocess.Popen[bytes] | None = None
@@ -197,7 +199,8 @@ def job_domains(jobs: int, base: int | None = None) -> list[int]:
 
 def run_test_file(test: TestFile, out_dir: Path, controller: str | None,
                   progress: bool = True, jobs: int = 1,
-                  domains: list[int] | None = None) -> list[CaseOutcome]:
+                  domains: list[int] | None = None,
+                  composed: bool = True) -> list[CaseOutcome]:
     """Every case of the test file, then the Markdown and JUnit reports in ``out_dir``.
 
     ``jobs`` cases run at a time, each on one of ``domains`` (default ``job_domains``).
@@ -208,30 +211,31 @@ def run_test_file(test: TestFile, out_dir: Path, controller: str | None,
     for domain in (domains or job_domains(jobs))[:jobs] if jobs > 1 else [None]:
         free.put(domain)
 
+    label, scale = {"length": ("position (mm)", 1e3), "angle": ("angle (rad)", 1.0),
+                    "angular_velocity": ("speed (rad/s)", 1.0)}[test.output_kind]
+    plots = {}
+
     def one(i: int, case: Case) -> CaseOutcome:
         domain = free.get()
         try:
             if progress:
                 print(f"[{i}/{total}] {case.name} ...", file=sys.stderr, flush=True)
-            outcome = run_case(test, case, out_dir, controller, domain)
+            outcome = run_case(test, case, out_dir, controller, domain, composed)
         finally:
             free.put(domain)
         if progress:
             verdict = "PASS" if outcome.passed else "FAIL"
             print(f"[{i}/{total}] {case.name}: {verdict} ({outcome.wall_time:.1f} s)",
                   file=sys.stderr, flush=True)
+        if outcome.record is not None:  # here, while the other jobs' graphs run
+            png = out_dir / f"{outcome.name}.png"
+            plot_case(outcome, png, label, scale)
+            plots[outcome.name] = png.name
         return outcome
 
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         outcomes = list(pool.map(one, range(1, total + 1), test.cases))
-    plots = {}
-    label, scale = {"length": ("position (mm)", 1e3), "angle": ("angle (rad)", 1.0),
-                    "angular_velocity": ("speed (rad/s)", 1.0)}[test.output_kind]
-    for o in outcomes:
-        if o.record is not None:
-            png = out_dir / f"{o.name}.png"
-            plot_case(o, png, label, scale)
-            plots[o.name] = png.name
+    plots = {o.name: plots[o.name] for o in outcomes if o.name in plots}
     suite = Path(test.file).stem
     write_markdown(out_dir / "report.md", f"{suite} ({test.mode})", outcomes, plots,
                    controller or OUR_CONTROLLER)

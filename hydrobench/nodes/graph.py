@@ -178,8 +178,14 @@ class Graph:
                  external_controller: bool = False, record: bool = True,
                  overwrite: bool = False, log_dir: str | os.PathLike[str] | None = None,
                  env: Mapping[str, str] | None = None,
-                 overrides: Mapping[str, Mapping[str, Any]] | None = None) -> None:
+                 overrides: Mapping[str, Mapping[str, Any]] | None = None,
+                 composed: bool = False) -> None:
         self.scenario = scenario
+        self.composed = composed
+        """Every node in one process (nodes/composed.py), known here as 'plant'."""
+        if composed and mode != LOCKSTEP:
+            raise GraphError('composed runs lockstep only: in one process the other nodes '
+                             "would share the real-time plant's interpreter lock")
         self.output = Path(output)
         self.mode = mode
         self.overwrite = overwrite
@@ -203,6 +209,9 @@ class Graph:
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
         self.started_at = time.monotonic()
+        if self.composed:
+            self._start_composed()
+            return
         for name in NODE_ORDER:
             if name not in self.nodes:
                 continue
@@ -215,6 +224,21 @@ class Graph:
                 node_command(name, self.params_file), env=self.env, stdin=subprocess.DEVNULL,
                 stdout=out, stderr=subprocess.STDOUT if out else None, start_new_session=True,
                 preexec_fn=_die_with_parent)
+
+    def _start_composed(self) -> None:
+        names = ','.join(n for n in NODE_ORDER if n in self.nodes)
+        out: IO[bytes] | None = None
+        if self.log_dir is not None:
+            log = self.log_dir / 'graph.log'
+            self.logs = {name: log for name in self.nodes}
+            out = log.open('wb')
+            self._files.append(out)
+        cmd = [sys.executable, '-m', 'hydrobench.nodes.composed', names, '--ros-args',
+               '--params-file', str(self.params_file)]
+        self.procs['plant'] = subprocess.Popen(
+            cmd, env=self.env, stdin=subprocess.DEVNULL, stdout=out,
+            stderr=subprocess.STDOUT if out else None, start_new_session=True,
+            preexec_fn=_die_with_parent)
 
     def _failed(self) -> tuple[str, int] | None:
         for name, proc in self.procs.items():

@@ -1,0 +1,141 @@
+"""The graph's nodes in one process (``hydrobench run --composed``): one executor, one import.
+
+``python -m hydrobench.nodes.composed recorder,controller,signal,plant --ros-args
+--params-file FILE`` builds the named nodes (each reads its own section of the params file,
+as in its own process) and spins them on one events executor. Between nodes of one process
+DDS delivers without waking another process, and the imports, the scenario load and the
+DDS discovery happen once: a lockstep tick costs the work of the nodes, not a round trip
+between processes. The topics, the handshake and the bag are those of the separate
+processes (docs/interface.md); other nodes, a foreign controller too, still connect.
+
+The run ends when the plant ends; a node that ends itself before (the recorder after the
+final tick in lockstep) is finished and removed at once. Then the others are finished in
+the graph's stop order (signal, controller: flush; recorder: drain and close the bag).
+SIGINT/SIGTERM stop the plant first, the same way. Exit status: the plant's, or the first
+other node's that failed; configuration errors print one line and give EXIT_CONFIG.
+"""
+
+from __future__ import annotations
+
+import gc
+import signal
+import sys
+import time
+from collections.abc import Sequence
+
+import rclpy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+
+from hydrobench.model.errors import HydrobenchError
+from hydrobench.nodes import common as C
+
+STOP_ORDER = ('plant', 'signal', 'controller', 'recorder')
+RECORDER_WAIT_S = 5.0
+"""After the plant: how long the recorder may take to end by itself before it is stopped."""
+
+
+def _make(name: str) -> C.BenchNode:
+    if name == 'plant':
+        from hydrobench.nodes.plant import PlantNode
+
+        return PlantNode()
+    if name == 'signal':
+        from hydrobench.nodes.signal import SignalNode
+
+        return SignalNode()
+    if name == 'controller':
+        from hydrobench.nodes.controller import ControllerNode
+
+        return ControllerNode()
+    if name == 'recorder':
+        from hydrobench.nodes.recorder import RecorderNode
+
+        return RecorderNode()
+    raise C.NodeConfigError(f'no node {name!r} (nodes: {", ".join(STOP_ORDER)})')
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point: the named nodes (comma-separated, start order) in this process."""
+    full = list(sys.argv if argv is None else ['composed', *argv])
+    own = remove_ros_args(full)[1:]
+    if len(own) != 1:
+        print('composed: error: give the nodes to run, comma-separated', file=sys.stderr)
+        return C.EXIT_CONFIG
+    names = [n for n in own[0].split(',') if n]
+    if 'plant' not in names:
+        print('composed: error: the plant must be one of the nodes', file=sys.stderr)
+        return C.EXIT_CONFIG
+    from hydrobench.config.errors import ConfigError
+
+    try:
+        rclpy.init(args=full, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # rcl reports bad --ros-args as a bare RCLError
+        print(f'composed: error: bad ROS arguments: {exc}', file=sys.stderr)
+        return C.EXIT_CONFIG
+    nodes: dict[str, C.BenchNode] = {}
+    try:
+        try:
+            for name in names:
+                nodes[name] = _make(name)
+        except (ConfigError, HydrobenchError, ValueError) as exc:
+            print(f'{name}: error: {exc}', file=sys.stderr)
+            return C.EXIT_CONFIG
+        finished: list[str] = []
+        return _spin(nodes, finished)
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        for name, node in nodes.items():
+            if name == 'plant' or name not in finished:
+                node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _spin(nodes: dict[str, C.BenchNode], finished: list[str]) -> int:
+    """Spin every node until the plant ends; finish them in the stop order; exit status."""
+    from rclpy.experimental import EventsExecutor
+
+    executor = EventsExecutor()
+    for node in nodes.values():
+        executor.add_node(node)
+    plant = nodes['plant']
+    gc.collect()  # as in one node's process (common.run): no full sweeps of what lives on
+    gc.freeze()
+
+    def on_signal(signum: int, frame: object) -> None:
+        del frame
+        plant.request_stop(0, signal.Signals(signum).name)
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+
+    def finish(name: str) -> None:
+        node = nodes[name]
+        node.request_stop(0, node.stop_reason or 'the graph ends')
+        node.finish(executor)
+        node.get_logger().info(f'exit: {time.process_time():.2f} s CPU in this process')
+        executor.remove_node(node)
+        if name != 'plant':  # gone from the graph: a plant lingering for its reader goes on
+            node.destroy_node()
+        finished.append(name)
+
+    while not plant.done.done():
+        executor.spin_until_future_complete(plant.done, timeout_sec=0.05)
+        for name, node in nodes.items():
+            if name != 'plant' and name not in finished and node.done.done():
+                finish(name)  # e.g. the recorder has the final tick: the plant stops lingering
+    finish('plant')
+    recorder = nodes.get('recorder')
+    if recorder is not None and 'recorder' not in finished and plant.exit_code == 0:
+        recorder.get_logger().info('waiting for the final tick')
+        executor.spin_until_future_complete(recorder.done, timeout_sec=RECORDER_WAIT_S)
+    for name in STOP_ORDER:
+        if name in nodes and name not in finished:
+            finish(name)
+    codes = [plant.exit_code, *(nodes[n].exit_code for n in finished if n != 'plant')]
+    return next((c for c in codes if c), 0)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
