@@ -1,8 +1,9 @@
 """Node-graph benchmark: `hydrobench run` start-up, lockstep speed and shutdown.
 
-For position_servo and open_loop_step in lockstep, and position_servo in real time, one
-`hydrobench run` each (a separate process, as a user runs it), with the node logs read for
-the times of the plant's tick 0 and last tick and the recorder's closed bag:
+For position_servo and open_loop_step in lockstep (nodes in their own processes, and all in
+one with ``--composed``), and position_servo in real time, one `hydrobench run` each (a
+separate process, as a user runs it), with the node logs read for the times of the plant's
+tick 0 and last tick and the recorder's closed bag:
 
 * start-up: from starting `hydrobench run` to tick 0 (target <= 1 s);
 * ticking: simulated time over the wall time from tick 0 to the last tick, as a multiple
@@ -105,10 +106,12 @@ def _events(log_dir: Path) -> dict[str, float]:
     wanted = {'plant': ('graph connected: tick 0', 'scenario done'),
               'recorder': ('closed ',)}
     found: dict[str, float] = {}
+    composed = log_dir / 'graph.log'
     for node, texts in wanted.items():
-        for line in (log_dir / f'{node}.log').read_text().splitlines():
+        log = composed if composed.exists() else log_dir / f'{node}.log'
+        for line in log.read_text().splitlines():
             match = LOG_STAMP.match(line)
-            if not match:
+            if not match or match[3] != node:
                 continue
             stamp = int(match[1]) + int(match[2]) / 10 ** len(match[2])
             for text in texts:
@@ -117,7 +120,8 @@ def _events(log_dir: Path) -> dict[str, float]:
     return found
 
 
-def graph_run(scenario: Path, mode: str, env: dict[str, str]) -> dict[str, float]:
+def graph_run(scenario: Path, mode: str, env: dict[str, str],
+              composed: bool = False) -> dict[str, float]:
     """One ``hydrobench run``: start-up, ticking speed and shutdown figures."""
     from hydrobench.config.scenario import load_scenario
 
@@ -125,7 +129,8 @@ def graph_run(scenario: Path, mode: str, env: dict[str, str]) -> dict[str, float
     with tempfile.TemporaryDirectory(prefix='bench_graph_') as tmp:
         logs = Path(tmp) / 'logs'
         cmd = [sys.executable, '-m', 'hydrobench.cli.main', 'run', str(scenario), '-o',
-               str(Path(tmp) / 'bag'), f'--{mode}', '--log-dir', str(logs), '--timeout', '120']
+               str(Path(tmp) / 'bag'), f'--{mode}', '--log-dir', str(logs), '--timeout', '120',
+               *(['--composed'] if composed else [])]
         start = time.time()
         subprocess.run(cmd, env=env, check=True, capture_output=True, timeout=180)
         end = time.time()
@@ -133,7 +138,8 @@ def graph_run(scenario: Path, mode: str, env: dict[str, str]) -> dict[str, float
     tick0, last, closed = (events['graph connected: tick 0'], events['scenario done'],
                            events['closed '])
     return {
-        'scenario': loaded.name, 'mode': mode, 'simulated_s': loaded.duration,
+        'scenario': loaded.name, 'mode': mode + (' composed' if composed else ''),
+        'simulated_s': loaded.duration,
         'wall_s': end - start,
         'start_to_tick0_s': tick0 - start,
         'ticking_x_real_time': loaded.duration / (last - tick0),
@@ -175,10 +181,14 @@ def main() -> int:
     scenarios = REPO / 'config' / 'scenarios'
     runs = [graph_run(scenarios / 'position_servo.yaml', 'lockstep', env),
             graph_run(scenarios / 'open_loop_step.yaml', 'lockstep', env),
+            graph_run(scenarios / 'position_servo.yaml', 'lockstep', env, composed=True),
+            graph_run(scenarios / 'open_loop_step.yaml', 'lockstep', env, composed=True),
             graph_run(scenarios / 'position_servo.yaml', 'realtime', env)]
+    load = os.getloadavg()
     round_trip = ping_pong(args.round_trips, env)
     hil = [hil_run(jobs, env) for jobs in (1, 2)]
-    header = (f"{'run':<26} {'start->tick 0':>13} {'x real time':>11} {'tick':>9} "
+    print(f'load average before the runs {load[0]:.2f}, after {os.getloadavg()[0]:.2f}')
+    header = (f"{'run':<35} {'start->tick 0':>13} {'x real time':>11} {'tick':>9} "
               f"{'tick/RTT':>8} {'last->bag':>9} {'last->exit':>10} {'wall':>6}")
     print(f'baseline: rclpy ping-pong between two processes, {round_trip * 1e6:.0f} us '
           'per round trip')
@@ -186,7 +196,7 @@ def main() -> int:
     print('-' * len(header))
     for r in runs:
         ratio = r['tick_ms'] * 1e-3 / round_trip
-        print(f"{r['scenario'] + ' ' + r['mode']:<26} {r['start_to_tick0_s']:>11.2f} s "
+        print(f"{r['scenario'] + ' ' + r['mode']:<35} {r['start_to_tick0_s']:>11.2f} s "
               f"{r['ticking_x_real_time']:>10.1f}x {r['tick_ms'] * 1e3:>6.0f} us "
               f"{ratio:>8.2f} {r['last_tick_to_closed_bag_s']:>7.2f} s "
               f"{r['last_tick_to_exit_s']:>8.2f} s {r['wall_s']:>5.1f}s")
@@ -196,7 +206,8 @@ def main() -> int:
         print(f"hil position_servo.yaml, --jobs {h['jobs']}: {h['wall_s']:.1f} s for "
               f"{h['simulated_s']:g} s simulated ({h['wall_over_simulated']:.2f}x; target "
               f"<= 1.25x with 2 jobs), verdicts {h['passed']}")
-    result = {'round_trip_s': round_trip, 'runs': runs, 'hil': hil}
+    result = {'round_trip_s': round_trip, 'runs': runs, 'hil': hil,
+              'load_average': [load[0], os.getloadavg()[0]]}
     print(json.dumps(result))
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2))

@@ -146,3 +146,35 @@ def test_motor_servo_through_the_graph_equals_offline(
         assert command.max() == 2.0 and np.all(np.abs(command) <= 2.0)
     moved = recording['position'][-1] - recording['position'][0]
     assert moved > 1.0  # rad: the loop really turned the shaft
+
+
+def test_composed_graph_writes_the_bag_of_separate_processes(
+    ros_env: dict[str, str], tmp_path: Path
+) -> None:
+    """Every node in one process (``--composed``): the same bag, byte for byte, as the nodes
+    in their own processes, so the offline result too."""
+    path = write_scenario(tmp_path, POSITION_SERVO, 1.5, 'position_servo')
+    scenario = load_scenario(path)
+    bags = []
+    for composed in (False, True):
+        bag = tmp_path / ('composed' if composed else 'separate') / 'bag'
+        result = run_graph(scenario, bag, 'lockstep', tmp_path / f'logs{composed}',
+                           composed=composed)
+        assert set(result.returncodes.values()) == {0}
+        bags.append(bag)
+    assert list(result.returncodes) == ['plant']  # one process
+    assert (tmp_path / 'logsTrue' / 'graph.log').exists()
+    runs = [raw_messages(b) for b in bags]
+    assert len(runs[1]) == 12 * 1501
+    assert runs[0] == runs[1]
+    mcaps = [next(b.glob('*.mcap')).read_bytes() for b in bags]
+    assert mcaps[0] == mcaps[1]
+    assert_equals_offline(bags[1], path)
+
+
+def test_composed_refuses_real_time(tmp_path: Path) -> None:
+    from hydrobench.nodes.graph import Graph, GraphError
+
+    path = write_scenario(tmp_path, POSITION_SERVO, 1.5, 'position_servo')
+    with pytest.raises(GraphError, match='lockstep only'):
+        Graph(load_scenario(path), tmp_path / 'bag', 'realtime', composed=True)

@@ -221,7 +221,9 @@ class RecorderNode(C.BenchNode):
             self._write(name, msgtype, t_ns, raw)
             return
         self.staged.setdefault(index, []).append((name, msgtype, t_ns, raw))
-        if self.active is None:
+        # every tick kept: released is the least count of the active topics after each
+        # call, so only a message of the oldest staged tick can complete one
+        if self.active is None or (self.decimation == 1 and index != self.released):
             return
         ready = min(self.counts[t] for t in self.active)
         while self.released < ready:

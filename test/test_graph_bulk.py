@@ -1,0 +1,109 @@
+"""The launcher's plumbing without ROS: the plant's bulk feed, the stimulus as a parameter,
+and which node loads the scenario."""
+
+from __future__ import annotations
+
+import math
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hydrobench.config.scenario import load_scenario
+from hydrobench.control import stimuli
+from hydrobench.nodes import bulk as B
+from hydrobench.nodes import stimulus_param
+from hydrobench.nodes.graph import plan
+
+REPO = Path(__file__).resolve().parents[1]
+SCENARIOS = REPO / 'config' / 'scenarios'
+
+
+def test_bulk_message_carries_the_bytes_of_each_tick_in_order() -> None:
+    buffer = B.BulkBuffer(B.SENSOR_MASK | 1 << B.COMMAND_SLOT)
+    ticks = [[(B.JOINT_SLOT, bytes([k, 1, 2])), (0, b'\x00\x01\x00\x00' + bytes(8))]
+             for k in range(3)]
+    held = []
+    for records in ticks:
+        for slot, cdr in records:
+            buffer.add(slot, cdr)
+        held.append(buffer.end_tick())
+    buffer.add(B.COMMAND_SLOT, b'late')  # a command after the last tick: its own group
+    raw = buffer.take()
+    assert held == [False, False, False]  # fewer than BULK_TICKS ticks: nothing sent yet
+    # a UInt8MultiArray: encapsulation, no dims, data_offset 0, then the data's length
+    header, dims, offset, length = struct.unpack_from('<4sIII', raw)
+    assert (header, dims, offset, length) == (b'\x00\x01\x00\x00', 0, 0, len(raw) - 16)
+    assert B.mask(raw) == B.SENSOR_MASK | 1 << B.COMMAND_SLOT
+    assert list(B.unpack(raw)) == [*ticks, [(B.COMMAND_SLOT, b'late')]]
+    assert buffer.take() is None  # emptied
+
+
+def test_bulk_buffer_is_full_after_bulk_ticks() -> None:
+    buffer = B.BulkBuffer()
+    full = []
+    for k in range(B.BULK_TICKS):
+        buffer.add(B.JOINT_SLOT, bytes([k]))
+        full.append(buffer.end_tick())
+    assert full == [False] * (B.BULK_TICKS - 1) + [True]
+    assert [g[0][1] for g in B.unpack(buffer.take())] == [bytes([k]) for k in range(B.BULK_TICKS)]
+
+
+def test_bulk_slots_name_the_recorders_default_topics() -> None:
+    topics = B.bulk_topics('cylinder')
+    assert topics[B.JOINT_SLOT] == '/bench/cylinder/joint_state'
+    assert topics[B.SETPOINT_SLOT] == '/bench/setpoint'
+    assert topics[B.COMMAND_SLOT] == '/bench/valve/command'
+    assert len(set(topics)) == len(topics) == 12
+
+
+@pytest.mark.parametrize('stimulus', [
+    stimuli.Steps(0.15, [(0.5, 0.2), (1.75, 0.15)]),
+    stimuli.Ramp(0.0, 1.0, 0.1, 0.4),
+    stimuli.Sine(0.02, 1.0, 0.15, 0.25),
+    stimuli.Chirp(1.0, 0.5, 20.0, 3.0, 0.1, 0.2),
+    stimuli.Square(2.0, 1.5, 0.5),
+    stimuli.Table([0.0, 0.3, 1.0], [0.0, 0.7, -0.1]),
+], ids=lambda s: type(s).__name__)
+def test_stimulus_travels_as_a_parameter_unchanged(stimulus: object) -> None:
+    text = stimulus_param.to_json(stimulus)
+    back = stimulus_param.from_json(text)
+    assert type(back) is type(stimulus)
+    t = np.linspace(0.0, 3.2, 3201)
+    # the same value to the last bit at every tick: JSON keeps floats exactly
+    assert [back.value(x) for x in t] == [stimulus.value(x) for x in t]
+
+
+def test_stimulus_parameter_errors_are_value_errors() -> None:
+    for text in ('{"kind": "Nope"}', '{"kind": "Steps", "bogus": 1}', 'not json', '{}'):
+        with pytest.raises(ValueError):
+            stimulus_param.from_json(text)
+    sampled = stimuli.Sampled(np.array([0.0, 1.0]), np.array([0.0, 1.0]))
+    assert stimulus_param.to_json(sampled) == ''  # a measurement: the signal loads it
+
+
+@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
+def test_only_the_plant_loads_the_scenario(tmp_path: Path, mode: str) -> None:
+    scenario = load_scenario(SCENARIOS / 'position_servo.yaml')
+    nodes = plan(scenario, tmp_path / 'bag', mode)
+    assert [n for n, p in nodes.items() if 'scenario' in p] == ['plant']
+    controller, recorder, signal = nodes['controller'], nodes['recorder'], nodes['signal']
+    assert controller['kp'] == scenario.controller.kp and controller['rate'] == scenario.rate
+    assert recorder['final_tick'] == round(scenario.duration * scenario.rate)
+    assert recorder['scenario_name'] == 'position_servo' and recorder['bulk'] is True
+    assert recorder['use_sim_time'] is False  # it records only the plant's tick topics
+    assert stimulus_param.from_json(signal['stimulus']) == scenario.stimulus
+    assert signal['output'] == 'setpoint' and signal['follow_bulk'] is (mode == 'lockstep')
+    # the plant waits for the recorder (and, lockstep, the signal) on the bulk feed only
+    assert nodes['plant']['expect_bulk_subscribers'] == (2 if mode == 'lockstep' else 1)
+    assert 'expect_sensor_subscribers' not in nodes['plant']
+
+
+def test_recorder_of_other_topics_keeps_sim_time(tmp_path: Path) -> None:
+    scenario = load_scenario(SCENARIOS / 'position_servo.yaml')
+    nodes = plan(scenario, tmp_path / 'bag', 'lockstep',
+                 overrides={'recorder': {'topics': ['/bench/cylinder/joint_state',
+                                                    '/diagnostics']}})
+    assert nodes['recorder']['use_sim_time'] is True
+    assert math.isfinite(nodes['recorder']['rate'])
