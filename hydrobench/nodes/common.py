@@ -501,23 +501,7 @@ def run(prog: str, make: Callable[[argparse.Namespace], BenchNode],
         except (ConfigError, HydrobenchError, ValueError) as exc:
             print(f'{prog}: error: {exc}', file=sys.stderr)
             return EXIT_CONFIG
-        from rclpy.experimental import EventsExecutor
-
-        executor = EventsExecutor()
-        executor.add_node(node)
-        stop_node = node
-        # Everything built so far (modules, compiled kernels, the node) lives for the whole
-        # run: keep it out of the collector's sweeps, whose full passes over it took
-        # milliseconds and made 1 kHz ticks late.
-        gc.collect()
-        gc.freeze()
-
-        def on_signal(signum: int, frame: object) -> None:
-            del frame
-            stop_node.request_stop(0, signal.Signals(signum).name)
-
-        signal.signal(signal.SIGINT, on_signal)
-        signal.signal(signal.SIGTERM, on_signal)
+        executor = spinning([node], node)
         while not node.done.done():
             # a finite timeout: without one this executor busy-waits; a short one, as SIGINT
             # and SIGTERM are handled (request_stop) only when it returns
@@ -532,6 +516,30 @@ def run(prog: str, make: Callable[[argparse.Namespace], BenchNode],
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def spinning(nodes: Sequence[BenchNode], stop_node: BenchNode) -> Any:
+    """An events executor holding ``nodes``, SIGINT/SIGTERM asking ``stop_node`` to stop.
+
+    Everything built so far (modules, compiled kernels, the nodes) lives for the whole run:
+    it is kept out of the collector's sweeps, whose full passes over it took milliseconds
+    and made 1 kHz ticks late.
+    """
+    from rclpy.experimental import EventsExecutor
+
+    executor = EventsExecutor()
+    for node in nodes:
+        executor.add_node(node)
+    gc.collect()
+    gc.freeze()
+
+    def on_signal(signum: int, frame: object) -> None:
+        del frame
+        stop_node.request_stop(0, signal.Signals(signum).name)
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    return executor
 
 
 BURST_GAP_NS = NS

@@ -17,7 +17,6 @@ other node's that failed; configuration errors print one line and give EXIT_CONF
 
 from __future__ import annotations
 
-import gc
 import signal
 import sys
 import time
@@ -94,21 +93,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _spin(nodes: dict[str, C.BenchNode], finished: list[str]) -> int:
     """Spin every node until the plant ends; finish them in the stop order; exit status."""
-    from rclpy.experimental import EventsExecutor
-
-    executor = EventsExecutor()
-    for node in nodes.values():
-        executor.add_node(node)
     plant = nodes['plant']
-    gc.collect()  # as in one node's process (common.run): no full sweeps of what lives on
-    gc.freeze()
-
-    def on_signal(signum: int, frame: object) -> None:
-        del frame
-        plant.request_stop(0, signal.Signals(signum).name)
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    executor = C.spinning(list(nodes.values()), plant)
 
     def finish(name: str) -> None:
         node = nodes[name]

@@ -220,10 +220,12 @@ class RecorderNode(C.BenchNode):
         if not self.lockstep or index < self.released:
             self._write(name, msgtype, t_ns, raw)
             return
-        self.staged.setdefault(index, []).append((name, msgtype, t_ns, raw))
+        staged = self.staged.setdefault(index, [])
+        staged.append((name, msgtype, t_ns, raw))
         # every tick kept: released is the least count of the active topics after each
-        # call, so only a message of the oldest staged tick can complete one
-        if self.active is None or (self.decimation == 1 and index != self.released):
+        # call, so only the last message of the oldest staged tick can complete one
+        if self.active is None or (self.decimation == 1 and (
+                index != self.released or len(staged) < len(self.active))):
             return
         ready = min(self.counts[t] for t in self.active)
         while self.released < ready:
