@@ -1,5 +1,5 @@
-"""The launcher's plumbing without ROS: the plant's bulk feed, the stimulus as a parameter,
-and which node loads the scenario."""
+"""The graph's plumbing without a running graph: the plant's bulk feed, the stimulus as a parameter,
+which node loads the scenario, the controller's reading of a raw joint state."""
 
 from __future__ import annotations
 
@@ -107,3 +107,29 @@ def test_recorder_of_other_topics_keeps_sim_time(tmp_path: Path) -> None:
                                                     '/diagnostics']}})
     assert nodes['recorder']['use_sim_time'] is True
     assert math.isfinite(nodes['recorder']['rate'])
+
+
+@pytest.mark.parametrize(('frame', 'names', 'position', 'velocity', 'effort'), [
+    ('', ['piston'], [0.15], [-0.02], [1200.0]),
+    ('base_link', ['a', 'shaft_b', 'c1'], [1.0, 2.0, 3.0], [], [4.0]),
+    ('x', [], [], [5.5], []),
+    ('odd', ['abc'], [], [], []),
+])
+def test_joint_state_values_read_from_cdr_as_rclpy_writes_them(
+    frame: str, names: list[str], position: list[float], velocity: list[float],
+    effort: list[float]
+) -> None:
+    """The controller reads the first position/velocity/effort from the raw CDR; rclpy's own
+    serialisation (an independent writer) gives the bytes."""
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    from hydrobench.nodes.common import cdr_joint_first
+
+    msg = JointState(name=names, position=position, velocity=velocity, effort=effort)
+    msg.header.frame_id = frame
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 345
+    raw = serialize_message(msg)
+    for field, values in enumerate((position, velocity, effort)):
+        assert cdr_joint_first(raw, field) == (values[0] if values else None)
+    assert cdr_joint_first(b'\x00\x01\x00\x00', 0) is None  # truncated: no value

@@ -64,6 +64,8 @@ _STAMP = struct.Struct('<iI')
 _STAMP_BE = struct.Struct('>iI')
 _F64 = struct.Struct('<d')
 _F64_BE = struct.Struct('>d')
+_U32 = struct.Struct('<I')
+_U32_BE = struct.Struct('>I')
 
 
 class NodeConfigError(HydrobenchError):
@@ -97,6 +99,38 @@ def cdr_float64(raw: bytes) -> float:
     if len(raw) < 12:
         return float('nan')
     return (_F64 if raw[1] == 1 else _F64_BE).unpack_from(raw, 4)[0]
+
+
+def cdr_joint_first(raw: bytes, field: int) -> float | None:
+    """The first value of a serialised sensor_msgs/JointState's position (``field`` 0),
+    velocity (1) or effort (2) sequence; None if it is empty or the bytes are not one.
+
+    CDR aligns each primitive to its size, counted from the end of the 4-byte
+    encapsulation header; strings are a uint32 length (with the NUL) and the bytes.
+    """
+    try:
+        little = raw[1] == 1
+        u32 = _U32 if little else _U32_BE
+        pos = 8  # stamp: int32 sec, uint32 nanosec
+        pos += 4 + u32.unpack_from(raw, 4 + pos)[0]  # frame_id
+        pos += -pos % 4
+        (names,) = u32.unpack_from(raw, 4 + pos)
+        pos += 4
+        for _ in range(names):
+            pos += -pos % 4
+            pos += 4 + u32.unpack_from(raw, 4 + pos)[0]
+        for index in range(field + 1):
+            pos += -pos % 4
+            (count,) = u32.unpack_from(raw, 4 + pos)
+            pos += 4
+            if index < field:
+                pos += (-pos % 8 if count else 0) + 8 * count
+        if not count:
+            return None
+        pos += -pos % 8
+        return (_F64 if little else _F64_BE).unpack_from(raw, 4 + pos)[0]
+    except (struct.error, IndexError):
+        return None
 
 
 def stamp_to_ns(stamp: Any) -> int:

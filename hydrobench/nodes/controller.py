@@ -85,7 +85,7 @@ class ControllerNode(C.BenchNode):
         self.msg = Float64()
         self.sub_qos = C.bench_qos(depth)
         self.setpoint_sub = self.create_subscription(
-            Float64, T.SETPOINT.name, self._on_setpoint, self.sub_qos)
+            Float64, T.SETPOINT.name, self._on_setpoint, self.sub_qos, raw=True)
         self.state_topic = S.joint_topic(actuator)
         self.state_sub = None
         self.add_on_set_parameters_callback(self._on_parameters)
@@ -97,18 +97,17 @@ class ControllerNode(C.BenchNode):
             return
         self.ready_timer.cancel()
         self.state_sub = self.create_subscription(
-            JointState, self.state_topic, self._on_state, self.sub_qos)
+            JointState, self.state_topic, self._on_state, self.sub_qos, raw=True)
         self.get_logger().info(f'connected; following {self.state_topic}')
 
-    def _on_setpoint(self, msg: Float64) -> None:
-        self.setpoint = msg.data
+    def _on_setpoint(self, raw: bytes) -> None:
+        self.setpoint = C.cdr_float64(raw)
 
-    def _on_state(self, msg: JointState) -> None:
-        values = msg.velocity if self.use_velocity else msg.position
-        if not len(values):
-            return
-        if self.setpoint is not None:
-            self._update(self.setpoint, values[0])
+    def _on_state(self, raw: bytes) -> None:
+        # read from the CDR (raw subscriptions): no message object per tick
+        value = C.cdr_joint_first(raw, 1 if self.use_velocity else 0)
+        if value is not None and self.setpoint is not None:
+            self._update(self.setpoint, value)
 
     def _update(self, setpoint: float, measured: float) -> None:
         self.setpoint, self.measured = setpoint, measured
