@@ -31,11 +31,12 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import FluidPressure, JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, UInt8MultiArray
 
 from hydrobench.io import samples as S
 from hydrobench.io import topics as T
 from hydrobench.model.errors import HydrobenchError
+from hydrobench.nodes import bulk as B
 
 NS = 1_000_000_000
 REALTIME = 'realtime'
@@ -63,6 +64,8 @@ _STAMP = struct.Struct('<iI')
 _STAMP_BE = struct.Struct('>iI')
 _F64 = struct.Struct('<d')
 _F64_BE = struct.Struct('>d')
+_U32 = struct.Struct('<I')
+_U32_BE = struct.Struct('>I')
 
 
 class NodeConfigError(HydrobenchError):
@@ -96,6 +99,38 @@ def cdr_float64(raw: bytes) -> float:
     if len(raw) < 12:
         return float('nan')
     return (_F64 if raw[1] == 1 else _F64_BE).unpack_from(raw, 4)[0]
+
+
+def cdr_joint_first(raw: bytes, field: int) -> float | None:
+    """The first value of a serialised sensor_msgs/JointState's position (``field`` 0),
+    velocity (1) or effort (2) sequence; None if it is empty or the bytes are not one.
+
+    CDR aligns each primitive to its size, counted from the end of the 4-byte
+    encapsulation header; strings are a uint32 length (with the NUL) and the bytes.
+    """
+    try:
+        little = raw[1] == 1
+        u32 = _U32 if little else _U32_BE
+        pos = 8  # stamp: int32 sec, uint32 nanosec
+        pos += 4 + u32.unpack_from(raw, 4 + pos)[0]  # frame_id
+        pos += -pos % 4
+        (names,) = u32.unpack_from(raw, 4 + pos)
+        pos += 4
+        for _ in range(names):
+            pos += -pos % 4
+            pos += 4 + u32.unpack_from(raw, 4 + pos)[0]
+        for index in range(field + 1):
+            pos += -pos % 4
+            (count,) = u32.unpack_from(raw, 4 + pos)
+            pos += 4
+            if index < field:
+                pos += (-pos % 8 if count else 0) + 8 * count
+        if not count:
+            return None
+        pos += -pos % 8
+        return (_F64 if little else _F64_BE).unpack_from(raw, 4 + pos)[0]
+    except (struct.error, IndexError):
+        return None
 
 
 def stamp_to_ns(stamp: Any) -> int:
@@ -161,23 +196,29 @@ class SampleMessages:
         self.joint_name = S.JOINT_NAMES[actuator].encode() + b'\x00'
         self.joint_struct = joint_state_cdr(S.JOINT_NAMES[actuator])
         self.joint = node.create_publisher(JointState, S.joint_topic(actuator), qos)
+        self.bulk_pub = node.create_publisher(UInt8MultiArray, B.BULK_TOPIC, qos)
+        self.bulk = B.BulkBuffer()
+        self.joint_slot = B.JOINT_SLOT
         self.refresh()
 
     @property
     def sensor_publishers(self) -> list[Publisher]:
-        """Every publisher except the joint state's."""
+        """Every publisher except the joint state's and the bulk feed's."""
         return [p for p, _ in self.floats] + [p for p, _ in self.pressures]
 
     @property
     def publishers(self) -> list[Publisher]:
-        """Every publisher, the joint state's last."""
-        return [*self.sensor_publishers, self.joint]
+        """Every publisher, the bulk feed's and then the joint state's last."""
+        return [*self.sensor_publishers, self.bulk_pub, self.joint]
 
     def refresh(self) -> None:
-        """Re-read which sensor topics have subscribers (the others are not published)."""
+        """Re-read which sensor topics have subscribers (the others are not published) and
+        whether the bulk feed has one."""
         self.active_floats = [(p, f) for p, f in self.floats if p.get_subscription_count()]
         self.active_pressures = [(p, f) for p, f in self.pressures
                                  if p.get_subscription_count()]
+        self.active = {p for p, _ in (*self.active_floats, *self.active_pressures)}
+        self.bulk_active = self.bulk_pub.get_subscription_count() > 0
         self._until_refresh = REFRESH_EVERY
 
     def publish(self, sample: Any, t_ns: int) -> None:
@@ -186,20 +227,47 @@ class SampleMessages:
 
         A sensor topic nobody subscribes is skipped: with volatile durability its message
         would be dropped anyway. Subscribers are re-counted every REFRESH_EVERY ticks.
+        With a bulk reader every message also goes into the bulk feed, sent every
+        BULK_TICKS ticks (and by ``send_bulk``).
         """
         self._until_refresh -= 1
         if self._until_refresh <= 0:
             self.refresh()
         sec, nsec = divmod(t_ns, NS)
-        self.joint.publish(self.joint_struct.pack(
+        joint = self.joint_struct.pack(
             CDR_LE, sec, nsec, 1, b'', 1, len(self.joint_name), self.joint_name,
-            1, sample.position, 1, sample.velocity, 1, sample.effort))
+            1, sample.position, 1, sample.velocity, 1, sample.effort)
+        self.joint.publish(joint)
+        if self.bulk_active:
+            self._publish_bulk(sample, sec, nsec, joint)
+            return
         pack = FLOAT64_CDR.pack
         for pub, field in self.active_floats:
             pub.publish(pack(CDR_LE, getattr(sample, field)))
         pack = FLUID_PRESSURE_CDR.pack
         for pub, field in self.active_pressures:
             pub.publish(pack(CDR_LE, sec, nsec, 1, b'', getattr(sample, field), 0.0))
+
+    def _publish_bulk(self, sample: Any, sec: int, nsec: int, joint: bytes) -> None:
+        bulk = self.bulk
+        bulk.add(self.joint_slot, joint)
+        cdrs = [FLOAT64_CDR.pack(CDR_LE, getattr(sample, field)) for _, field in self.floats]
+        cdrs += [FLUID_PRESSURE_CDR.pack(CDR_LE, sec, nsec, 1, b'', getattr(sample, field), 0.0)
+                 for _, field in self.pressures]
+        for slot, cdr in enumerate(cdrs):
+            bulk.add(slot, cdr)
+        if self.active_floats or self.active_pressures:  # someone else reads them one by one
+            for (pub, _), cdr in zip((*self.floats, *self.pressures), cdrs, strict=True):
+                if pub in self.active:
+                    pub.publish(cdr)
+        if bulk.end_tick():
+            self.send_bulk()
+
+    def send_bulk(self) -> None:
+        """Publish the ticks held for the bulk feed (none: nothing)."""
+        raw = self.bulk.take()
+        if raw is not None:
+            self.bulk_pub.publish(raw)
 
 
 def clock_cdr(t_ns: int) -> bytes:
@@ -421,6 +489,16 @@ def _noop() -> None:
     pass
 
 
+def _process_age() -> float:
+    """Seconds since this process started (Linux /proc; 0 elsewhere)."""
+    try:
+        ticks = int(open('/proc/self/stat').read().rsplit(')', 1)[1].split()[19])
+        uptime = float(open('/proc/uptime').read().split()[0])
+    except (OSError, ValueError, IndexError):
+        return 0.0
+    return max(0.0, uptime - ticks / os.sysconf('SC_CLK_TCK'))
+
+
 def node_arguments(prog: str, argv: Sequence[str] | None) -> tuple[argparse.Namespace, list[str]]:
     """Split ``argv`` into this node's own options and the ROS arguments for rclpy.init."""
     full = list(sys.argv if argv is None else [prog, *argv])
@@ -442,6 +520,7 @@ def run(prog: str, make: Callable[[argparse.Namespace], BenchNode],
     Configuration errors print ``prog: error: ...`` and give EXIT_CONFIG, no traceback.
     """
     own, full = node_arguments(prog, argv)
+    started = time.monotonic() - _process_age()
     from hydrobench.config.errors import ConfigError
 
     try:
@@ -456,28 +535,14 @@ def run(prog: str, make: Callable[[argparse.Namespace], BenchNode],
         except (ConfigError, HydrobenchError, ValueError) as exc:
             print(f'{prog}: error: {exc}', file=sys.stderr)
             return EXIT_CONFIG
-        from rclpy.experimental import EventsExecutor
-
-        executor = EventsExecutor()
-        executor.add_node(node)
-        stop_node = node
-        # Everything built so far (modules, compiled kernels, the node) lives for the whole
-        # run: keep it out of the collector's sweeps, whose full passes over it took
-        # milliseconds and made 1 kHz ticks late.
-        gc.collect()
-        gc.freeze()
-
-        def on_signal(signum: int, frame: object) -> None:
-            del frame
-            stop_node.request_stop(0, signal.Signals(signum).name)
-
-        signal.signal(signal.SIGINT, on_signal)
-        signal.signal(signal.SIGTERM, on_signal)
+        executor = spinning([node], node)
         while not node.done.done():
             # a finite timeout: without one this executor busy-waits; a short one, as SIGINT
             # and SIGTERM are handled (request_stop) only when it returns
             executor.spin_until_future_complete(node.done, timeout_sec=0.1)
         node.finish(executor)
+        node.get_logger().info(f'exit: {time.process_time():.2f} s CPU, '
+                               f'{time.monotonic() - started:.2f} s since the process began')
         return node.exit_code
     finally:
         signal.signal(signal.SIGINT, signal.SIG_DFL)
@@ -485,6 +550,30 @@ def run(prog: str, make: Callable[[argparse.Namespace], BenchNode],
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def spinning(nodes: Sequence[BenchNode], stop_node: BenchNode) -> Any:
+    """An events executor holding ``nodes``, SIGINT/SIGTERM asking ``stop_node`` to stop.
+
+    Everything built so far (modules, compiled kernels, the nodes) lives for the whole run:
+    it is kept out of the collector's sweeps, whose full passes over it took milliseconds
+    and made 1 kHz ticks late.
+    """
+    from rclpy.experimental import EventsExecutor
+
+    executor = EventsExecutor()
+    for node in nodes:
+        executor.add_node(node)
+    gc.collect()
+    gc.freeze()
+
+    def on_signal(signum: int, frame: object) -> None:
+        del frame
+        stop_node.request_stop(0, signal.Signals(signum).name)
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    return executor
 
 
 BURST_GAP_NS = NS
@@ -536,3 +625,4 @@ def make_plant(scenario: Any, bench_file: str) -> Any:
     from hydrobench.config.loader import load
 
     return Plant(load(bench_file, BENCH))
+

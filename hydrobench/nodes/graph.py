@@ -14,6 +14,7 @@ closes the bag). No ROS import here: this module is plain process management.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -26,8 +27,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+from hydrobench.control.pid import PIDGains
 from hydrobench.io.bag_dir import prepare_bag_dir
 from hydrobench.model.errors import HydrobenchError
+from hydrobench.nodes import stimulus_param
+from hydrobench.nodes.bulk import bulk_topics
 
 LOCKSTEP = 'lockstep'
 REALTIME = 'realtime'
@@ -76,23 +80,23 @@ def plan(scenario: Any, output: str | os.PathLike[str], mode: str = LOCKSTEP, *,
     scenario_file = str(Path(scenario.file).resolve())
     recorder = 1 if record else 0
     common: dict[str, Any] = {'scenario': scenario_file, 'clock_mode': mode}
-    # the recorder stamps other topics on sim time; signal and controller never read the ROS
-    # clock (stamps and /clock messages serve them), so they spare a /clock reader each
-    sim = {'use_sim_time': mode == LOCKSTEP}
     lockstep = mode == LOCKSTEP
-    # the joint state feeds the recorder, the controller and, in real time, the signal (it
-    # takes tick 0's time from it); in lockstep the signal follows /clock
-    joint_readers = recorder + (1 if closed else 0) + (0 if lockstep else 1)
+    # the joint state feeds the controller and, in real time, the signal (it takes tick 0's
+    # time from it); the recorder takes it and the other sensor topics (lockstep: setpoint
+    # and command too) from the plant's bulk feed, and the lockstep signal follows the ticks
+    # there: a lockstep tick is then a publish to each reader that needs it at once
+    joint_readers = (1 if closed else 0) + (0 if lockstep else 1)
     nodes: dict[str, dict[str, Any]] = {
         'plant': {
             **common,
             'expect_subscribers': joint_readers,
-            'expect_sensor_subscribers': recorder,
+            # the recorder and (lockstep: it follows the ticks there) the signal
+            'expect_bulk_subscribers': recorder + (1 if lockstep else 0),
             'expect_command_publishers': 1,
             # lockstep closed loop: the plant publishes the setpoints the signal sends ahead,
             # each before its tick's state
             'publish_setpoint': lockstep and closed,
-            'expect_setpoint_subscribers': recorder + 1 if lockstep and closed else 0,
+            'expect_setpoint_subscribers': 1 if lockstep and closed else 0,
             # after the last tick, stay until the recorder has it all (it then unsubscribes)
             'linger': 30.0 if record else 0.0,
             # lockstep flow control: never more than this many ticks ahead of the recorder,
@@ -104,17 +108,46 @@ def plan(scenario: Any, output: str | os.PathLike[str], mode: str = LOCKSTEP, *,
         },
         # its output's readers: the plant alone (lockstep closed loop: the setpoints sent
         # ahead), else the plant or controller and the recorder
-        'signal': {**common,
-                   'expect_subscribers': 1 if lockstep and closed else 1 + recorder},
+        'signal': {**common, 'expect_subscribers': 1 if lockstep else 1 + recorder,
+                   'follow_bulk': lockstep},
     }
+    # the other nodes get what they need of the scenario as parameters: only the plant
+    # loads it (a load imports the model; it took each node process about a second)
+    stimulus = stimulus_param.to_json(scenario.stimulus)
+    if stimulus:
+        nodes['signal'] = {'clock_mode': mode, 'stimulus': stimulus, 'rate': scenario.rate,
+                           'duration': scenario.duration, 'actuator': scenario.actuator,
+                           'output': 'setpoint' if closed else 'command',
+                           'expect_subscribers': 1 if lockstep else 1 + recorder,
+                           'follow_bulk': lockstep}
     if own_controller:
-        nodes['controller'] = {**common, 'expect_subscribers': 1 + recorder}
+        gains = scenario.controller or PIDGains()
+        nodes['controller'] = {
+            'clock_mode': mode, 'expect_subscribers': 1 if lockstep else 1 + recorder,
+            'rate': scenario.rate,
+            'actuator': scenario.actuator,
+            'measurement': 'velocity' if scenario.circuit == 'motor_velocity_servo'
+            else 'position',
+            **{f.name: getattr(gains, f.name) for f in dataclasses.fields(gains)}}
     if record:
-        nodes['recorder'] = {**common, **sim, 'output': str(Path(output).resolve())}
+        nodes['recorder'] = {
+            'clock_mode': mode, 'output': str(Path(output).resolve()), 'bulk': True,
+            'actuator': scenario.actuator, 'rate': scenario.rate,
+            'decimation': max(1, round(scenario.rate / scenario.output_rate)),
+            'final_tick': round(scenario.duration * scenario.rate),
+            'scenario_name': scenario.name}
     for name, params in (overrides or {}).items():
         if name not in nodes:
             raise GraphError(f'no node {name!r} in this graph (nodes: {", ".join(nodes)})')
         nodes[name].update(params)
+    if 'recorder' in nodes:
+        # the recorder's own clock stamps only topics that are not the plant's tick topics
+        # (which carry or pair with the plant's stamps): sim time for those in lockstep
+        own = set(bulk_topics(scenario.actuator))
+        topics = nodes['recorder'].get('topics', own)
+        nodes['recorder'].setdefault(
+            'use_sim_time', lockstep and any(t.partition('=')[0].strip() not in own
+                                             for t in topics))
     return nodes
 
 
@@ -145,8 +178,14 @@ class Graph:
                  external_controller: bool = False, record: bool = True,
                  overwrite: bool = False, log_dir: str | os.PathLike[str] | None = None,
                  env: Mapping[str, str] | None = None,
-                 overrides: Mapping[str, Mapping[str, Any]] | None = None) -> None:
+                 overrides: Mapping[str, Mapping[str, Any]] | None = None,
+                 composed: bool = False) -> None:
         self.scenario = scenario
+        self.composed = composed
+        """Every node in one process (nodes/composed.py), known here as 'plant'."""
+        if composed and mode != LOCKSTEP:
+            raise GraphError('composed runs lockstep only: in one process the other nodes '
+                             "would share the real-time plant's interpreter lock")
         self.output = Path(output)
         self.mode = mode
         self.overwrite = overwrite
@@ -170,6 +209,9 @@ class Graph:
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
         self.started_at = time.monotonic()
+        if self.composed:
+            self._start_composed()
+            return
         for name in NODE_ORDER:
             if name not in self.nodes:
                 continue
@@ -182,6 +224,21 @@ class Graph:
                 node_command(name, self.params_file), env=self.env, stdin=subprocess.DEVNULL,
                 stdout=out, stderr=subprocess.STDOUT if out else None, start_new_session=True,
                 preexec_fn=_die_with_parent)
+
+    def _start_composed(self) -> None:
+        names = ','.join(n for n in NODE_ORDER if n in self.nodes)
+        out: IO[bytes] | None = None
+        if self.log_dir is not None:
+            log = self.log_dir / 'graph.log'
+            self.logs = {name: log for name in self.nodes}
+            out = log.open('wb')
+            self._files.append(out)
+        cmd = [sys.executable, '-m', 'hydrobench.nodes.composed', names, '--ros-args',
+               '--params-file', str(self.params_file)]
+        self.procs['plant'] = subprocess.Popen(
+            cmd, env=self.env, stdin=subprocess.DEVNULL, stdout=out,
+            stderr=subprocess.STDOUT if out else None, start_new_session=True,
+            preexec_fn=_die_with_parent)
 
     def _failed(self) -> tuple[str, int] | None:
         for name, proc in self.procs.items():

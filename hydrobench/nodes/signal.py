@@ -24,11 +24,13 @@ from collections.abc import Sequence
 
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray
+from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
 from hydrobench.io import samples as S
 from hydrobench.io import topics as T
+from hydrobench.nodes import bulk as B
 from hydrobench.nodes import common as C
+from hydrobench.nodes import stimulus_param
 
 OUTPUTS = ('auto', 'command', 'setpoint')
 
@@ -38,12 +40,22 @@ class SignalNode(C.BenchNode):
 
     def __init__(self, scenario_arg: str = '') -> None:
         super().__init__('signal')
-        scenario = C.load_scenario_param(self, scenario_arg)
-        if scenario is None:
+        stimulus = C.declare(self, 'stimulus', '', 'the stimulus as JSON, SI (the launcher '
+                             'gives it, sparing the scenario load): {"kind": "Steps", ...}')
+        scenario = None if stimulus else C.load_scenario_param(self, scenario_arg)
+        if scenario is None and not stimulus:
             raise C.NodeConfigError('give the scenario parameter: a scenario YAML file')
-        self.stimulus = scenario.stimulus
+        try:
+            self.stimulus = scenario.stimulus if scenario else stimulus_param.from_json(stimulus)
+        except ValueError as exc:
+            raise C.NodeConfigError(f'parameter stimulus: {exc}') from None
         self.mode = C.clock_mode(self)
-        rate = C.declare(self, 'rate', scenario.rate, 'tick rate of the plant, Hz')
+        rate = C.declare(self, 'rate', scenario.rate if scenario else 1000.0,
+                         'tick rate of the plant, Hz')
+        duration = C.declare(self, 'duration', scenario.duration if scenario else 0.0,
+                             'run length, s (0: until stopped)')
+        actuator = C.declare(self, 'actuator', scenario.actuator if scenario else 'cylinder',
+                             "'cylinder' or 'motor': whose joint state starts real time")
         output = C.declare(self, 'output', 'auto',
                            "'command', 'setpoint' or 'auto' (setpoint if the loop is closed)")
         self.expect_subscribers = C.declare(
@@ -52,11 +64,13 @@ class SignalNode(C.BenchNode):
             raise C.NodeConfigError(f'parameter output: must be one of {OUTPUTS}, got {output!r}')
         if not rate > 0:
             raise C.NodeConfigError('parameter rate: must be > 0')
+        if actuator not in S.JOINT_NAMES:
+            raise C.NodeConfigError("parameter actuator: must be 'cylinder' or 'motor'")
         if output == 'auto':
-            output = 'setpoint' if scenario.closed_loop else 'command'
+            output = 'setpoint' if scenario is not None and scenario.closed_loop else 'command'
         self.lockstep = self.mode == C.LOCKSTEP
         self.period_ns = C.period_ns(rate)
-        self.final_tick = round(scenario.duration * rate) if scenario.duration > 0 else -1
+        self.final_tick = round(duration * rate) if duration > 0 else -1
         self.batched = self.lockstep and output == 'setpoint'
         if self.batched:
             topic, msgtype = C.SIGNAL_AHEAD, Float64MultiArray
@@ -66,10 +80,16 @@ class SignalNode(C.BenchNode):
         # as the plant's: a reader may fall 1 s behind (1000 ticks) without losing a value
         self.pub = self.create_publisher(msgtype, topic, C.bench_qos(1000))
         self.msg = Float64()
-        self.trigger_topic = S.joint_topic(scenario.actuator)
+        self.trigger_topic = S.joint_topic(actuator)
         self.sub = None
         self.ready = False
-        if self.lockstep:  # at once: the plant may tick as soon as the output is matched
+        follow_bulk = C.declare(self, 'follow_bulk', False, "lockstep: follow the plant's "
+                                'ticks on its bulk feed (every 20 ticks), not on /clock')
+        self.follows_bulk = self.lockstep and follow_bulk
+        if self.follows_bulk:  # at once: the plant may tick when output is matched
+            self.clock_sub = self.create_subscription(
+                UInt8MultiArray, B.BULK_TOPIC, self._on_bulk, C.bench_qos(1000), raw=True)
+        elif self.lockstep:
             self.clock_sub = self.create_subscription(
                 ClockMsg, T.CLOCK_TOPIC.name, self._on_clock, C.bench_qos(1000), raw=True)
         self.sent = 0
@@ -101,6 +121,13 @@ class SignalNode(C.BenchNode):
         if self.ready:
             self._send_ahead(C.cdr_stamp_ns(raw) // self.period_ns)
 
+    def _on_bulk(self, raw: bytes) -> None:
+        if self.ready:
+            stamps = [C.cdr_stamp_ns(cdr) for group in B.unpack(raw) for slot, cdr in group
+                      if slot == B.JOINT_SLOT]
+            if stamps:
+                self._send_ahead(max(stamps) // self.period_ns)
+
     def _send_ahead(self, tick: int) -> None:
         """Send the values up to ``tick + AHEAD_TICKS`` (and not beyond the last tick), in
         batches of at least half of that."""
@@ -120,6 +147,10 @@ class SignalNode(C.BenchNode):
                 self.pub.publish(self.msg)
         self.sent = until + 1
         self.published += len(values)
+        if self.sent > self.final_tick >= 0 and self.follows_bulk:
+            # all sent: leave the feed, whose last reader the plant lingers for (the recorder)
+            self.destroy_subscription(self.clock_sub)
+            self.follows_bulk = False
 
     # ---- real time --------------------------------------------------------------------
 
