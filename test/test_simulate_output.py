@@ -11,6 +11,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
 from hydrobench.cli.main import main
+from hydrobench.model.errors import HydrobenchError
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "config" / "scenarios"
 
@@ -116,3 +117,96 @@ def test_offline_run_lands_on_an_event_between_ticks(tmp_path: Path, method: str
     assert rec["command"][rec["time"] == 0.234][0] == 0.0
     assert rec["command"][rec["time"] == 0.235][0] == 3.0
     assert math.isclose(rec["time"][-1], 0.3)
+
+
+def _chunked_run(monkeypatch: pytest.MonkeyPatch, scenario_path: Path, chunk: int,
+                 bag: Path | None = None, keep: bool = True, method: str = "fixed") -> object:
+    import hydrobench.simulation.offline as offline
+    from hydrobench.simulation.runs import simulate
+
+    monkeypatch.setattr(offline, "CHUNK_TICKS", chunk)
+    return simulate(scenario_path, bag=bag, keep=keep, method=method)
+
+
+STREAM_CASES = {
+    # 6000 ticks: a boundary on the -2 V step's tick (2923), a boundary on every 1000th
+    "boundary on the command change": ("open_loop_step.yaml", 2923),
+    "run a multiple of the chunk": ("open_loop_step.yaml", 1000),
+}
+
+
+@pytest.mark.parametrize("method", ["fixed", "adaptive"])
+@pytest.mark.parametrize("case", list(STREAM_CASES))
+def test_chunked_run_is_the_whole_run_call(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                           case: str, method: str) -> None:
+    """Integrating in chunks gives the samples and bag bytes of one whole-run compiled call,
+    and streaming the bag (keep=False) writes the same bytes as writing it afterwards.
+    (Adaptive, chunks end on the two steps' ticks: 2923 and 4117.)"""
+    name, chunk = STREAM_CASES[case]
+    whole = _chunked_run(monkeypatch, SCENARIOS / name, 10**9, method=method)
+    chunked = _chunked_run(monkeypatch, SCENARIOS / name, chunk, method=method)
+    for column in whole.recording.columns:
+        np.testing.assert_array_equal(chunked[column], whole[column], err_msg=column)
+    streamed = _chunked_run(monkeypatch, SCENARIOS / name, chunk, tmp_path / "s" / "run",
+                            keep=False, method=method)
+    written = whole.write_bag(tmp_path / "w" / "run")
+    for part in ("run.mcap", "metadata.yaml"):
+        assert (streamed.bag / part).read_bytes() == (written / part).read_bytes()
+
+
+def test_adaptive_chunks_go_on_with_the_step_size(tmp_path: Path,
+                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    """A 20 Hz square wave switches before the adaptive step grows to its largest: a chunk
+    cut on a switch resumes with the step size, giving the whole-run call's samples."""
+    (tmp_path / "s.yaml").write_text(
+        f"bench: {SCENARIOS.parent / 'bench.yaml'}\ncircuit: open_loop\nduration: 0.4 s\n"
+        "stimulus: {kind: square, amplitude: 2 V, frequency: 20 Hz}\n")
+    whole = _chunked_run(monkeypatch, tmp_path / "s.yaml", 10**9, method="adaptive")
+    chunked = _chunked_run(monkeypatch, tmp_path / "s.yaml", 60, method="adaptive")
+    for column in whole.recording.columns:
+        np.testing.assert_array_equal(chunked[column], whole[column], err_msg=column)
+
+
+@pytest.mark.parametrize("method", ["fixed", "adaptive"])
+def test_off_grid_event_and_decimation_in_chunks(tmp_path: Path,
+                                                 monkeypatch: pytest.MonkeyPatch,
+                                                 method: str) -> None:
+    """A step inside a tick, output at every 2nd tick, chunks of 77 ticks (odd: boundaries
+    on unrecorded ticks too; adaptive, a chunk ends on the off-grid step): the whole-run
+    call's samples, bit for bit."""
+    (tmp_path / "s.yaml").write_text(
+        f"bench: {SCENARIOS.parent / 'bench.yaml'}\ncircuit: valve_test\nduration: 0.3 s\n"
+        "output_rate: 500 Hz\n"
+        "stimulus: {kind: steps, initial: 0 V, steps: [[0.2345 s, 3 V], [0.154 s, -1 V]]}\n")
+    whole = _chunked_run(monkeypatch, tmp_path / "s.yaml", 10**9, method=method)
+    chunked = _chunked_run(monkeypatch, tmp_path / "s.yaml", 77, method=method)
+    assert len(whole.time) == 151
+    for column in whole.recording.columns:
+        np.testing.assert_array_equal(chunked[column], whole[column], err_msg=column)
+
+
+def test_streamed_run_holds_a_chunk_and_reads_its_arrays_back(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """keep=False: no compiled call covers more than a chunk, the run keeps only its
+    times, and the arrays it reads back from its bag are the in-memory run's."""
+    from hydrobench.simulation.plant import Plant
+
+    spans: list[int] = []
+    schedule = Plant.run_schedule
+
+    def counted(self: Plant, times: np.ndarray, *args: np.ndarray,
+                **kwargs: bool) -> dict[str, np.ndarray]:
+        spans.append(len(times))
+        return schedule(self, times, *args, **kwargs)
+
+    monkeypatch.setattr(Plant, "run_schedule", counted)
+    streamed = _chunked_run(monkeypatch, SCENARIOS / "open_loop_step.yaml", 1500,
+                            tmp_path / "run", keep=False)
+    assert len(spans) == 4 and max(spans) <= 1501
+    assert streamed.recording._columns is None  # nothing but the times held
+    whole = _chunked_run(monkeypatch, SCENARIOS / "open_loop_step.yaml", 10**9)
+    assert set(streamed.signals) == set(whole.signals) - {"friction", "power", "work"}
+    for column, values in streamed.signals.items():
+        np.testing.assert_array_equal(values, whole[column], err_msg=column)
+    with pytest.raises(HydrobenchError, match="keep=True"):
+        streamed["friction"]

@@ -22,7 +22,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     run = simulate(args.scenario, method=args.method, input=args.input, input_map=args.map,
                    input_supply=args.input_supply, bag=args.output, overwrite=args.overwrite,
-                   progress=False if args.quiet else None)
+                   progress=False if args.quiet else None, keep=bool(args.plot))
     scenario = run.scenario
     if args.plot:
         from hydrobench.analysis.run_plot import plot_recording

@@ -6,12 +6,15 @@ topics, types and units.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from hydrobench.io import topics as T
+from hydrobench.io.errors import BagError
 
 if TYPE_CHECKING:
     from hydrobench.io.bag_writer import BagWriter
@@ -153,3 +156,37 @@ class BagSink:
         setpoints = np.array(self._setpoints, dtype=np.float64)
         self._t, self._rows, self._setpoints = [], [], []
         write_samples(self.writer, t_ns, columns, self.actuator, setpoints)
+
+
+def read_samples(bag: str | os.PathLike[str], actuator: str) -> dict[str, np.ndarray]:
+    """The columns a bag of ``write_samples`` holds, read back in bulk: ``time`` (s from
+    log time 0) and every ``SINK_FIELDS`` column (SI, as written), plus ``setpoint`` (NaN
+    where the bag has none). The inverse of ``write_samples`` for a run's own bag."""
+    from hydrobench.io.cdr_records import NS
+    from hydrobench.io.mcap_scan import FieldSpec, McapScan, Request
+
+    joint = joint_topic(actuator)
+    wanted = [('command', T.VALVE_COMMAND.name, T.FLOAT64, None),
+              *((f, topic, T.FLOAT64, None) for topic, f in FLOAT_FIELDS),
+              *((f, topic, T.FLUID_PRESSURE, None) for topic, f in PRESSURE_FIELDS),
+              *((f, joint, T.JOINT_STATE, f) for f in ('position', 'velocity', 'effort')),
+              ('setpoint', T.SETPOINT.name, T.FLOAT64, None)]
+    requests = []
+    for key, topic, msgtype, spec in wanted:
+        req = Request(key, topic, spec)
+        req.spec = FieldSpec.parse(spec, msgtype, key)
+        requests.append(req)
+    files = sorted(Path(bag).glob('*.mcap'))
+    if len(files) != 1:
+        raise BagError(f'{bag}: expected one .mcap file of a run, found {len(files)}')
+    McapScan(files[0], requests).run()
+    found = {req.key: (np.concatenate(req.times) if req.times else np.zeros(0, np.int64),
+                       np.concatenate(req.values) if req.values else np.zeros(0))
+             for req in requests}
+    t_ns = found['command'][0]
+    columns = {'time': t_ns / NS, **{key: found[key][1] for key in SINK_FIELDS}}
+    setpoint = np.full(len(t_ns), np.nan)
+    sp_t, sp_v = found['setpoint']
+    setpoint[np.searchsorted(t_ns, sp_t)] = sp_v
+    columns['setpoint'] = setpoint
+    return columns

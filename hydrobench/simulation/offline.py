@@ -21,12 +21,17 @@ from hydrobench.config.scenario import Scenario
 from hydrobench.control.pid import PID
 from hydrobench.control.stimuli import event_times
 from hydrobench.model import layout as L
+from hydrobench.model.errors import HydrobenchError
 from hydrobench.simulation.plant import Plant, Sample
+from hydrobench.solver.integrator import FIXED
 
 NS = 1_000_000_000
 SAMPLE_FIELDS = tuple(f.name for f in fields(Sample))
 SINK_BLOCK = 1 << 14
 """Samples handed to a block sink at once."""
+CHUNK_TICKS = 1 << 13
+"""Ticks integrated in one compiled call of an open-loop run (about: see
+``_schedule_chunks``): with the sink's blocks, what bounds the memory of a streamed run."""
 
 
 @dataclass
@@ -63,50 +68,130 @@ class Recording:
         return np.round(self["time"] * NS).astype(np.int64)
 
 
-def open_loop_schedule(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(times s, commands, recorded flags) of an open-loop run: the tick grid with the
+class StreamedRecording(Recording):
+    """The recording of a run streamed to a bag: its sample times in memory, the columns
+    the bag holds read back from it (``io.samples.read_samples``) when first asked for;
+    ``friction``, ``power`` and ``work`` are not in a bag, so not here."""
+
+    def __init__(self, actuator: str, times: np.ndarray,
+                 load: Callable[[], dict[str, np.ndarray]]) -> None:
+        self.actuator = actuator
+        self._times = times
+        self._load = load
+        self._columns: dict[str, list[float] | np.ndarray] | None = None
+
+    @property  # type: ignore[override]
+    def columns(self) -> dict[str, list[float] | np.ndarray]:
+        """Every column, read from the bag on first use."""
+        if self._columns is None:
+            loaded = self._load()
+            self._columns = {name: loaded[name] for name in (*SAMPLE_FIELDS, "setpoint")
+                             if name in loaded}
+        return self._columns
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name == "time" and self._columns is None:
+            return self._times
+        if name not in self.columns:
+            raise HydrobenchError(f"{name!r} is not in the bag a streamed run wrote; "
+                                  "simulate with keep=True to have it")
+        return np.asarray(self.columns[name])
+
+
+def open_loop_schedule(scenario: Scenario, first_tick: int = 0, last_tick: int | None = None
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(times s, commands, recorded flags) of an open-loop run from tick ``first_tick`` to
+    ``last_tick`` (both included; default the whole run): the tick grid with the
     stimulus's discontinuities inserted, the stimulus held from each time to the next
     (zero-order hold per tick, exact at events), output ticks flagged."""
     period_ns = round(NS / scenario.rate)
     ticks = round(scenario.duration * scenario.rate)
+    last_tick = ticks if last_tick is None else min(last_tick, ticks)
     decimation = max(1, round(scenario.rate / scenario.output_rate))
-    grid = np.arange(ticks + 1, dtype=np.int64) * period_ns
+    grid = np.arange(first_tick, last_tick + 1, dtype=np.int64) * period_ns
     events = np.array([round(t * NS) for t in event_times(scenario.stimulus, scenario.duration)],
                       dtype=np.int64)
-    extra = events[(events % period_ns != 0) & (events < grid[-1])]
+    extra = events[(events % period_ns != 0) & (events > grid[0]) & (events < grid[-1])]
     times_ns = np.union1d(grid, extra)
-    record = (times_ns % (period_ns * decimation) == 0) | (times_ns == grid[-1])
+    record = (times_ns % (period_ns * decimation) == 0) | (times_ns == ticks * period_ns)
     times = times_ns / NS
-    value = scenario.stimulus.value
-    commands = np.array([value(t) for t in times])
-    on_tick = times_ns % period_ns == 0
-    last_tick_command = 0.0
-    for i in range(len(times)):
-        if on_tick[i]:
-            last_tick_command = commands[i]
-        elif times_ns[i] not in set(extra.tolist()):
-            commands[i] = last_tick_command
+    commands = np.fromiter(map(scenario.stimulus.value, times.tolist()), np.float64,
+                           len(times))
     return times, commands, record
 
 
-def _run_open_loop(scenario: Scenario, plant: Plant, sink: SampleSink | BlockSink | None
-                   ) -> Recording:
-    """The open-loop run in one compiled call; the samples then go to ``sink``."""
-    times, commands, record = open_loop_schedule(scenario)
-    columns = plant.run_schedule(times, commands, record)
-    columns["setpoint"] = np.full(len(columns["time"]), np.nan)
-    recording = Recording(plant.actuator, columns)
+def _deliver(sink: SampleSink | BlockSink | None, columns: dict[str, np.ndarray]) -> None:
+    """Hand a chunk of recorded samples to ``sink`` (as blocks when it takes them)."""
+    if sink is None:
+        return
+    t_ns = np.round(columns["time"] * NS).astype(np.int64)
     write_block = getattr(sink, "write_block", None)
     if write_block is not None:
-        t_ns = recording.stamps_ns()
         for lo in range(0, len(t_ns), SINK_BLOCK):
             part = slice(lo, lo + SINK_BLOCK)
             write_block(t_ns[part], {name: columns[name][part] for name in SAMPLE_FIELDS},
                         columns["setpoint"][part])
-    elif sink is not None:
-        for t_ns, sample, setpoint in recording.iter_samples():
-            sink(t_ns, sample, setpoint)
-    return recording
+        return
+    for t_ns, sample, setpoint in Recording("", columns).iter_samples():
+        sink(t_ns, sample, setpoint)
+
+
+Schedule = tuple[np.ndarray, np.ndarray, np.ndarray]
+"""(times s, commands, recorded flags) of a stretch of an open-loop run."""
+
+
+def _schedule_chunks(scenario: Scenario, adaptive: bool) -> Iterator[Schedule]:
+    """The open-loop schedule in consecutive pieces of about ``CHUNK_TICKS`` ticks, each
+    starting where the one before ended (that instant is in both, recorded in one).
+
+    Each piece integrates as its stretch of the whole schedule does. Fixed step, a piece
+    ending at tick c leaves c to the next, which records it from its start with the
+    outputs at the command of c: what one whole-run call records there (the kernel
+    refreshes the outputs on a command change; else the command is that of the interval
+    before). Adaptive, a piece ends only where the command changes (one error-controlled
+    segment is never split; the next piece resumes with the step size) and records that
+    instant itself; a command held longer than a chunk makes a longer piece.
+    """
+    ticks = round(scenario.duration * scenario.rate)
+    carry: Schedule | None = None
+    for first in range(0, max(ticks, 1), CHUNK_TICKS):
+        last = min(first + CHUNK_TICKS, ticks)
+        piece = open_loop_schedule(scenario, first, last)
+        if carry is not None:
+            piece = tuple(np.concatenate((old, new[1:]))  # type: ignore[assignment]
+                          for old, new in zip(carry, piece, strict=True))
+            carry = None
+        times, commands, record = piece
+        if last == ticks:
+            yield piece
+        elif not adaptive:
+            yield times, commands, np.concatenate((record[:-1], [False]))
+        else:
+            changes = np.flatnonzero(commands[1:] != commands[:-1]) + 1
+            if len(changes) == 0:
+                carry = piece
+                continue
+            cut = int(changes[-1])
+            carry = (times[cut:], commands[cut:], np.concatenate(([False], record[cut + 1:])))
+            yield times[:cut + 1], commands[:cut + 1], record[:cut + 1]
+
+
+def _run_open_loop(scenario: Scenario, plant: Plant, sink: SampleSink | BlockSink | None,
+                   keep: bool = True) -> Recording:
+    """The open-loop run in compiled calls of about ``CHUNK_TICKS`` ticks, each chunk handed
+    to ``sink`` as soon as it is integrated; the samples are bit for bit those of one
+    whole-run call. With ``keep`` False only the sample times stay in the returned
+    recording, so memory is bounded by the chunk."""
+    kept: dict[str, list[np.ndarray]] = {}
+    adaptive = plant.integrator.method != FIXED
+    for k, (times, commands, record) in enumerate(_schedule_chunks(scenario, adaptive)):
+        columns = plant.run_schedule(times, commands, record, resume=k > 0)
+        columns["setpoint"] = np.full(len(columns["time"]), np.nan)
+        _deliver(sink, columns)
+        for name in columns if keep else ("time",):
+            kept.setdefault(name, []).append(columns[name])
+    return Recording(plant.actuator, {name: np.concatenate(parts) if len(parts) > 1
+                                      else parts[0] for name, parts in kept.items()})
 
 
 def _drive(scenario: Scenario) -> int:
@@ -174,17 +259,19 @@ class BlockSink(Protocol):
 
 
 def run(scenario: Scenario, *, sink: SampleSink | BlockSink | None = None,
-        method: str | None = None, progress: bool | None = None, plant: Plant | None = None
-        ) -> Recording:
+        method: str | None = None, progress: bool | None = None, plant: Plant | None = None,
+        keep: bool = True) -> Recording:
     """Run ``scenario`` as fast as possible; every output sample goes to ``sink`` too.
 
-    ``method`` overrides the bench's solver method ('fixed' or 'adaptive').
+    ``method`` overrides the bench's solver method ('fixed' or 'adaptive'). With ``keep``
+    False the returned recording holds only the sample times (the samples went to
+    ``sink``): a streamed run's memory does not grow with its duration.
     """
     plant = plant or make_plant(scenario)
     if method is not None:
         plant.integrator.method = method
     if scenario.controller is None:
-        return _run_open_loop(scenario, plant, sink)
+        return _run_open_loop(scenario, plant, sink, keep)
     period_ns = round(NS / scenario.rate)
     ticks = round(scenario.duration * scenario.rate)
     decimation = max(1, round(scenario.rate / scenario.output_rate))
@@ -206,7 +293,10 @@ def run(scenario: Scenario, *, sink: SampleSink | BlockSink | None = None,
             command = stimulus.value(t)
         if k == ticks or k % decimation == 0:
             sample = Sample(**{**sample.__dict__, "command": command})
-            recording.append(sample, np.nan if setpoint is None else setpoint)
+            if keep:
+                recording.append(sample, np.nan if setpoint is None else setpoint)
+            else:
+                recording.columns.setdefault("time", []).append(sample.time)
             if sink is not None:
                 sink(t_ns, sample, setpoint)
         if k == ticks:

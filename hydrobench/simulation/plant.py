@@ -194,12 +194,12 @@ class Plant:
         return {name: found[name] for name in SAMPLE_FIELDS}
 
     def run_schedule(self, times: np.ndarray, commands: np.ndarray,
-                     record: np.ndarray) -> dict[str, np.ndarray]:
-        """Advance through ``times`` holding ``commands`` (see Integrator.run_schedule) and
-        return the recorded sensor readings as columns."""
+                     record: np.ndarray, resume: bool = False) -> dict[str, np.ndarray]:
+        """Advance through ``times`` holding ``commands`` (see Integrator.run_schedule,
+        also for ``resume``) and return the recorded sensor readings as columns."""
         limited = commands if self.params[L.DRIVE] == L.DRIVE_VELOCITY else np.clip(
             commands, -SPOOL_LIMIT_V, SPOOL_LIMIT_V)
-        states, outputs = self.integrator.run_schedule(times, limited, record)
+        states, outputs = self.integrator.run_schedule(times, limited, record, resume)
         self.command = float(commands[-1])
         return self.columns(np.asarray(times)[record], np.asarray(commands)[record], states,
                             outputs)

@@ -20,7 +20,7 @@ import numpy as np
 from hydrobench.config.scenario import Scenario, load_scenario
 from hydrobench.io.bag_dir import prepare_bag_dir
 from hydrobench.model.errors import HydrobenchError
-from hydrobench.simulation.offline import Recording, run
+from hydrobench.simulation.offline import Recording, StreamedRecording, run
 
 __all__ = ['Run', 'simulate']
 
@@ -111,8 +111,15 @@ def simulate(scenario: Scenario | str | os.PathLike[str], *,
              input: str | os.PathLike[str] | None = None,  # noqa: A002
              input_map: str | os.PathLike[str] | None = None, input_supply: bool = False,
              bag: str | os.PathLike[str] | None = None, overwrite: bool = False,
-             progress: bool | None = False) -> Run:
+             progress: bool | None = False, keep: bool = True) -> Run:
     """Run a scenario offline as fast as possible and return its :class:`Run`.
+
+    The run is integrated chunk by chunk, each chunk written to ``bag`` as it comes.
+    With ``keep`` (the default) every sample also stays in memory in the :class:`Run`.
+    ``keep=False`` with ``bag`` (``hydrobench simulate -o``) keeps only the sample times,
+    so memory does not grow with the duration: the :class:`Run` then reads its arrays back
+    from the bag when first asked for (the same values; ``friction``, ``power`` and
+    ``work``, which a bag does not hold, are absent).
 
     Parameters
     ----------
@@ -132,6 +139,8 @@ def simulate(scenario: Scenario | str | os.PathLike[str], *,
         replace one).
     progress:
         Show a progress bar on stderr (None: when it is a terminal).
+    keep:
+        Keep every sample in memory (False: only with ``bag``, see above).
     """
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario, overrides=overrides)
@@ -146,9 +155,13 @@ def simulate(scenario: Scenario | str | os.PathLike[str], *,
         return Run(scenario, runner(scenario, method=method, progress=progress))
     out = prepare_bag_dir(bag, overwrite)
     actuator = scenario.actuator
-    from hydrobench.io.samples import BagSink
+    from hydrobench.io.samples import BagSink, read_samples
 
+    streamed = {'keep': False} if runner is run and not keep else {}
     with _bag_writer(out, scenario) as writer, BagSink(writer, actuator) as sink:
-        recording = runner(scenario, sink=sink, method=method, progress=progress)
+        recording = runner(scenario, sink=sink, method=method, progress=progress, **streamed)
+    if streamed:
+        recording = StreamedRecording(actuator, recording['time'],
+                                      lambda: read_samples(out, actuator))
     return Run(scenario, recording, out)
 

@@ -68,6 +68,7 @@ class Integrator:
         self.max_step = float(max_step)
         self.stats = SolverStats()
         self._h_next = self.step
+        self._schedule_h = 0.0
         self.evaluate(0.0)
 
     def evaluate(self, command: float) -> None:
@@ -99,11 +100,13 @@ class Integrator:
         self.time = float(t_end)
 
     def run_schedule(self, times: np.ndarray, commands: np.ndarray,
-                     record: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                     record: np.ndarray, resume: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Advance through ``times`` (s, starting at the current time) holding
         ``commands[i]`` over [times[i], times[i+1]]; return the (states, outputs) rows at
         the times flagged in ``record``. Same arithmetic as calling :meth:`advance`
-        per interval, without the Python round trip.
+        per interval, without the Python round trip. ``resume``: the adaptive integrator
+        goes on with the step size the previous call ended with (a schedule cut where
+        the command changes then integrates as the whole one would).
         """
         times = np.ascontiguousarray(times, dtype=np.float64)
         commands = np.ascontiguousarray(commands, dtype=np.float64)
@@ -111,10 +114,12 @@ class Integrator:
         rows = int(record.sum())
         states = np.empty((rows, L.N_STATE))
         outputs = np.empty((rows, L.N_OUT))
-        status, failed, steps, rejected, _ = ros.integrate_schedule(
-            self.state, times, commands, record,
-            self.max_step if self.method == ADAPTIVE else self.step, self.method == ADAPTIVE,
-            self.rtol, self.params, self.edges, states, outputs)
+        h_max = self.max_step if self.method == ADAPTIVE else self.step
+        status, failed, steps, rejected, _, h_next = ros.integrate_schedule(
+            self.state, times, commands, record, h_max, self.method == ADAPTIVE, self.rtol,
+            self.params, self.edges, states, outputs,
+            self._schedule_h if resume and self._schedule_h > 0.0 else h_max)
+        self._schedule_h = h_next
         self.stats.steps += steps
         self.stats.rejected += rejected
         self.stats.calls += 1

@@ -417,15 +417,18 @@ def _record(y, out, states_out, outputs_out, row: int) -> int:
 
 @kernel
 def integrate_schedule(y, times, commands, record, h_max: float, adaptive: bool, rtol: float,
-                       p, edges, states_out, outputs_out):
+                       p, edges, states_out, outputs_out, h_first: float):
     """Integrate over consecutive intervals [times[i], times[i+1]] holding commands[i].
 
     Fixed step: the same per-interval kernel as tick-by-tick calls, so the results are
     bit for bit those of a plant ticked at ``times``. Adaptive: each run of equal
     commands is one error-controlled segment whose steps may span many output times,
     interpolated there (cubic Hermite). Rows of ``states_out``/``outputs_out`` receive
-    the state and outputs at each time whose ``record`` flag is set, in order.
-    Returns (status, index of the failing interval or -1, steps, rejected steps, rows).
+    the state and outputs at each time whose ``record`` flag is set, in order. The first
+    adaptive step tries ``h_first`` (``h_max`` for a fresh run; the previous call's next
+    step to continue a run split at a command change, step for step).
+    Returns (status, index of the failing interval or -1, steps, rejected steps, rows,
+    next adaptive step).
     """
     out = np.empty(L.N_OUT)
     steps = 0
@@ -440,7 +443,7 @@ def integrate_schedule(y, times, commands, record, h_max: float, adaptive: bool,
         out_times = np.empty(n)
         for i in range(n):
             out_times[i] = times[i]
-        h_next = h_max
+        h_next = h_first
         i = 0
         while i < n - 1:
             j = i + 1
@@ -462,20 +465,20 @@ def integrate_schedule(y, times, commands, record, h_max: float, adaptive: bool,
             steps += acc
             rejected += rej
             if status != OK:
-                return status, i, steps, rejected, row
+                return status, i, steps, rejected, row, h_next
             i = j
-        return OK, -1, steps, rejected, row
+        return OK, -1, steps, rejected, row, h_next
     for i in range(n - 1):
         status, _, taken = advance_fixed(y, times[i], times[i + 1], h_max, commands[i], p,
                                          edges, out)
         steps += taken
         if status != OK:
-            return status, i, steps, rejected, row
+            return status, i, steps, rejected, row, h_max
         if record[i + 1]:
             if i + 2 < n and commands[i + 1] != commands[i]:
                 bench_rhs(y, commands[i + 1], p, edges, f, out)
             row = _record(y, out, states_out, outputs_out, row)
-    return OK, -1, steps, rejected, row
+    return OK, -1, steps, rejected, row, h_max
 
 
 def reference_atol(rtol: float = 1e-9) -> np.ndarray:
