@@ -282,3 +282,35 @@ def test_sub_sample_lag_is_the_least_mismatch_of_a_fine_scan() -> None:
         scan = np.arange(lag - 1.0, lag + 1.0 + 1e-9, 1e-4)
         brute = scan[int(np.argmin([_mismatch(a, b, x) for x in scan]))]
         assert _refine(a, b, lag) == pytest.approx(brute, abs=1.5e-4)
+
+
+def test_a_window_of_lags_is_the_full_correlation_there() -> None:
+    from scipy import signal
+
+    from hydrobench.analysis.compare import _correlate
+
+    rng = np.random.default_rng(11)
+    for na, nb, lo, hi in ((1000, 800, -40, 60), (37, 1001, -990, -900), (6001, 6001, 0, 5),
+                           (500, 500, -499, 499)):
+        a, b = rng.normal(size=na), rng.normal(size=nb)
+        full = signal.correlate(a, b, 'full', method='direct')
+        np.testing.assert_allclose(_correlate(a, b, lo, hi), full[lo + nb - 1:hi + nb],
+                                   rtol=1e-10, atol=1e-10 * np.abs(full).max())
+
+
+def test_mismatch_is_np_interp_over_the_overlap_bit_for_bit() -> None:
+    """Whole, quarter and arbitrary lags, at both ends: the definition written with
+    np.interp over the overlap gives the very same number."""
+    from hydrobench.analysis.compare import _mismatch
+
+    rng = np.random.default_rng(12)
+    a, b = np.cumsum(rng.normal(size=700)), np.cumsum(rng.normal(size=650))
+    for lag in (0.0, 3.0, -4.25, 0.5, 12.75, 0.3719, -17.123, 699.0 - 650.0, 49.5,
+                -648.0, -647.75, 697.0, 698.0):
+        pos = np.arange(len(b)) + lag
+        inside = (pos >= 0) & (pos <= len(a) - 1)
+        x = np.interp(pos[inside], np.arange(len(a), dtype=np.float64), a)
+        y = b[inside]
+        d = (x - x.mean()) - (y - y.mean())
+        expected = float(np.mean(d * d)) if inside.sum() >= 2 else np.inf
+        assert _mismatch(a, b, lag) == expected, lag

@@ -149,22 +149,25 @@ def _uniform(times: np.ndarray, values: np.ndarray, dt: float) -> tuple[float, n
 def _peak_lag(a: np.ndarray, b: np.ndarray, max_lag: int | None) -> float:
     """Lag L (samples, sub-sample refined) maximising mean a[n + L] b[n] over the overlap.
 
-    Dividing by the overlap length removes the bias of the plain sum towards lag 0.
+    Dividing by the overlap length removes the bias of the plain sum towards lag 0. Only
+    the lags allowed (within ``max_lag``, overlapping by half the shorter record) are
+    correlated, in a transform just long enough for them.
     """
     a = a - a.mean()
     b = b - b.mean()
     if not a.any() or not b.any():
         raise CompareError('a constant signal cannot be cross-correlated')
-    corr = _correlate(a, b)
-    lags = np.arange(1 - len(b), len(a))
-    allowed = np.ones(len(lags), dtype=bool)
+    need = max(2, min(len(a), len(b)) // 2)
+    lo, hi = need - len(b), len(a) - need
+    if min(len(a), len(b)) < need:
+        lo, hi = 1, 0
     if max_lag is not None:
-        allowed &= np.abs(lags) <= max_lag
-    overlap = np.minimum(len(a), len(b) + lags) - np.maximum(0, lags)
-    allowed &= overlap >= max(2, min(len(a), len(b)) // 2)
-    if not allowed.any():
+        lo, hi = max(lo, -max_lag), min(hi, max_lag)
+    if lo > hi:
         raise CompareError('the records overlap too little to cross-correlate')
-    corr = np.where(allowed, corr / np.maximum(overlap, 1), -np.inf)
+    lags = np.arange(lo, hi + 1)
+    overlap = np.minimum(len(a), len(b) + lags) - np.maximum(0, lags)
+    corr = _correlate(a, b, lo, hi) / overlap
     lag = int(lags[int(np.argmax(corr))])
     return _refine(a, b, lag)
 
@@ -208,29 +211,53 @@ def _fast_len(n: int) -> int:
     return best
 
 
-def _correlate(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """sum_n a[n + L] b[n] for every lag L = 1 - len(b) .. len(a) - 1, through the FFT.
+def _correlate(a: np.ndarray, b: np.ndarray, lo: int | None = None, hi: int | None = None
+               ) -> np.ndarray:
+    """sum_n a[n + L] b[n] for the lags L = lo .. hi (default every lag, 1 - len(b) ..
+    len(a) - 1), through the FFT.
 
-    The numbers of scipy.signal.correlate(a, b, 'full', method='fft') (same transform
-    length, same pocketfft), without importing scipy.signal (seconds on a cold start).
+    All lags: the numbers of scipy.signal.correlate(a, b, 'full', method='fft') (same
+    transform length, same pocketfft), without importing scipy.signal (seconds on a cold
+    start). A window of lags needs a transform only max(len(a) - lo, hi + len(b)) long:
+    the circular convolution with ``b`` reversed holds those lags unaliased.
     """
-    n = len(a) + len(b) - 1
-    size = _fast_len(n)
-    return np.fft.irfft(np.fft.rfft(a, size) * np.fft.rfft(b[::-1], size), size)[:n]
+    lo = 1 - len(b) if lo is None else lo
+    hi = len(a) - 1 if hi is None else hi
+    size = _fast_len(max(len(a) - lo, hi + len(b)))
+    full = np.fft.irfft(np.fft.rfft(a, size) * np.fft.rfft(b[::-1], size), size)
+    return full[(np.arange(lo, hi + 1) + (len(b) - 1)) % size]
 
 
 def _mismatch(a: np.ndarray, b: np.ndarray, lag: float) -> float:
     """Mean squared difference of a(n + lag) and b[n] over their overlap, means removed.
 
-    ``a`` is interpolated linearly at fractional lags.
+    ``a`` is interpolated linearly at fractional lags, with np.interp's arithmetic (the
+    slope times the distance from the sample below, plus that sample; a sample itself
+    where a position falls on it), without its search: on slices of ``a`` when the
+    positions n + lag are exact (whole and quarter lags, as ``_refine`` asks).
     """
-    n = np.arange(len(b), dtype=np.float64)
-    pos = n + lag
-    inside = (pos >= 0) & (pos <= len(a) - 1)
-    if inside.sum() < 2:
-        return math.inf
-    x = np.interp(pos[inside], np.arange(len(a), dtype=np.float64), a)
-    y = b[inside]
+    whole = math.floor(lag)
+    frac = lag - whole
+    if 4.0 * frac == int(4.0 * frac) and abs(whole) + len(a) + len(b) < 2**50:
+        first = max(0, -whole)
+        stop = min(len(b), len(a) - whole - (1 if frac else 0))
+        if stop - first < 2:
+            return math.inf
+        x = a[first + whole:stop + whole]
+        if frac:
+            x = (a[first + whole + 1:stop + whole + 1] - x) * frac + x
+    else:
+        pos = np.arange(len(b), dtype=np.float64) + lag
+        first = int(np.searchsorted(pos, 0.0, 'left'))
+        stop = int(np.searchsorted(pos, len(a) - 1, 'right'))
+        if stop - first < 2:
+            return math.inf
+        pos = pos[first:stop]
+        below = np.minimum(pos.astype(np.intp), len(a) - 2)
+        x = (a[below + 1] - a[below]) * (pos - below) + a[below]
+        if pos[-1] == len(a) - 1:
+            x[-1] = a[-1]
+    y = b[first:stop]
     d = (x - x.mean()) - (y - y.mean())
     return float(np.mean(d * d))
 
