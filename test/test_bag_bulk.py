@@ -202,3 +202,56 @@ def test_write_raw_many_is_write_raw(tmp_path: Path) -> None:
         with pytest.raises(ValueError, match='encapsulation'):
             bag.write_raw_many(bad)
     assert len(_decoded(tmp_path / 'c' / 'bag')) == 5
+
+
+def test_read_samples_is_the_rosbags_decode_over_many_chunks(tmp_path: Path) -> None:
+    """A bag of 40-odd small chunks (read in batches of chunks, with the channels' records
+    in the first), setpoints on part of the run: ``read_samples`` gives what rosbags
+    decodes, message by message."""
+    from hydrobench.io.samples import SINK_FIELDS, read_samples, write_samples
+
+    rng = np.random.default_rng(21)
+    n = 3001
+    t_ns = np.arange(n, dtype=np.int64) * 1_000_000
+    cols = {name: rng.normal(1e5 if name.startswith('p_') else 0.0, 1.0, n)
+            for name in SINK_FIELDS}
+    setpoints = np.where(np.arange(n) >= 1200, rng.normal(size=n), np.nan)
+    bag = tmp_path / 'bag'
+    with BagWriter(bag, chunk_size=1 << 14) as writer:
+        write_samples(writer, t_ns, cols, 'cylinder', setpoints)
+    got = read_samples(bag, 'cylinder')
+    by_topic: dict[str, list[tuple[int, Any]]] = {}
+    for topic, _, t, msg in _decoded(bag):
+        by_topic.setdefault(topic, []).append((t, msg))
+    fields = {'command': (topics.VALVE_COMMAND.name, 'data'),
+              'spool': (topics.VALVE_SPOOL.name, 'data'),
+              'q_a': (topics.FLOW_A.name, 'data'), 'q_tank': (topics.FLOW_TANK.name, 'data'),
+              'p_a': (topics.PRESSURE_A.name, 'fluid_pressure'),
+              'p_tank': (topics.PRESSURE_TANK.name, 'fluid_pressure')}
+    for name, (topic, field) in fields.items():
+        np.testing.assert_array_equal(got[name], [m[field] for _, m in by_topic[topic]])
+    joints = by_topic[topics.CYLINDER_JOINT_STATE.name]
+    for name in ('position', 'velocity', 'effort'):
+        np.testing.assert_array_equal(got[name], [m[name][0] for _, m in joints])
+    np.testing.assert_array_equal(got['time'], [t / NS for t, _ in joints])
+    sp = by_topic[topics.SETPOINT.name]
+    assert len(sp) == n - 1200
+    np.testing.assert_array_equal(got['setpoint'][1200:], [m['data'] for _, m in sp])
+    assert np.isnan(got['setpoint'][:1200]).all()
+
+
+def test_gather_reads_runs_of_even_spacing_between_jumps() -> None:
+    """Positions evenly spaced but for a few jumps (records of other channels between):
+    the bytes at each position, as struct reads them one by one."""
+    from hydrobench.io.mcap_scan import _bytes_at, _gather
+
+    rng = np.random.default_rng(22)
+    buf = rng.integers(0, 256, size=20_000).astype(np.uint8)
+    raw = buf.tobytes()
+    for jumps in (0, 1, 5, 16, 17, 40):
+        pos = 100 + 37 * np.arange(300)
+        for j in rng.integers(1, 300, size=jumps):
+            pos[j:] += int(rng.integers(1, 50))
+        expected = [struct.unpack_from('<d', raw, int(p))[0] for p in pos]
+        np.testing.assert_array_equal(_gather(buf, pos, '<f8'), expected)
+        assert _bytes_at(buf, pos, 5).tolist() == [list(raw[p:p + 5]) for p in pos]

@@ -109,28 +109,48 @@ _HEAD_CID = struct.Struct('<BQH')
 FLOAT32 = 'std_msgs/msg/Float32'
 
 
-def _stride(pos: np.ndarray, size: int) -> int:
-    """The spacing of evenly spaced positions at least ``size`` apart, else 0."""
+def _stride(pos: np.ndarray, size: int) -> tuple[int, list[int]]:
+    """(spacing, run starts) of positions evenly spaced, at least ``size`` apart, but for a
+    few jumps (another record between two messages of a channel); (0, []) otherwise."""
     n = len(pos)
     if n > 2:
         step = int(pos[1] - pos[0])
-        if step >= size and int(pos[-1] - pos[0]) == step * (n - 1) and (
-                np.diff(pos) == step).all():
-            return step
-    return 0
+        if step >= size:
+            if int(pos[-1] - pos[0]) == step * (n - 1) and (np.diff(pos) == step).all():
+                return step, [0]
+            jumps = np.flatnonzero(np.diff(pos) != step)
+            if len(jumps) <= _MAX_JUMPS:
+                return step, [0, *(jumps + 1).tolist()]
+    return 0, []
+
+
+_MAX_JUMPS = 16
+"""Jumps in the spacing of a channel's messages read as separate strided runs."""
+_BATCH_CHUNKS = 8
+"""Chunks whose values are extracted together (a chunk is about 1 MiB)."""
+
+
+def _runs(pos: np.ndarray, starts: list[int]) -> list[tuple[int, int]]:
+    """(first, stop) index ranges of the runs beginning at ``starts``."""
+    return list(zip(starts, [*starts[1:], len(pos)], strict=True))
 
 
 def _bytes_at(buf: np.ndarray, pos: np.ndarray, size: int) -> np.ndarray:
     """The ``size`` bytes at each of the positions ``pos`` of ``buf``: (len(pos), size).
 
     Evenly spaced positions (a channel of fixed-size messages written tick by tick) are
-    read as one strided view; others byte column by byte column.
+    read as strided views, one per run between jumps; others byte column by byte column.
     """
-    step = _stride(pos, size)
-    if step:
+    step, starts = _stride(pos, size)
+    if len(starts) == 1:
         return np.lib.stride_tricks.as_strided(buf[int(pos[0]):], shape=(len(pos), size),
                                                strides=(step, 1), writeable=False)
     out = np.empty((len(pos), size), dtype=np.uint8)
+    if step:
+        for lo, hi in _runs(pos, starts):
+            out[lo:hi] = np.lib.stride_tricks.as_strided(
+                buf[int(pos[lo]):], shape=(hi - lo, size), strides=(step, 1), writeable=False)
+        return out
     for k in range(size):
         out[:, k] = buf[pos + k]
     return out
@@ -139,10 +159,11 @@ def _bytes_at(buf: np.ndarray, pos: np.ndarray, size: int) -> np.ndarray:
 def _gather(buf: np.ndarray, pos: np.ndarray, dtype: str) -> np.ndarray:
     """Values of ``dtype`` at byte positions ``pos`` of ``buf`` (unaligned reads)."""
     size = np.dtype(dtype).itemsize
-    step = _stride(pos, size)
+    step, starts = _stride(pos, size)
     if step:
-        return np.ndarray((len(pos),), dtype=dtype, buffer=buf, offset=int(pos[0]),
-                          strides=(step,)).copy()
+        return np.concatenate([
+            np.ndarray((hi - lo,), dtype=dtype, buffer=buf, offset=int(pos[lo]),
+                       strides=(step,)) for lo, hi in _runs(pos, starts)])
     return _bytes_at(buf, pos, size).view(dtype).ravel()
 
 
@@ -188,6 +209,7 @@ class McapScan:
         self.counts: dict[int, int] = {}
         self.first_ns: dict[int, int] = {}
         self.last_by_cid: dict[int, int] = {}
+        self._batch: list[tuple[bytes, np.ndarray, np.ndarray]] = []
 
     def _open(self) -> Any:
         try:
@@ -297,6 +319,7 @@ class McapScan:
                     if op == OP_CHUNK:
                         pending = (self._chunk(body), pos)
                     else:
+                        self._flush(count)
                         self._records(head + body + b'\0\0', topics_only, count)
                     pos += 9 + length
                     if pending is None:
@@ -306,6 +329,8 @@ class McapScan:
                     self.intact = pos
             except TruncatedError:
                 self.truncated = True
+            finally:
+                self._flush(count)
 
     def _chunk_messages(self, records: bytes, indexes: dict[int, np.ndarray],
                         topics_only: bool, count: bool, where: int) -> None:
@@ -324,13 +349,33 @@ class McapScan:
                     self.messages += len(offs)
                     if topics_only:
                         return
-                    for cid, ch in self.channels.items():
-                        if ch.requests or count:
-                            mine = offs[cids == cid]
-                            if len(mine):
-                                self._extract(ch, arr, mine, count)
+                    self._batch.append((records, offs, cids))
+                    if len(self._batch) >= _BATCH_CHUNKS:
+                        self._flush(count)
                     return
+        self._flush(count)
         self._records(records, topics_only, count)
+
+    def _flush(self, count: bool) -> None:
+        """Extract the values of the chunks batched so far, as one buffer: a channel's
+        messages then make one strided run per chunk, read in a few numpy calls."""
+        if not self._batch:
+            return
+        batch, self._batch = self._batch, []
+        if len(batch) == 1:
+            records, offs, cids = batch[0]
+        else:
+            bases = np.cumsum([0, *(len(r) for r, _, _ in batch[:-1])])
+            records = b''.join(r for r, _, _ in batch)
+            offs = np.concatenate([o + base for (_, o, _), base in zip(batch, bases,
+                                                                        strict=True)])
+            cids = np.concatenate([c for _, _, c in batch])
+        arr = np.frombuffer(records, dtype=np.uint8)
+        for cid, ch in self.channels.items():
+            if ch.requests or count:
+                mine = offs[cids == cid]
+                if len(mine):
+                    self._extract(ch, arr, mine, count)
 
     def _chunk(self, body: bytes) -> bytes:
         """A chunk's records, padded by two bytes (so a channel id can always be read)."""
@@ -410,10 +455,11 @@ class McapScan:
         start = offs + 31
         plen = _gather(buf, offs + 1, '<u8').astype(np.int64) - 22
         little = buf[start + 1] == 1
+        joint: dict[str, Any] = {}
         for req in ch.requests:
             assert req.spec is not None
             decided, present, values = _fast_values(ch.msgtype, req.spec, buf, start, plen,
-                                                    little)
+                                                    little, joint)
             slow = np.flatnonzero(~decided)
             if len(slow):
                 get = req.spec.getter()
@@ -460,12 +506,13 @@ class McapScan:
 
 
 def _fast_values(msgtype: str, spec: FieldSpec, buf: np.ndarray, start: np.ndarray,
-                 plen: np.ndarray, little: np.ndarray
+                 plen: np.ndarray, little: np.ndarray, joint: dict[str, Any] | None = None
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(decided, present, values) of a field for the messages at ``start``.
 
     ``decided`` marks the messages read here (the rest go the slow way), ``present`` those
-    that hold the field (a JointState may lack a joint or leave an array empty).
+    that hold the field (a JointState may lack a joint or leave an array empty). ``joint``
+    keeps a JointState layout found for one field of these messages for the next.
     """
     n = len(start)
     values = np.full(n, np.nan)
@@ -487,7 +534,11 @@ def _fast_values(msgtype: str, spec: FieldSpec, buf: np.ndarray, start: np.ndarr
         return decided, decided.copy(), values
     if msgtype == T.JOINT_STATE and len(spec.attrs) == 1 and spec.attrs[0] in JOINT_ARRAYS \
             and (spec.index is None or spec.index >= 0):
-        return _joint_values(spec, buf, start, plen, little, values)
+        if joint is None:
+            return _joint_values(spec, buf, start, plen, little, values)
+        if 'rows' not in joint:
+            joint['rows'] = _joint_rows(buf, start, plen, little)
+        return _joint_values(spec, buf, start, plen, little, values, joint['rows'])
     return decided, decided.copy(), values
 
 
@@ -528,23 +579,17 @@ def _joint_layout(raw: bytes) -> tuple[list[str], int, dict[str, tuple[int, int,
     return names, names_end, arrays
 
 
-def _joint_values(spec: FieldSpec, buf: np.ndarray, start: np.ndarray, plen: np.ndarray,
-                  little: np.ndarray, values: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """JointState values: the layout of the first message, checked on all with numpy.
-
-    A message whose length, frame id, joint names or array sizes differ from the first
-    one's is left to the slow path.
-    """
-    decided = np.zeros(len(start), dtype=bool)
-    present = np.zeros(len(start), dtype=bool)
+def _joint_rows(buf: np.ndarray, start: np.ndarray, plen: np.ndarray, little: np.ndarray
+                ) -> tuple[np.ndarray, list[str], dict[str, tuple[int, int, int]]] | None:
+    """The messages laid out as the first little-endian one (same length, frame id, joint
+    names and array sizes), with that layout; None when it cannot be read."""
     if not little.any():
-        return decided, present, values
+        return None
     first = int(np.argmax(little))
     p0, n0 = int(start[first]), int(plen[first])
     layout = _joint_layout(buf[p0:p0 + n0].tobytes())
     if layout is None:
-        return decided, present, values
+        return None
     names, names_end, arrays = layout
     rows = np.flatnonzero(little & (plen == n0))
     ref = buf[p0 + 12:p0 + names_end]
@@ -553,6 +598,26 @@ def _joint_values(spec: FieldSpec, buf: np.ndarray, start: np.ndarray, plen: np.
         rows = rows[same]
     for count_pos, _, k in arrays.values():
         rows = rows[_gather(buf, start[rows] + count_pos, '<u4') == k]
+    return rows, names, arrays
+
+
+def _joint_values(spec: FieldSpec, buf: np.ndarray, start: np.ndarray, plen: np.ndarray,
+                  little: np.ndarray, values: np.ndarray,
+                  laid: tuple[np.ndarray, list[str], dict[str, tuple[int, int, int]]] | None
+                  = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """JointState values: the layout of the first message, checked on all with numpy
+    (``laid``: ``_joint_rows`` of these messages, when already found for another field).
+
+    A message whose length, frame id, joint names or array sizes differ from the first
+    one's is left to the slow path.
+    """
+    decided = np.zeros(len(start), dtype=bool)
+    present = np.zeros(len(start), dtype=bool)
+    if laid is None:
+        laid = _joint_rows(buf, start, plen, little)
+    if laid is None:
+        return decided, present, values
+    rows, names, arrays = laid
     decided[rows] = True
     _, offset, count = arrays[spec.attrs[0]]
     if spec.joint is not None:
