@@ -13,7 +13,10 @@ The two bags of the baseline and the candidate are compared byte for byte. Then,
 fresh interpreter (wall time, CPU time and peak RSS of that process, from ``os.wait4``):
 
 * ``hydrobench simulate`` of open_loop_step, of a 120 s and a 10-min open-loop square wave
-  at 1 kHz output, and the 120 s run once more through the per-message sink (baseline);
+  at 1 kHz output (streamed: integrated and written chunk by chunk), the 10-min run with
+  the adaptive integrator, and two baselines: the 120 s run through the per-message sink
+  (time) and the 10-min run kept in memory, as the Python API's ``hb.simulate`` without a
+  bag holds it, then written with ``Run.write_bag`` (peak RSS);
 * ``hydrobench import`` of the bench_data CSV (10 min, 7 signals, 1 kHz) and the same import
   writing the messages one by one (baseline); ``hydrobench compare`` of the bag and the CSV.
 
@@ -69,6 +72,11 @@ with BagWriter(sys.argv[3], custom_data=custom) as bag:
             bag.write_fluid_pressure(c.topic, t_ns, float(c.values[0][i]))
         else:
             bag.write_float64(c.topic, t_ns, float(c.values[0][i]))
+"""
+IN_MEMORY = """\
+import sys
+from hydrobench.simulation.runs import simulate
+simulate(sys.argv[1]).write_bag(sys.argv[2])
 """
 PER_MESSAGE_SINK = """\
 import sys
@@ -202,10 +210,17 @@ def whole_process(seconds: float, minutes: float) -> dict[str, dict[str, float]]
         for k, (label, path) in enumerate(runs):
             out[label] = _child([*cli, 'simulate', str(path), '-o', str(folder / f'b{k}'),
                                  '--quiet'])
+        out[f'square wave {minutes:g} min, adaptive'] = _child(
+            [*cli, 'simulate', str(runs[2][1]), '-o', str(folder / 'adaptive'), '--quiet',
+             '--method', 'adaptive'])
         script = folder / 'per_message.py'
         script.write_text(PER_MESSAGE_SINK)
         out[f'square wave {seconds:g} s, per-message sink (baseline)'] = _child(
             [sys.executable, str(script), str(runs[1][1]), str(folder / 'old')])
+        script = folder / 'in_memory.py'
+        script.write_text(IN_MEMORY)
+        out[f'square wave {minutes:g} min, in memory (RSS baseline)'] = _child(
+            [sys.executable, str(script), str(runs[2][1]), str(folder / 'kept')])
     return out
 
 
@@ -249,16 +264,21 @@ def _summary(figures: dict[str, object], seconds: float, minutes: float,
     sim = figures.get('simulate')
     if isinstance(sim, dict):
         base = sim[f'square wave {seconds:g} s, per-message sink (baseline)']
+        kept = sim[f'square wave {minutes:g} min, in memory (RSS baseline)']
         for label, target in ((f'square wave {seconds:g} s', '<= 2.4 s'),
-                              (f'square wave {minutes:g} min', '<= 8 s')):
+                              (f'square wave {minutes:g} min', '<= 8 s'),
+                              (f'square wave {minutes:g} min, adaptive', '<= 8 s')):
             r = sim[label]
             summary.add('io', f'simulate {label} (wall; ratio of CPU)', r['wall_s'], 's',
                         baseline=f'per-message sink {base["cpu_s"]:.2f} s CPU',
-                        ratio=base['cpu_s'] / r['cpu_s'] if label != f'square wave '
-                        f'{minutes:g} min' else None, target=target)
-            summary.add('io', f'simulate {label} peak RSS', r['peak_rss_mib'], 'MiB',
-                        baseline=f'per-message {base["peak_rss_mib"]:.0f} MiB',
-                        target='<= 250 MiB (10 min)')
+                        ratio=base['cpu_s'] / r['cpu_s'] if label == f'square wave '
+                        f'{seconds:g} s' else None, target=target)
+        for label in (f'square wave {seconds:g} s', f'square wave {minutes:g} min'):
+            r = sim[label]
+            summary.add('io', f'simulate {label} peak RSS (streamed)', r['peak_rss_mib'],
+                        'MiB', baseline=f'in memory {kept["peak_rss_mib"]:.0f} MiB',
+                        ratio=kept['peak_rss_mib'] / r['peak_rss_mib'],
+                        target='<= 250 MB (10 min), flat in duration')
     data = figures.get('data')
     if isinstance(data, dict):
         base = data['import, per-message writer (baseline)']

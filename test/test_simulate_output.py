@@ -210,3 +210,19 @@ def test_streamed_run_holds_a_chunk_and_reads_its_arrays_back(
         np.testing.assert_array_equal(values, whole[column], err_msg=column)
     with pytest.raises(HydrobenchError, match="keep=True"):
         streamed["friction"]
+
+
+def test_streamed_closed_loop_is_the_in_memory_run(tmp_path: Path) -> None:
+    """The PID loop streamed (keep=False) writes the bytes the kept run writes afterwards,
+    and reads back its arrays, setpoint included."""
+    from hydrobench.simulation.runs import simulate
+
+    kept = simulate(SCENARIOS / "position_servo.yaml")
+    streamed = simulate(SCENARIOS / "position_servo.yaml", bag=tmp_path / "s" / "run",
+                        keep=False)
+    written = kept.write_bag(tmp_path / "w" / "run")
+    for part in ("run.mcap", "metadata.yaml"):
+        assert (streamed.bag / part).read_bytes() == (written / part).read_bytes()
+    assert not np.isnan(kept["setpoint"]).any()
+    for column, values in streamed.signals.items():
+        np.testing.assert_array_equal(values, kept[column], err_msg=column)

@@ -11,6 +11,7 @@ integer nanoseconds so that 2.923 s is 2 923 000 000 ns, not a float near it.
 from __future__ import annotations
 
 import sys
+from array import array
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, fields
 from typing import Protocol
@@ -39,13 +40,13 @@ class Recording:
     """The recorded samples of a run as SI arrays, one per Sample field, plus setpoint."""
 
     actuator: str
-    columns: dict[str, list[float] | np.ndarray] = field(default_factory=dict)
+    columns: dict[str, array[float] | np.ndarray] = field(default_factory=dict)
 
     def append(self, sample: Sample, setpoint: float) -> None:
-        """Add one sample row."""
+        """Add one sample row (8 bytes a value: each column a C array of doubles)."""
         for name in SAMPLE_FIELDS:
-            self.columns.setdefault(name, []).append(getattr(sample, name))
-        self.columns.setdefault("setpoint", []).append(setpoint)
+            self.columns.setdefault(name, array("d")).append(getattr(sample, name))
+        self.columns.setdefault("setpoint", array("d")).append(setpoint)
 
     def __getitem__(self, name: str) -> np.ndarray:
         return np.asarray(self.columns[name])
@@ -78,10 +79,10 @@ class StreamedRecording(Recording):
         self.actuator = actuator
         self._times = times
         self._load = load
-        self._columns: dict[str, list[float] | np.ndarray] | None = None
+        self._columns: dict[str, array[float] | np.ndarray] | None = None
 
     @property  # type: ignore[override]
-    def columns(self) -> dict[str, list[float] | np.ndarray]:
+    def columns(self) -> dict[str, array[float] | np.ndarray]:
         """Every column, read from the bag on first use."""
         if self._columns is None:
             loaded = self._load()
@@ -296,7 +297,7 @@ def run(scenario: Scenario, *, sink: SampleSink | BlockSink | None = None,
             if keep:
                 recording.append(sample, np.nan if setpoint is None else setpoint)
             else:
-                recording.columns.setdefault("time", []).append(sample.time)
+                recording.columns.setdefault("time", array("d")).append(sample.time)
             if sink is not None:
                 sink(t_ns, sample, setpoint)
         if k == ticks:
