@@ -210,6 +210,10 @@ def test_streamed_run_holds_a_chunk_and_reads_its_arrays_back(
         np.testing.assert_array_equal(values, whole[column], err_msg=column)
     with pytest.raises(HydrobenchError, match="keep=True"):
         streamed["friction"]
+    again = streamed.write_bag(tmp_path / "again" / "run")
+    assert (again / "run.mcap").read_bytes() == (tmp_path / "run" / "run.mcap").read_bytes()
+    with pytest.raises(HydrobenchError, match="needs a bag"):
+        _chunked_run(monkeypatch, SCENARIOS / "open_loop_step.yaml", 1500, keep=False)
 
 
 def test_streamed_closed_loop_is_the_in_memory_run(tmp_path: Path) -> None:

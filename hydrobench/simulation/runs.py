@@ -119,7 +119,8 @@ def simulate(scenario: Scenario | str | os.PathLike[str], *,
     ``keep=False`` with ``bag`` (``hydrobench simulate -o``) keeps only the sample times,
     so memory does not grow with the duration: the :class:`Run` then reads its arrays back
     from the bag when first asked for (the same values; ``friction``, ``power`` and
-    ``work``, which a bag does not hold, are absent).
+    ``work``, which a bag does not hold, are absent). A run driven by a measurement
+    (``input``) keeps its samples either way.
 
     Parameters
     ----------
@@ -152,6 +153,8 @@ def simulate(scenario: Scenario | str | os.PathLike[str], *,
 
         scenario, runner = prepare_input(scenario, input, input_map, supply=input_supply)
     if bag is None:
+        if not keep:
+            raise HydrobenchError('keep=False needs a bag to stream the samples to')
         return Run(scenario, runner(scenario, method=method, progress=progress))
     out = prepare_bag_dir(bag, overwrite)
     actuator = scenario.actuator
