@@ -225,15 +225,17 @@ def whole_process(seconds: float, minutes: float) -> dict[str, dict[str, float]]
 
 
 def data_tools(minutes: float) -> dict[str, dict[str, float]]:
-    """``hydrobench import`` and ``compare`` of the bench_data CSV, each in its own process."""
-    sys.path.insert(0, str(REPO / 'benchmarks'))
-    import bench_data
+    """``hydrobench import`` and ``compare`` of the bench_data CSV, each in its own process.
 
+    The inputs are written by a child too: a child's peak RSS counts its parent's pages at
+    the fork, so this process stays small."""
     cli = [sys.executable, '-m', 'hydrobench']
     out: dict[str, dict[str, float]] = {}
     with tempfile.TemporaryDirectory(prefix='bench_io_') as tmp:
         folder = Path(tmp)
-        bench_data.write_inputs(folder, minutes, 1000.0)
+        _child([sys.executable, '-c', 'import sys; from pathlib import Path; '
+                f'sys.path.insert(0, {str(REPO / "benchmarks")!r}); import bench_data; '
+                f'bench_data.write_inputs(Path({str(folder)!r}), {minutes!r}, 1000.0)'])
         csv, mapping = str(folder / 'recording.csv'), str(folder / 'recording.yaml')
         new, old = folder / 'new' / 'bag', folder / 'old' / 'bag'
         old.parent.mkdir()

@@ -90,6 +90,9 @@ class StreamedRecording(Recording):
                              if name in loaded}
         return self._columns
 
+    def __repr__(self) -> str:
+        return f"StreamedRecording({self.actuator!r}, {len(self._times)} samples)"
+
     def __getitem__(self, name: str) -> np.ndarray:
         if name == "time" and self._columns is None:
             return self._times
@@ -178,19 +181,22 @@ def _schedule_chunks(scenario: Scenario, adaptive: bool) -> Iterator[Schedule]:
 
 
 def _run_open_loop(scenario: Scenario, plant: Plant, sink: SampleSink | BlockSink | None,
-                   keep: bool = True) -> Recording:
+                   keep: bool = True, progress: bool | None = None) -> Recording:
     """The open-loop run in compiled calls of about ``CHUNK_TICKS`` ticks, each chunk handed
     to ``sink`` as soon as it is integrated; the samples are bit for bit those of one
     whole-run call. With ``keep`` False only the sample times stay in the returned
     recording, so memory is bounded by the chunk."""
     kept: dict[str, list[np.ndarray]] = {}
     adaptive = plant.integrator.method != FIXED
+    bar = Progress(round(scenario.duration * NS), progress)
     for k, (times, commands, record) in enumerate(_schedule_chunks(scenario, adaptive)):
         columns = plant.run_schedule(times, commands, record, resume=k > 0)
+        bar.update(round(times[-1] * NS))
         columns["setpoint"] = np.full(len(columns["time"]), np.nan)
         _deliver(sink, columns)
         for name in columns if keep else ("time",):
             kept.setdefault(name, []).append(columns[name])
+    bar.close()
     return Recording(plant.actuator, {name: np.concatenate(parts) if len(parts) > 1
                                       else parts[0] for name, parts in kept.items()})
 
@@ -272,7 +278,7 @@ def run(scenario: Scenario, *, sink: SampleSink | BlockSink | None = None,
     if method is not None:
         plant.integrator.method = method
     if scenario.controller is None:
-        return _run_open_loop(scenario, plant, sink, keep)
+        return _run_open_loop(scenario, plant, sink, keep, progress)
     period_ns = round(NS / scenario.rate)
     ticks = round(scenario.duration * scenario.rate)
     decimation = max(1, round(scenario.rate / scenario.output_rate))
