@@ -4,7 +4,8 @@
 :func:`simulate`: the same plant, the same loop and, with ``bag=``, the same bag writer as
 the plant node. A :class:`Run` holds every recorded signal as an SI array (pressures
 absolute Pa), gives a pandas DataFrame, and writes the bag afterwards if it was not
-streamed.
+streamed. A run streamed with ``keep=False`` (``hydrobench simulate -o``) holds only its
+sample times and reads the other arrays back from its bag when asked.
 """
 
 from __future__ import annotations
