@@ -43,8 +43,8 @@ def placed_values(cfg: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
     :func:`hydrobench.model.params.pack`.
 
     Keys: ``supply.relief_valve`` (a spool or poppet relief valve), ``supply.accumulator``
-    (both only with a pump), ``lines.a`` and ``lines.b`` (the line's counterbalance or
-    flow control valve); a key is absent where nothing is placed.
+    (both only with a pump), ``valve.compensator`` (its spools), ``lines.a`` and ``lines.b``
+    (the line's counterbalance or flow control valve); a key is absent where nothing is placed.
     """
     placed: dict[str, dict[str, Any]] = {}
     supply = cfg["supply"]
@@ -64,6 +64,10 @@ def placed_values(cfg: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
                                   f"must be below the accumulator's volume "
                                   f"{values['volume']:g} m^3")
             placed["supply.accumulator"] = values
+    compensator = cfg["valve"].get("compensator")
+    if compensator is not None:
+        placed["valve.compensator"] = _placed("compensator", compensator["parameters"],
+                                              "valve.compensator.parameters")
     for name, line in (cfg.get("lines") or {}).items():
         for kind in ("counterbalance", "flow_control"):
             if line.get(kind) is not None:
@@ -205,9 +209,20 @@ VALVE = Section({
         doc="pressure-compensated (load-sensing) valve: the drop its compensator holds over "
             "the P edges while the supply margin allows it; none if left out",
         source="none, the course valve (slides)"),
+    "compensator": Section({
+        "parameters": ComponentField(
+            "compensator", "valve_compensator",
+            doc="component file name or inline values of its 'valve' section (its setting "
+                "is the pressure drop held over the metering edge)",
+            source="config/components/valve_compensator.yaml (chapter Eq. 2.88-2.100)"),
+    }, optional=True, doc="compensator spools with their own dynamics and damping orifice "
+                          "upstream of the P edges (hydrobench.model.compensator)"),
     "edges": Section({"pa": _EDGE, "pb": _EDGE, "at": _EDGE, "bt": _EDGE}, optional=True,
                      doc="per-edge values for an asymmetric valve"),
-})
+}, checks=(Check(lambda v: v["compensator"] is None or v["compensator_pressure_drop"] is None,
+                 "compensator", "is the dynamic compensator; leave out "
+                                "compensator_pressure_drop (the static one) beside it",
+                 ("compensator_pressure_drop",)),))
 
 CYLINDER = Section({
     "bore": Field("length", 40, unit="mm", min=0, min_exclusive=True,
@@ -363,6 +378,14 @@ _COUNTERBALANCE = Section({
         "counterbalance", "counterbalance_valve",
         doc="component file name or inline values of its 'valve' section",
         source="config/components/counterbalance_valve.yaml (chapter Eq. 2.105-2.109)"),
+    "pilot_orifice": Field("length", unit="mm", min=0, min_exclusive=True,
+                           doc="damping orifice in the pilot line (Eq. 2.13) into the pilot "
+                               "volume (Eq. 2.23); none if left out (the pilot sees the "
+                               "opposite line directly)",
+                           source="none (the chapter's Eq. 2.105 takes p3 as the line's)"),
+    "pilot_volume": Field("volume", 2, unit="cm^3", min=0, min_exclusive=True,
+                          doc="oil volume of the pilot line and piston chamber behind the "
+                              "pilot orifice", source="typical: 1 m of 2 mm bore pilot hose"),
 }, optional=True, doc="counterbalance valve; its pilot is the opposite line's pressure")
 
 _FLOW_CONTROL = Section({

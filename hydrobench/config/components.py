@@ -35,6 +35,7 @@ from hydrobench.circuits.semi_empirical_relief import SPEC as SEMI_EMPIRICAL_REL
 from hydrobench.config.errors import ConfigError, Issue
 from hydrobench.config.loader import load_yaml
 from hydrobench.config.units import KINDS, UnitError, describe_value, from_si, to_si
+from hydrobench.model.components.flow_control_2way import COMPENSATOR_SPEC
 from hydrobench.model.components.spec import EDGE_COMMON, EDGE_KEYS, Param
 
 __all__ = ["COMPONENTS_DIR", "EXTRA_KINDS", "Param", "SHIPPED", "component_values", "convert",
@@ -237,6 +238,7 @@ SHIPPED: dict[str, dict[str, Mapping[str, Param]]] = {
     "semi_empirical_directional": CV_SPEC,
     "semi_empirical_relief": SEMI_EMPIRICAL_RELIEF_SPEC,
     "restriction_table": RESTRICTION_SPEC,
+    "valve_compensator": {"valve": COMPENSATOR_SPEC},
 }
 """File name (``config/components/<name>.yaml``) -> {section: spec}: each component's
 section (its spec in model.components) and its test circuit's (in circuits)."""
@@ -253,6 +255,7 @@ PLACEABLE = {
     "accumulator": ("accumulator", "accumulator"),
     "counterbalance": ("counterbalance_valve", "valve"),
     "flow_control": ("flow_control_valve_2way", "valve"),
+    "compensator": ("valve_compensator", "valve"),
 }
 """The chapter-2 components a bench file can place: kind -> (shipped file, section)."""
 

@@ -11,14 +11,17 @@ dynamic relief valve on the supply, a bladder accumulator on the pump line
 (Eq. 2.120-2.124, its flow leaves the supply line's Eq. 2.23), and per cylinder line a
 counterbalance or 2-way flow control valve behind a line node of its own (Eq. 2.23).
 The cylinder's load may follow a table along the stroke, with an equivalent mass
-(:mod:`hydrobench.model.load`).
+(:mod:`hydrobench.model.load`). A pressure-compensated valve's compensators are static
+(``model.valve``) or spools with their own dynamics (``model.compensator``).
 """
 
 from __future__ import annotations
 
 from hydrobench.model import layout as L
 from hydrobench.model._jit import kernel
+from hydrobench.model.compensator import compensated_flows
 from hydrobench.model.components import accumulator as acc
+from hydrobench.model.components import spool_valve as sv
 from hydrobench.model.cylinder import (
     acceleration,
     chamber_volumes,
@@ -28,6 +31,7 @@ from hydrobench.model.cylinder import (
 from hydrobench.model.friction import LUGRE, lugre, stribeck_force
 from hydrobench.model.load import table_load
 from hydrobench.model.motor import motor_flow, motor_torque
+from hydrobench.model.orifice import turbulent_flow
 from hydrobench.model.placed import line_component, line_max_opening, relief, relief_max_opening
 from hydrobench.model.supply import (
     IDEAL,
@@ -79,16 +83,34 @@ def bench_rhs(y, u_in: float, p, edges, dy, out) -> None:
     kind_b = int(p[L.LINE_B + L.LINE_KIND]) if drive == L.DRIVE_VALVE else L.LINE_NONE
     port_a = y[L.PNA] if kind_a != L.LINE_NONE else p_a
     port_b = y[L.PNB] if kind_b != L.LINE_NONE else p_b
-    q_a, q_b, q_p, q_t = valve_flows(spool, p_s, port_a, port_b, p_tank, edges, p[L.DP0],
-                                     p[L.VALVE_COMP_DP])
+    dy[L.XVA] = 0.0
+    dy[L.XVB] = 0.0
+    if p[L.VALVE_COMP_ON] != 0.0:
+        q_a, q_b, q_p, q_t, dy[L.XVA], dy[L.XVB] = compensated_flows(
+            spool, p_s, port_a, port_b, p_tank, edges, p[L.DP0], y[L.XVA], y[L.XVB],
+            p[L.VALVE_COMP_BLOCK:L.VALVE_COMP_BLOCK + L.VALVE_COMP_SIZE])
+    else:
+        q_a, q_b, q_p, q_t = valve_flows(spool, p_s, port_a, port_b, p_tank, edges,
+                                         p[L.DP0], p[L.VALVE_COMP_DP])
     line_a = q_a
     line_b = q_b
     dxa = 0.0
     dxb = 0.0
+    # a counterbalance pilot behind its damping orifice draws q_pilot from the opposite line
+    k_pilot_a = p[L.PILOT_K_A] if kind_a == L.LINE_COUNTERBALANCE else 0.0
+    k_pilot_b = p[L.PILOT_K_B] if kind_b == L.LINE_COUNTERBALANCE else 0.0
+    pilot_a, q_pilot_a, dy[L.PPA] = pilot(y[L.PPA], port_b, k_pilot_a, p[L.PILOT_V_A], beta,
+                                          p[L.DP0], p_min)
+    pilot_b, q_pilot_b, dy[L.PPB] = pilot(y[L.PPB], port_a, k_pilot_b, p[L.PILOT_V_B], beta,
+                                          p[L.DP0], p_min)
     if kind_a != L.LINE_NONE:
-        line_a, dxa = line_component(L.LINE_A, y[L.XCA], port_a, p_a, port_b, p_tank, p)
+        line_a, dxa = line_component(L.LINE_A, y[L.XCA], port_a, p_a, pilot_a, p_tank, p)
     if kind_b != L.LINE_NONE:
-        line_b, dxb = line_component(L.LINE_B, y[L.XCB], port_b, p_b, port_a, p_tank, p)
+        line_b, dxb = line_component(L.LINE_B, y[L.XCB], port_b, p_b, pilot_b, p_tank, p)
+    if kind_b == L.LINE_NONE:
+        line_b -= q_pilot_a
+    if kind_a == L.LINE_NONE:
+        line_a -= q_pilot_b
 
     dz = 0.0
     if p[L.ACTUATOR] == 0.0:
@@ -140,11 +162,11 @@ def bench_rhs(y, u_in: float, p, edges, dy, out) -> None:
     dy[L.XCA] = dxa
     dy[L.XCB] = dxb
     if kind_a != L.LINE_NONE:
-        dy[L.PNA] = pressure_rate_bounded(beta, p[L.LINE_A + L.LINE_VOLUME], q_a - line_a, 0.0,
-                                          port_a, p_min)
+        dy[L.PNA] = pressure_rate_bounded(beta, p[L.LINE_A + L.LINE_VOLUME],
+                                          q_a - line_a - q_pilot_b, 0.0, port_a, p_min)
     if kind_b != L.LINE_NONE:
-        dy[L.PNB] = pressure_rate_bounded(beta, p[L.LINE_B + L.LINE_VOLUME], q_b - line_b, 0.0,
-                                          port_b, p_min)
+        dy[L.PNB] = pressure_rate_bounded(beta, p[L.LINE_B + L.LINE_VOLUME],
+                                          q_b - line_b - q_pilot_a, 0.0, port_b, p_min)
 
     mode = int(p[L.SUPPLY_MODE])
     q_pump = 0.0
@@ -187,6 +209,10 @@ def bench_rhs(y, u_in: float, p, edges, dy, out) -> None:
         dy[L.INT_COMP_A] += p[L.LINE_A + L.LINE_VOLUME] / beta * dy[L.PNA]
     if kind_b != L.LINE_NONE:
         dy[L.INT_COMP_B] += p[L.LINE_B + L.LINE_VOLUME] / beta * dy[L.PNB]
+    if p[L.PILOT_K_A] != 0.0:
+        dy[L.INT_COMP_B] += p[L.PILOT_V_A] / beta * dy[L.PPA]
+    if p[L.PILOT_K_B] != 0.0:
+        dy[L.INT_COMP_A] += p[L.PILOT_V_B] / beta * dy[L.PPB]
     dy[L.INT_COMP_S] = p[L.LINE_V_S] / beta * dy[L.PS] if mode != IDEAL else 0.0
     dy[L.INT_PUMP] = q_pump
     dy[L.INT_PRV] = q_prv
@@ -205,6 +231,18 @@ def bench_rhs(y, u_in: float, p, edges, dy, out) -> None:
     out[L.OUT_ACC] = q_acc
     out[L.OUT_LINE_A] = line_a
     out[L.OUT_LINE_B] = line_b
+
+
+@kernel
+def pilot(p_pilot: float, p_source: float, k: float, volume: float, beta: float, dp0: float,
+          p_min: float):
+    """(pilot pressure Pa, flow drawn from the source m^3/s, dp_pilot/dt Pa/s) of a
+    counterbalance pilot behind a damping orifice ``k`` m^3/(s Pa^0.5) (Eq. 2.13-2.14)
+    into its ``volume`` m^3 (Eq. 2.23); ``k`` = 0: the pilot is the source pressure."""
+    if k == 0.0:
+        return p_source, 0.0, 0.0
+    q = turbulent_flow(k, p_source - p_pilot, dp0)
+    return p_pilot, q, pressure_rate_bounded(beta, volume, q, 0.0, p_pilot, p_min)
 
 
 @kernel
@@ -248,6 +286,14 @@ def project(y, p) -> None:
             if p[base + L.LINE_KIND] != L.LINE_NONE:
                 _floor_pressure(y, node, comp, p[base + L.LINE_VOLUME], beta, p[L.P_MIN])
                 y[opening] = min(max(y[opening], 0.0), line_max_opening(base, p))
+    if p[L.PILOT_K_A] != 0.0:
+        _floor_pressure(y, L.PPA, L.INT_COMP_B, p[L.PILOT_V_A], beta, p[L.P_MIN])
+    if p[L.PILOT_K_B] != 0.0:
+        _floor_pressure(y, L.PPB, L.INT_COMP_A, p[L.PILOT_V_B], beta, p[L.P_MIN])
+    if p[L.VALVE_COMP_ON] != 0.0:
+        x_max = p[L.VALVE_COMP_BLOCK + sv.X_MAX]
+        y[L.XVA] = min(max(y[L.XVA], 0.0), x_max)
+        y[L.XVB] = min(max(y[L.XVB], 0.0), x_max)
     if p[L.SUPPLY_MODE] == PRESSURE_CONTROLLED:
         y[L.QPC] = min(max(y[L.QPC], 0.0), p[L.PC_QMAX])
     if y[L.U] > SPOOL_LIMIT_V:

@@ -72,7 +72,16 @@ LOAD_TABLE = 112   # x_i (m), F_i (N), m_i (kg), LOAD_MAX_POINTS each
 LOAD_MAX_POINTS = 32
 VALVE_COMP_DP = 208  # Pa: pressure drop a load-sensing compensator holds over the
                      # P edges (0: no compensator), model.valve.valve_flows
-N_PARAMS = 209
+VALVE_COMP_ON = 209  # 1: the compensators are spools with their own dynamics
+                     # (model.compensator); VALVE_COMP_DP is then unused
+VALVE_COMP_BLOCK = 210  # the compensator spool's own vector (components.spool_valve)
+VALVE_COMP_SIZE = 12
+PILOT_K_A = 222    # m^3/(s Pa^0.5): damping orifice of line A's counterbalance pilot
+                   # (0: the pilot sees the opposite line directly)
+PILOT_V_A = 223    # m^3, pilot volume behind that orifice
+PILOT_K_B = 224
+PILOT_V_B = 225
+N_PARAMS = 226
 
 # offsets inside a line block (LINE_A + ..., LINE_B + ...)
 LINE_KIND = 0       # LINE_NONE, LINE_COUNTERBALANCE or LINE_FLOW_CONTROL
@@ -110,19 +119,24 @@ PNA = 11     # line node A pressure (valve port A, upstream of line A's componen
 XCA = 12     # opening of line A's component, m
 PNB = 13     # line node B pressure, Pa abs
 XCB = 14     # opening of line B's component, m
-N_DYN = 15   # states that feed back; the rest are running integrals
+XVA = 15     # opening of the valve's P->A compensator spool, m (model.compensator)
+XVB = 16     # opening of the valve's P->B compensator spool, m
+PPA = 17     # pilot pressure of line A's counterbalance valve behind its damping orifice,
+             # Pa abs
+PPB = 18     # pilot pressure of line B's counterbalance valve, Pa abs
+N_DYN = 19   # states that feed back; the rest are running integrals
 N_ERR_NORM = 9  # divisor of the adaptive RMS error norm: the bench's own dynamic
                 # states (placed components' states add to the sum, not the count)
-INT_QP = 15      # integral of the valve's P-port flow, m^3
-INT_QT = 16      # integral of the valve's T-port flow, m^3
-INT_LEAK = 17    # integral of the actuator's internal leakage A -> B, m^3
-INT_COMP_A = 18  # integral of V_A/Be dpA (+ V_lineA/Be dpNA), oil stored by compression, m^3
-INT_COMP_B = 19  # integral of V_B/Be dpB (+ V_lineB/Be dpNB), m^3
-INT_COMP_S = 20  # integral of V_S/Be dpS, m^3
-INT_PUMP = 21    # integral of the pump delivery, m^3
-INT_PRV = 22     # integral of the relief-valve flow, m^3
-INT_WORK = 23    # integral of the actuator's mechanical power, J
-N_STATE = 24
+INT_QP = 19      # integral of the valve's P-port flow, m^3
+INT_QT = 20      # integral of the valve's T-port flow, m^3
+INT_LEAK = 21    # integral of the actuator's internal leakage A -> B, m^3
+INT_COMP_A = 22  # integral of V_A/Be dpA (+ V_lineA/Be dpNA), oil stored by compression, m^3
+INT_COMP_B = 23  # integral of V_B/Be dpB (+ V_lineB/Be dpNB), m^3
+INT_COMP_S = 24  # integral of V_S/Be dpS, m^3
+INT_PUMP = 25    # integral of the pump delivery, m^3
+INT_PRV = 26     # integral of the relief-valve flow, m^3
+INT_WORK = 27    # integral of the actuator's mechanical power, J
+N_STATE = 28
 
 LINE_NODE = (PNA, PNB)
 LINE_OPENING = (XCA, XCB)
@@ -146,6 +160,6 @@ N_OUT = 13
 STATE_NAMES = (
     "x", "v", "p_a", "p_b", "spool", "spool_rate", "bristle", "p_supply", "pump_flow",
     "relief_opening", "acc_oil_volume", "p_line_a", "line_a_opening", "p_line_b",
-    "line_b_opening", "int_qp", "int_qt", "int_leak", "int_comp_a", "int_comp_b",
-    "int_comp_s", "int_pump", "int_prv", "work",
+    "line_b_opening", "comp_a_opening", "comp_b_opening", "pilot_a", "pilot_b", "int_qp",
+    "int_qt", "int_leak", "int_comp_a", "int_comp_b", "int_comp_s", "int_pump", "int_prv", "work",
 )

@@ -26,7 +26,7 @@ from hydrobench.model.components import (
 from hydrobench.model.cylinder import piston_areas
 from hydrobench.model.friction import LUGRE, STRIBECK
 from hydrobench.model.motor import leakage_conductance
-from hydrobench.model.orifice import k_from_nominal
+from hydrobench.model.orifice import k_from_geometry, k_from_nominal
 from hydrobench.model.supply import FIRST_ORDER, FIXED_PUMP, IDEAL, INTEGRATOR, PRESSURE_CONTROLLED
 from hydrobench.model.valve import (
     CENTRE_EDGES,
@@ -152,6 +152,10 @@ def _pack_accumulator(p: np.ndarray, y: np.ndarray, values: Mapping[str, Any],
     y[L.V_ACC] = v0
 
 
+_PILOT = {L.LINE_A: (L.PILOT_K_A, L.PILOT_V_A), L.LINE_B: (L.PILOT_K_B, L.PILOT_V_B)}
+"""Line block -> (pilot orifice K, pilot volume) parameter indices."""
+
+
 def _pack_line(p: np.ndarray, base: int, line: dict[str, Any],
                values: Mapping[str, Any] | None) -> None:
     """A counterbalance (Eq. 2.105-2.109) or flow control valve (Eq. 2.88-2.100) block."""
@@ -161,6 +165,12 @@ def _pack_line(p: np.ndarray, base: int, line: dict[str, Any],
     if line["counterbalance"] is not None:
         block = counterbalance.vector(values)
         p[base + L.LINE_KIND] = L.LINE_COUNTERBALANCE
+        orifice = line["counterbalance"]["pilot_orifice"]
+        if orifice is not None:
+            k, volume = _PILOT[base]
+            p[k] = k_from_geometry(values["discharge_coefficient"], math.pi * orifice ** 2 / 4,
+                                   values["density"])
+            p[volume] = line["counterbalance"]["pilot_volume"]
     else:
         block = spool_valve.vector(values)
         p[base + L.LINE_KIND] = L.LINE_FLOW_CONTROL
@@ -193,6 +203,10 @@ def pack(cfg: dict[str, Any], placed: Mapping[str, Mapping[str, Any]]) -> Packed
     p[L.SPOOL_ZETA] = valve["damping"]
     edges = edge_array(valve, cfg["fluid"]["density"])
     p[L.VALVE_COMP_DP] = valve.get("compensator_pressure_drop") or 0.0
+    if "valve.compensator" in placed:
+        block = spool_valve.vector(placed["valve.compensator"])
+        p[L.VALVE_COMP_ON] = 1.0
+        p[L.VALVE_COMP_BLOCK:L.VALVE_COMP_BLOCK + block.size] = block
 
     supply = cfg["supply"]
     mode = _SUPPLY_MODES[supply["type"]]
@@ -253,6 +267,9 @@ def pack(cfg: dict[str, Any], placed: Mapping[str, Mapping[str, Any]]) -> Packed
     y[L.PB] = p_mid if pb0 is None else p_atm + pb0
     y[L.PS] = p_supply
     y[L.QPC] = 0.0
+    if p[L.VALVE_COMP_ON] != 0.0:
+        # spring-open at t = 0 (no flow yet); the damping sets how fast they find their drop
+        y[L.XVA] = y[L.XVB] = p[L.VALVE_COMP_BLOCK + spool_valve.X_MAX]
     if mode != IDEAL:
         if "supply.relief_valve" in placed:
             _pack_relief(p, supply["relief_valve"]["model"], placed["supply.relief_valve"])
@@ -266,4 +283,6 @@ def pack(cfg: dict[str, Any], placed: Mapping[str, Mapping[str, Any]]) -> Packed
             _pack_line(p, base, lines[name], placed.get(f"lines.{name}"))
             if p[base + L.LINE_KIND] != L.LINE_NONE:
                 y[node] = y[chamber]
+        y[L.PPA] = y[L.PNB] if p[L.LINE_B + L.LINE_KIND] != L.LINE_NONE else y[L.PB]
+        y[L.PPB] = y[L.PNA] if p[L.LINE_A + L.LINE_KIND] != L.LINE_NONE else y[L.PA]
     return PackedBench(params=p, edges=edges, initial_state=y, actuator=actuator)

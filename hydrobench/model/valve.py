@@ -118,12 +118,18 @@ def valve_flows(u: float, p_p: float, p_a: float, p_b: float, p_t: float, edges,
     q_pb = turbulent_flow(k_pb, dp_pb, dp0)
     q_at = turbulent_flow(k_at, p_a - p_t, dp0)
     q_bt = turbulent_flow(k_bt, p_b - p_t, dp0)
+    return port_flows(q_pa, q_pb, q_at, q_bt, u, p_p, p_t, edges, dp0)
+
+
+@kernel
+def port_flows(q_pa: float, q_pb: float, q_at: float, q_bt: float, u: float, p_p: float,
+               p_t: float, edges, dp0: float):
+    """(qA, qB, qP, qT) in m^3/s from the four edges' flows, with a tandem centre's P->T
+    path (the fifth row of ``edges``) where there is one (slides "Flow rates")."""
     if edges.shape[0] > 4:
         q_pt = turbulent_flow(edge_coefficient(u, edges, 4, True), p_p - p_t, dp0)
         return q_pa - q_at, q_pb - q_bt, q_pa + q_pb + q_pt, q_at + q_bt + q_pt
     return q_pa - q_at, q_pb - q_bt, q_pa + q_pb, q_at + q_bt
-
-
 
 
 @kernel

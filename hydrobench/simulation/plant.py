@@ -117,7 +117,7 @@ class Plant:
         dy = np.empty(L.N_STATE)
         out = np.empty(L.N_OUT)
         scale = np.array([1e-2, 1e-2, 1e6, 1e6, 1.0, 1.0, 1e-5, 1e6, 1e-4, 1e-4, 1e-4, 1e6,
-                          1e-4, 1e6, 1e-4])[free]
+                          1e-4, 1e6, 1e-4, 1e-4, 1e-4, 1e6, 1e6])[free]
 
         def residual(z: np.ndarray) -> np.ndarray:
             y[free] = z * scale

@@ -62,6 +62,10 @@ def difference_scales():
     s[L.XCA] = 1e-4
     s[L.PNB] = 1e5
     s[L.XCB] = 1e-4
+    s[L.XVA] = 1e-4
+    s[L.XVB] = 1e-4
+    s[L.PPA] = 1e5
+    s[L.PPB] = 1e5
     return s
 
 
@@ -86,6 +90,12 @@ def _is_active(j: int, p) -> bool:
         return p[L.DRIVE] == 0.0 and p[L.LINE_A + L.LINE_KIND] != 0.0
     if j in (L.PNB, L.XCB):
         return p[L.DRIVE] == 0.0 and p[L.LINE_B + L.LINE_KIND] != 0.0
+    if j in (L.XVA, L.XVB):
+        return p[L.VALVE_COMP_ON] != 0.0
+    if j == L.PPA:
+        return p[L.DRIVE] == 0.0 and p[L.PILOT_K_A] != 0.0
+    if j == L.PPB:
+        return p[L.DRIVE] == 0.0 and p[L.PILOT_K_B] != 0.0
     return True
 
 

@@ -59,6 +59,10 @@ SPEC = {**sv.spec("compensator_diameter", "compensator pressure drop"),
         "throttle_area": Param("area", "mm^2", positive=True)}
 """The valve section of a component file (config/components/flow_control_valve_2way.yaml)."""
 
+COMPENSATOR_SPEC = sv.spec("compensator_diameter", "compensator pressure drop")
+"""The compensator alone, the metering edge of a valve as its throttle
+(config/components/valve_compensator.yaml, :mod:`hydrobench.model.compensator`)."""
+
 
 
 @kernel
