@@ -1,5 +1,6 @@
 """Issue 12's synthetic unknown bench, end to end: a crane with a load along the stroke,
-a float-centre valve and a counterbalance valve, recorded at 100 Hz with sensor noise and
+a float-centre pressure-compensated valve (compensator spools, hydrobench.model.compensator)
+and a counterbalance valve with a damped pilot, recorded at 100 Hz with sensor noise and
 quantisation and exported as a TwinCAT Scope CSV with its trailer; imported with the
 guessed template (no mapping written by hand); fitted from starting values off by x2 and
 x0.5. The hidden values are the test's own numbers, not the code's output.
@@ -26,7 +27,7 @@ duration: {(N - 1) / RATE:g} s
 rate: {RATE:g} Hz
 output_rate: {RATE:g} Hz
 bench_overrides:
-  valve: {{centre: float, centre_lap: 1 V}}
+  valve: {{centre: float, centre_lap: 1 V, compensator: {{parameters: valve_compensator}}}}
   cylinder:
     initial_position: 250 mm
     load_table:
@@ -35,6 +36,8 @@ bench_overrides:
       mass: [600, 500, 400, 350]
   friction: {{static_force: 300 N, coulomb_force: 250 N}}
   lines.a.counterbalance.parameters: counterbalance_valve
+  lines.a.counterbalance.pilot_orifice: 0.05 mm
+  lines.a.counterbalance.pilot_volume: 5 cm^3
   lines.a.line_volume: 0.05 l
   solver.rtol: 1e-8
 stimulus: {{kind: steps, initial: 0 V,
@@ -84,6 +87,7 @@ def test_unknown_crane_from_a_twincat_export(tmp_path: Path) -> None:
 
     scenario = _scenario(tmp_path)
     assert scenario.bench["valve"]["centre"] == "float"
+    assert scenario.bench["valve"]["compensator"] is not None
     assert get_parameter(scenario.bench, "cylinder.load_table.scale") == 1.0
     csv = _export(tmp_path, scenario)
     mapping = tmp_path / "crane_map.yaml"
@@ -102,5 +106,11 @@ def test_unknown_crane_from_a_twincat_export(tmp_path: Path) -> None:
     for signal in ("p_a", "p_b", "position"):
         assert result.runs[0].nrmse_after[signal] < 0.01, signal
     assert not result.on_bound
+    # no oscillation at rest: held with A and B vented (7..9 s) and after lifting (12.5 s on)
+    after, t = result.runs[0].after, measured.time
+    for lo, hi in ((7.5, 9.0), (12.5, t[-1])):
+        rest = (t >= lo) & (t <= hi)
+        assert np.ptp(after["p_b"][rest]) < 2e5, (lo, hi)
+        assert np.ptp(after["position"][rest]) < 1e-3, (lo, hi)
     # the setting and the pilot ratio set the lowering pilot pressure nearly as one
     assert any(keys[2] in w and keys[3] in w for w in result.warnings)

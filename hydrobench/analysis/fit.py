@@ -19,7 +19,8 @@ e.g. from a linear-loss fit).
 The model runs with the adaptive integrator at a tight tolerance (``rtol`` 1e-7), so its
 result changes smoothly with the parameters at the Jacobian's finite-difference step
 (0.1 % of each parameter, central differences): the step error of the solution, about
-rtol, stays three decades below the change the step makes.
+rtol, stays three decades below the change the step makes. The Jacobian's 2 p runs (and
+the records of each) are independent: with ``workers`` they run at once.
 
 Uncertainty: the linearised one at the solution, cov = s^2 (J^T J)^-1 with J the
 Jacobian of the (loss-weighted) residuals and s^2 = sum(w f^2)/(n - p) the residual variance,
@@ -40,6 +41,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from hydrobench.analysis import AnalysisError
+from hydrobench.analysis.parallel import Workers, evaluate_many
 from hydrobench.analysis.sensitivity import get_parameter, with_parameters
 
 FIT_SIGNALS = ("p_a", "p_b", "position", "velocity", "q_a", "q_b", "q_supply", "q_tank")
@@ -289,13 +291,75 @@ def _nrmse(t: np.ndarray, mask: np.ndarray, measured: dict[str, np.ndarray],
     return {s: metrics(t[mask], measured[s][mask], sim[s][mask]).nrmse for s in signals}
 
 
+@dataclass(frozen=True)
+class _Replay:
+    """One model run of a fit: record ``i`` replayed with the scaled parameters ``z``
+    (x = scale z); picklable, so that the runs can go to a pool or a Dask cluster."""
+
+    scenario: Any
+    records: tuple[Measurement, ...]
+    keys: tuple[str, ...]
+    scale: tuple[float, ...]
+    method: str
+    rtol: float
+
+    def __call__(self, item: tuple[np.ndarray, int]) -> dict[str, np.ndarray]:
+        z, i = item
+        values = {k: float(v) * s for k, v, s in zip(self.keys, z, self.scale, strict=True)}
+        record = self.records[i]
+        return replay(with_parameters(record.scenario or self.scenario, values), record,
+                      method=self.method, rtol=self.rtol)
+
+
+def _difference_points(z: np.ndarray, lo: np.ndarray, hi: np.ndarray
+                       ) -> tuple[list[np.ndarray], list[tuple[int, int]]]:
+    """The points of a 3-point finite-difference Jacobian at ``z`` inside the bounds, as
+    scipy's '3-point' with ``rel_step`` DIFF_STEP takes them: step h = DIFF_STEP |z|,
+    central where both sides fit, else one-sided towards the farther bound (z + h, z + 2h
+    with h at most half the room) or central on the room there is. Returns the points, two
+    per column in order, and per column (column, 0 central / 1 one-sided)."""
+    points, steps = [], []
+    for j in range(z.size):
+        h = DIFF_STEP * abs(float(z[j])) or DIFF_STEP
+        below, above = float(z[j] - lo[j]), float(hi[j] - z[j])
+        kind = 0
+        if not (below >= h and above >= h):
+            kind = 1
+            h = min(h, 0.5 * above) if above >= below else -min(h, 0.5 * below)
+            if abs(h) <= min(above, below):
+                h, kind = min(above, below), 0
+        offsets = (h, -h) if kind == 0 else (h, 2.0 * h)
+        for d in offsets:
+            point = z.copy()
+            point[j] += d
+            points.append(point)
+        steps.append((j, kind))
+    return points, steps
+
+
+def _difference_jacobian(z: np.ndarray, f0: np.ndarray, points: list[np.ndarray],
+                         f: list[np.ndarray], steps: list[tuple[int, int]]) -> np.ndarray:
+    """J from the residuals ``f`` at :func:`_difference_points`: (f+ - f-) / (z+ - z-)
+    central, else (-3 f0 + 4 f1 - f2) / 2h (second-order one-sided), with the steps as the
+    floating-point points hold them."""
+    jac = np.empty((f0.size, len(steps)))
+    for k, (j, kind) in enumerate(steps):
+        a, b = f[2 * k], f[2 * k + 1]
+        if kind == 0:
+            jac[:, j] = (a - b) / (points[2 * k][j] - points[2 * k + 1][j])
+        else:
+            jac[:, j] = (-3.0 * f0 + 4.0 * a - b) / (2.0 * (points[2 * k][j] - z[j]))
+    return jac
+
+
 def fit(scenario: Any, measurement: Any | Sequence[Any], keys: list[str], *,
         signals: tuple[str, ...] | None = None,
         bounds: dict[str, tuple[float, float]] | None = None,
         noise: dict[str, float] | None = None, window: tuple[float, float] | None = None,
         loss: str = "linear", f_scale: float = 3.0, method: str = "adaptive",
         rtol: float = RTOL, max_evaluations: int = 200,
-        progress: Callable[[int], None] | None = None) -> FitResult:
+        progress: Callable[[int], None] | None = None,
+        workers: Workers | None = None) -> FitResult:
     """Fit ``keys`` (dotted keys) of ``scenario`` to one or several measurements (each a
     :class:`Measurement`, a read measurement or a simulated run; see :func:`as_measurement`).
 
@@ -303,6 +367,9 @@ def fit(scenario: Any, measurement: Any | Sequence[Any], keys: list[str], *,
     measurement; ``bounds`` (SI) to 0.1 to 10 times the start values; ``noise`` per signal
     (SI) to :func:`noise_level` of each record; ``window`` (t0, t1) s of each record's own
     time (default: all of it); ``f_scale`` of a robust ``loss`` in noise levels.
+    ``workers`` (:class:`~hydrobench.analysis.parallel.Workers`: local processes or a Dask
+    cluster) run the records and the Jacobian's columns at once; the result is the serial
+    one, bit for bit. ``progress(n)`` gets the parameter sets run so far.
     """
     one = isinstance(measurement, Measurement) or hasattr(measurement, "series")
     records = [as_measurement(m) for m in ([measurement] if one else measurement)]
@@ -333,30 +400,50 @@ def fit(scenario: Any, measurement: Any | Sequence[Any], keys: list[str], *,
     sigmas = [{s: (noise or {}).get(s) or noise_level(m.signals[s][mask]) for s in used}
               for m, mask in zip(records, masks, strict=True)]
     count = [0]
+    run_one = _Replay(scenario, tuple(records), tuple(keys), tuple(scale.tolist()), method,
+                      rtol)
+    n_rec = len(records)
+
+    def simulate_many(points: list[np.ndarray]) -> list[list[dict[str, np.ndarray]]]:
+        """The records replayed at each point, spread over ``workers``, in order."""
+        items = [(z, i) for z in points for i in range(n_rec)]
+        flat = evaluate_many(run_one, items, workers)
+        count[0] += len(points)
+        if progress:
+            progress(count[0])
+        return [flat[k * n_rec:(k + 1) * n_rec] for k in range(len(points))]
 
     def simulate(z: np.ndarray) -> list[dict[str, np.ndarray]]:
-        values = dict(zip(keys, z * scale, strict=True))
-        return [replay(with_parameters(m.scenario or scenario, values), m, method=method,
-                       rtol=rtol) for m in records]
+        return simulate_many([z])[0]
 
     def stack(sims: list[dict[str, np.ndarray]]) -> np.ndarray:
         return np.concatenate([(sim[s][mask] - m.signals[s][mask]) / sigma[s]
                                for sim, m, mask, sigma in zip(sims, records, masks, sigmas,
                                                               strict=True) for s in used])
 
+    last: dict[bytes, np.ndarray] = {}
+
     def residuals(z: np.ndarray) -> np.ndarray:
-        count[0] += 1
-        if progress:
-            progress(count[0])
-        return stack(simulate(z))
+        r = stack(simulate(z))
+        last.clear()
+        last[z.tobytes()] = r
+        return r
+
+    def jacobian(z: np.ndarray) -> np.ndarray:
+        f0 = last.get(z.tobytes())
+        if f0 is None:
+            f0 = residuals(z)
+        points, steps = _difference_points(z, lo / scale, hi / scale)
+        f = [stack(sims) for sims in simulate_many(points)]
+        return _difference_jacobian(z, f0, points, f, steps)
 
     started = _time.perf_counter()
     z0 = x0 / scale
     before = simulate(z0)
     r0 = stack(before)
     sol = least_squares(residuals, z0, bounds=(lo / scale, hi / scale), x_scale="jac",
-                        jac="3-point", diff_step=DIFF_STEP, max_nfev=max_evaluations,
-                        method="trf", loss=loss, f_scale=f_scale)
+                        jac=jacobian, max_nfev=max_evaluations, method="trf", loss=loss,
+                        f_scale=f_scale)
     after = simulate(sol.x)
     seconds = _time.perf_counter() - started
     fitted = sol.x * scale

@@ -3,7 +3,8 @@
 ``fit`` prints the parameter table (start, fitted, std in datasheet units, correlations
 and warnings), a JSON document with ``--json``; ``--write`` writes the fitted bench file,
 ``--report DIR`` the calibration report. ``calibrate`` is ``fit`` that writes the report
-(and the fitted bench into it).
+(and the fitted bench into it). ``--jobs N`` / ``--dask ADDRESS`` run the records and the
+Jacobian's columns at once (analysis.parallel); the result is the serial one.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
+
+from hydrobench.cli.control import _worker_options, _workers
 
 
 def _load(args: argparse.Namespace, path: str | None = None) -> Any:
@@ -80,7 +83,8 @@ def cmd_fit(args: argparse.Namespace) -> int:
                     bounds=FT.parse_bounds(args.bounds, keys),
                     window=FT.parse_window(args.window), loss=args.loss,
                     f_scale=args.f_scale, method=args.method,
-                    max_evaluations=args.max_evaluations, progress=progress if tty else None)
+                    max_evaluations=args.max_evaluations, progress=progress if tty else None,
+                    workers=_workers(args))
     if tty:
         sys.stderr.write("\r\033[K")
     data = {"scenario": scenario.name, "measurements": [r.name for r in records],
@@ -152,6 +156,7 @@ def _arguments(p: argparse.ArgumentParser, *, report_required: bool) -> None:
     p.add_argument("--method", choices=("adaptive", "fixed"), default="adaptive",
                    help="integrator of the model runs")
     p.add_argument("--max-evaluations", type=int, default=200, help="model runs at most")
+    _worker_options(p)
     p.add_argument("--write", metavar="YAML", help="write the fitted bench file")
     p.add_argument("--report", metavar="DIR", required=report_required,
                    help="write the calibration report (Markdown and plots) here")

@@ -72,6 +72,8 @@ SCENARIO = Section({
     "plot": ListField("string", min_len=1, doc="panels of `simulate --plot`, top to bottom "
                       "(PLOT_PANELS); default by circuit"),
     "stimulus": Field("string", doc="placeholder: validated by parse_stimulus"),
+    "load": Field("string", doc="placeholder: a stimulus in N (cylinder) or N*m (motor), "
+                                "validated by parse_stimulus"),
     "bench_overrides": Field("string", doc="placeholder: merged into the bench"),
 })
 
@@ -92,6 +94,9 @@ class Scenario:
     valve_test: dict[str, float]
     description: str = ""
     plot: tuple[str, ...] | None = None
+    load: signals.Stimulus | None = None
+    """A load force (N, opposing extension) or torque (N m) in time, added to the bench's
+    constant load and load table F(x); None: none."""
 
     @property
     def actuator(self) -> str:
@@ -113,10 +118,11 @@ def _quantity(value: Any, kind: str, unit: str, key: str, issues: list[Issue],
         return 0.0
 
 
-def parse_stimulus(raw: Any, kind: str, unit: str, file: str) -> signals.Stimulus:
-    """Build the stimulus from its YAML mapping; values in ``kind`` (plain numbers in unit)."""
+def parse_stimulus(raw: Any, kind: str, unit: str, file: str,
+                   key: str = "stimulus") -> signals.Stimulus:
+    """Build the stimulus from its YAML mapping at ``key``; values in ``kind`` (plain numbers
+    in unit)."""
     issues: list[Issue] = []
-    key = "stimulus"
     if not isinstance(raw, dict):
         raise ConfigError(file, key, f"must be a mapping with 'kind', got {describe_value(raw)}")
     shape = raw.get("kind", "steps")
@@ -343,6 +349,7 @@ def load_scenario(path: str | os.PathLike[str],
     file = os.fspath(path)
     raw = load_yaml(file)
     stimulus_raw = raw.pop("stimulus", {"kind": "steps"})
+    load_raw = raw.pop("load", None)
     raw.pop("bench_overrides", None)
     top = validate(raw, SCENARIO, file)
     if top["output_rate"] > top["rate"]:
@@ -364,6 +371,10 @@ def load_scenario(path: str | os.PathLike[str],
         layers.append(("overrides", extra))
     bench = load_layered(bench_file, BENCH, layers)
     stimulus = parse_stimulus(stimulus_raw, kind, unit, file)
+    load = None
+    if load_raw is not None:
+        load = (parse_stimulus(load_raw, "force", "N", file, "load") if actuator == "cylinder"
+                else parse_stimulus(load_raw, "torque", "N*m", file, "load"))
     gains = None
     if closed:
         c = top["controller"]
@@ -377,4 +388,5 @@ def load_scenario(path: str | os.PathLike[str],
         name=Path(file).stem, file=file, bench=bench, circuit=top["circuit"],
         duration=top["duration"], rate=top["rate"], output_rate=top["output_rate"],
         stimulus=stimulus, controller=gains, valve_test=top["valve_test"],
-        description=top["description"], plot=tuple(top["plot"]) if top["plot"] else None)
+        description=top["description"], plot=tuple(top["plot"]) if top["plot"] else None,
+        load=load)

@@ -11,7 +11,8 @@ dynamic relief valve on the supply, a bladder accumulator on the pump line
 (Eq. 2.120-2.124, its flow leaves the supply line's Eq. 2.23), and per cylinder line a
 counterbalance or 2-way flow control valve behind a line node of its own (Eq. 2.23).
 The cylinder's load may follow a table along the stroke, with an equivalent mass
-(:mod:`hydrobench.model.load`). A pressure-compensated valve's compensators are static
+(:mod:`hydrobench.model.load`), and a stimulus in time (``LOAD_TIME``, set per tick by
+:class:`hydrobench.simulation.plant.Plant`). A pressure-compensated valve's compensators are static
 (``model.valve``) or spools with their own dynamics (``model.compensator``).
 """
 
@@ -129,7 +130,8 @@ def bench_rhs(y, u_in: float, p, edges, dy, out) -> None:
         else:
             friction = stribeck_force(v, p[L.FS], fc, p[L.VS], p[L.VISCOUS], p[L.V_SGN])
         if p[L.LOAD_POINTS] == 0.0:
-            accel = acceleration(x, v, effort - friction - p[L.LOAD], p[L.MASS], p[L.STROKE])
+            accel = acceleration(x, v, effort - friction - (p[L.LOAD] + p[L.LOAD_TIME]),
+                                 p[L.MASS], p[L.STROKE])
         else:
             f_load, mass, dmass = table_load(x, p)
             accel = acceleration(x, v, effort - friction - f_load - 0.5 * dmass * v * v, mass,
@@ -145,7 +147,7 @@ def bench_rhs(y, u_in: float, p, edges, dy, out) -> None:
         into_b = line_b + q_m + leak
         effort = motor_torque(p_a, p_b, p[L.DISPLACEMENT], p[L.ETA_HM])
         friction = p[L.ROT_VISCOUS] * v
-        accel = (effort - friction - p[L.LOAD_TORQUE]) / p[L.INERTIA]
+        accel = (effort - friction - (p[L.LOAD_TORQUE] + p[L.LOAD_TIME])) / p[L.INERTIA]
 
     dy[L.X] = v
     dy[L.Z] = dz

@@ -81,7 +81,9 @@ PILOT_K_A = 222    # m^3/(s Pa^0.5): damping orifice of line A's counterbalance 
 PILOT_V_A = 223    # m^3, pilot volume behind that orifice
 PILOT_K_B = 224
 PILOT_V_B = 225
-N_PARAMS = 226
+LOAD_TIME = 226    # N (cylinder, opposes extension) or N m (motor): the load stimulus's value
+                   # now, held over the tick (simulation.plant), added to LOAD / F(x)
+N_PARAMS = 227
 
 # offsets inside a line block (LINE_A + ..., LINE_B + ...)
 LINE_KIND = 0       # LINE_NONE, LINE_COUNTERBALANCE or LINE_FLOW_CONTROL

@@ -6,7 +6,8 @@ boom's gravity moment seen through its linkage at the cylinder; optionally the t
 gives an equivalent mass m_i, the boom's inertia reduced to the rod, which then
 replaces the constant mass. Between points both are linear, beyond the ends held::
 
-    F_load(x) = F_0 + s * F_tab(x)                 (s: the table's scale, a fit handle)
+    F_load(x, t) = F_0 + F_t(t) + s * F_tab(x)     (s: the table's scale, a fit handle;
+                                                    F_t: the scenario's load stimulus)
     m(x)      = m_tab(x)   (or the constant m)
 
 With the kinetic energy T = 1/2 m(x) v^2 Lagrange's equation of the piston is::
@@ -62,7 +63,7 @@ def table_load(x: float, p):
             j += 1
         frac, inside = (x - xs[j]) / (xs[j + 1] - xs[j]), True
     fs = p[base + m:base + m + n]
-    force = p[L.LOAD] + fs[j] + (fs[j + 1] - fs[j]) * frac
+    force = (p[L.LOAD] + p[L.LOAD_TIME]) + fs[j] + (fs[j + 1] - fs[j]) * frac
     if p[L.LOAD_MASS_ON] == 0.0:
         return force, p[L.MASS], 0.0
     ms = p[base + 2 * m:base + 2 * m + n]

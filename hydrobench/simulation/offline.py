@@ -74,7 +74,12 @@ def open_loop_schedule(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.n
     events = np.array([round(t * NS) for t in event_times(scenario.stimulus, scenario.duration)],
                       dtype=np.int64)
     extra = events[(events % period_ns != 0) & (events < grid[-1])]
-    times_ns = np.union1d(grid, extra)
+    load = scenario.load
+    load_events = np.array([round(t * NS) for t in event_times(load, scenario.duration)]
+                           if load is not None else [], dtype=np.int64)
+    times_ns = np.union1d(np.union1d(grid, extra),
+                          load_events[(load_events % period_ns != 0)
+                                      & (load_events < grid[-1])])
     record = (times_ns % (period_ns * decimation) == 0) | (times_ns == grid[-1])
     times = times_ns / NS
     value = scenario.stimulus.value
@@ -124,7 +129,8 @@ def make_plant(scenario: Scenario) -> Plant:
     if drive != L.DRIVE_VALVE:
         held = (scenario.valve_test["pressure_a"], scenario.valve_test["pressure_b"])
     first = 0.0 if scenario.closed_loop else scenario.stimulus.value(0.0)
-    return Plant(scenario.bench, drive=drive, held_pressures=held, initial_command=first)
+    return Plant(scenario.bench, drive=drive, held_pressures=held, initial_command=first,
+                 load=scenario.load)
 
 
 def measured_output(sample: Sample, circuit: str) -> float:

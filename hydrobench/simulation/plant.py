@@ -6,6 +6,7 @@ class, so they run the same model with the same integrator. No ROS here.
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -13,6 +14,7 @@ import numpy as np
 from scipy.optimize import root
 
 from hydrobench.config.bench import placed_values
+from hydrobench.control.stimuli import Stimulus, event_times
 from hydrobench.model import layout as L
 from hydrobench.model.bench import bench_rhs
 from hydrobench.model.errors import HydrobenchError
@@ -60,8 +62,12 @@ class Plant:
 
     def __init__(self, bench: dict[str, Any], *, drive: int = L.DRIVE_VALVE,
                  held_pressures: tuple[float, float] | None = None,
-                 initial_command: float = 0.0) -> None:
+                 initial_command: float = 0.0, load: Stimulus | None = None) -> None:
+        """``load``: a load force (N, cylinder, opposing extension) or torque (N m, motor)
+        in time, added to the bench's constant load and load table (the scenario's
+        ``load:``); held over each tick like the command, its steps landed on exactly."""
         packed = pack(bench, placed_values(bench))
+        self.load = load
         self.actuator = packed.actuator
         params = packed.params.copy()
         state = packed.initial_state.copy()
@@ -75,6 +81,10 @@ class Plant:
                                      step=solver["step"], rtol=solver["rtol"],
                                      max_step=solver["max_step"])
         self.command = float(initial_command)
+        self._load_events: list[float] = []
+        self._load_horizon = 0.0
+        if load is not None:
+            self.integrator.params[L.LOAD_TIME] = load.value(0.0)
         init = bench["cylinder"] if self.actuator == "cylinder" else bench["motor"]
         given = init.get("initial_pressure_a") is not None or init.get(
             "initial_pressure_b") is not None
@@ -159,9 +169,25 @@ class Plant:
         return z[free] / scale
 
     def advance(self, t_end: float, command: float) -> None:
-        """Integrate to ``t_end`` s holding ``command`` (V; m/s in the friction test)."""
+        """Integrate to ``t_end`` s holding ``command`` (V; m/s in the friction test) and
+        the load stimulus's value at the start (updated at its own steps on the way)."""
         self.command = float(command)
-        self.integrator.advance(t_end, self._spool_input(command))
+        spool = self._spool_input(command)
+        if self.load is not None:
+            start = self.integrator.time
+            self.integrator.params[L.LOAD_TIME] = self.load.value(start)
+            if t_end > self._load_horizon:
+                self._load_horizon = max(2.0 * self._load_horizon, t_end + 1.0)
+                # on the integer-ns grid of the offline schedule (offline.NS)
+                self._load_events = [round(t * 1e9) / 1e9
+                                     for t in event_times(self.load, self._load_horizon)]
+            first = bisect.bisect_right(self._load_events, start)
+            for event in self._load_events[first:]:
+                if event >= t_end:
+                    break
+                self.integrator.advance(event, spool)
+                self.integrator.params[L.LOAD_TIME] = self.load.value(event)
+        self.integrator.advance(t_end, spool)
 
     def set_supply_pressure(self, pressure_abs: float) -> None:
         """Impose the supply pressure (absolute Pa), e.g. a measured one."""
@@ -199,7 +225,10 @@ class Plant:
         return the recorded sensor readings as columns."""
         limited = commands if self.params[L.DRIVE] == L.DRIVE_VELOCITY else np.clip(
             commands, -SPOOL_LIMIT_V, SPOOL_LIMIT_V)
-        states, outputs = self.integrator.run_schedule(times, limited, record)
+        loads = None
+        if self.load is not None:
+            loads = np.array([self.load.value(t) for t in times])
+        states, outputs = self.integrator.run_schedule(times, limited, record, loads)
         self.command = float(commands[-1])
         return self.columns(np.asarray(times)[record], np.asarray(commands)[record], states,
                             outputs)

@@ -98,21 +98,24 @@ class Integrator:
             raise SolverError(_STATUS_TEXT.get(status, f"status {status}"), reached, self.state)
         self.time = float(t_end)
 
-    def run_schedule(self, times: np.ndarray, commands: np.ndarray,
-                     record: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def run_schedule(self, times: np.ndarray, commands: np.ndarray, record: np.ndarray,
+                     loads: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Advance through ``times`` (s, starting at the current time) holding
-        ``commands[i]`` over [times[i], times[i+1]]; return the (states, outputs) rows at
-        the times flagged in ``record``. Same arithmetic as calling :meth:`advance`
-        per interval, without the Python round trip.
+        ``commands[i]`` (and ``loads[i]``, the load stimulus in N or N m, if given) over
+        [times[i], times[i+1]]; return the (states, outputs) rows at the times flagged in
+        ``record``. Same arithmetic as calling :meth:`advance` per interval, without the
+        Python round trip.
         """
         times = np.ascontiguousarray(times, dtype=np.float64)
         commands = np.ascontiguousarray(commands, dtype=np.float64)
+        loads = np.ascontiguousarray(np.empty(0) if loads is None else loads,
+                                     dtype=np.float64)
         record = np.ascontiguousarray(record, dtype=np.bool_)
         rows = int(record.sum())
         states = np.empty((rows, L.N_STATE))
         outputs = np.empty((rows, L.N_OUT))
         status, failed, steps, rejected, _ = ros.integrate_schedule(
-            self.state, times, commands, record,
+            self.state, times, commands, loads, record,
             self.max_step if self.method == ADAPTIVE else self.step, self.method == ADAPTIVE,
             self.rtol, self.params, self.edges, states, outputs)
         self.stats.steps += steps

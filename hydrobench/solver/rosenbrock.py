@@ -426,9 +426,10 @@ def _record(y, out, states_out, outputs_out, row: int) -> int:
 
 
 @kernel
-def integrate_schedule(y, times, commands, record, h_max: float, adaptive: bool, rtol: float,
-                       p, edges, states_out, outputs_out):
-    """Integrate over consecutive intervals [times[i], times[i+1]] holding commands[i].
+def integrate_schedule(y, times, commands, loads, record, h_max: float, adaptive: bool,
+                       rtol: float, p, edges, states_out, outputs_out):
+    """Integrate over consecutive intervals [times[i], times[i+1]] holding commands[i] and,
+    where ``loads`` is not empty, the load stimulus loads[i] (p[LOAD_TIME], N or N m).
 
     Fixed step: the same per-interval kernel as tick-by-tick calls, so the results are
     bit for bit those of a plant ticked at ``times``. Adaptive: each run of equal
@@ -443,6 +444,9 @@ def integrate_schedule(y, times, commands, record, h_max: float, adaptive: bool,
     row = 0
     f = np.empty(L.N_STATE)
     n = times.shape[0]
+    loaded = loads.shape[0] > 0
+    if loaded:
+        p[L.LOAD_TIME] = loads[0]
     bench_rhs(y, commands[0], p, edges, f, out)
     if record[0]:
         row = _record(y, out, states_out, outputs_out, row)
@@ -454,8 +458,11 @@ def integrate_schedule(y, times, commands, record, h_max: float, adaptive: bool,
         i = 0
         while i < n - 1:
             j = i + 1
-            while j < n - 1 and commands[j] == commands[i]:
+            while j < n - 1 and commands[j] == commands[i] and (not loaded
+                                                                or loads[j] == loads[i]):
                 j += 1
+            if loaded:
+                p[L.LOAD_TIME] = loads[i]
             m = 0
             for q in range(i + 1, j + 1):
                 if record[q]:
@@ -476,13 +483,18 @@ def integrate_schedule(y, times, commands, record, h_max: float, adaptive: bool,
             i = j
         return OK, -1, steps, rejected, row
     for i in range(n - 1):
+        if loaded:
+            p[L.LOAD_TIME] = loads[i]
         status, _, taken = advance_fixed(y, times[i], times[i + 1], h_max, commands[i], p,
                                          edges, out)
         steps += taken
         if status != OK:
             return status, i, steps, rejected, row
         if record[i + 1]:
-            if i + 2 < n and commands[i + 1] != commands[i]:
+            changed = loaded and i + 2 < n and loads[i + 1] != loads[i]
+            if changed:
+                p[L.LOAD_TIME] = loads[i + 1]
+            if i + 2 < n and (commands[i + 1] != commands[i] or changed):
                 bench_rhs(y, commands[i + 1], p, edges, f, out)
             row = _record(y, out, states_out, outputs_out, row)
     return OK, -1, steps, rejected, row
