@@ -165,12 +165,13 @@ def _pack_line(p: np.ndarray, base: int, line: dict[str, Any],
     if line["counterbalance"] is not None:
         block = counterbalance.vector(values)
         p[base + L.LINE_KIND] = L.LINE_COUNTERBALANCE
-        orifice = line["counterbalance"]["pilot_orifice"]
+        section = line["counterbalance"]
+        orifice = section.get("pilot_orifice")
         if orifice is not None:
             k, volume = _PILOT[base]
             p[k] = k_from_geometry(values["discharge_coefficient"], math.pi * orifice ** 2 / 4,
                                    values["density"])
-            p[volume] = line["counterbalance"]["pilot_volume"]
+            p[volume] = section["pilot_volume"]
     else:
         block = spool_valve.vector(values)
         p[base + L.LINE_KIND] = L.LINE_FLOW_CONTROL
