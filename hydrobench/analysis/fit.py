@@ -291,6 +291,14 @@ def _nrmse(t: np.ndarray, mask: np.ndarray, measured: dict[str, np.ndarray],
     return {s: metrics(t[mask], measured[s][mask], sim[s][mask]).nrmse for s in signals}
 
 
+def _until(record: Measurement, end: int) -> Measurement:
+    """``record`` cut after its first ``end`` samples (the replay needs time and command)."""
+    if end >= len(record.time):
+        return record
+    return replace(record, time=record.time[:end], command=record.command[:end],
+                   signals={s: v[:end] for s, v in record.signals.items()})
+
+
 @dataclass(frozen=True)
 class _Replay:
     """One model run of a fit: record ``i`` replayed with the scaled parameters ``z``
@@ -400,12 +408,16 @@ def fit(scenario: Any, measurement: Any | Sequence[Any], keys: list[str], *,
     sigmas = [{s: (noise or {}).get(s) or noise_level(m.signals[s][mask]) for s in used}
               for m, mask in zip(records, masks, strict=True)]
     count = [0]
-    run_one = _Replay(scenario, tuple(records), tuple(keys), tuple(scale.tolist()), method,
-                      rtol)
+    # the fit's own runs stop at the window's end: what follows cannot change the residuals
+    ends = [int(np.nonzero(mask)[0][-1]) + 1 for mask in masks]
+    windowed = tuple(_until(m, end) for m, end in zip(records, ends, strict=True))
     n_rec = len(records)
 
-    def simulate_many(points: list[np.ndarray]) -> list[list[dict[str, np.ndarray]]]:
+    def simulate_many(points: list[np.ndarray], whole: bool = False
+                      ) -> list[list[dict[str, np.ndarray]]]:
         """The records replayed at each point, spread over ``workers``, in order."""
+        run_one = _Replay(scenario, tuple(records) if whole else windowed, tuple(keys),
+                          tuple(scale.tolist()), method, rtol)
         items = [(z, i) for z in points for i in range(n_rec)]
         flat = evaluate_many(run_one, items, workers)
         count[0] += len(points)
@@ -413,13 +425,14 @@ def fit(scenario: Any, measurement: Any | Sequence[Any], keys: list[str], *,
             progress(count[0])
         return [flat[k * n_rec:(k + 1) * n_rec] for k in range(len(points))]
 
-    def simulate(z: np.ndarray) -> list[dict[str, np.ndarray]]:
-        return simulate_many([z])[0]
+    def simulate(z: np.ndarray, whole: bool = False) -> list[dict[str, np.ndarray]]:
+        return simulate_many([z], whole)[0]
 
     def stack(sims: list[dict[str, np.ndarray]]) -> np.ndarray:
-        return np.concatenate([(sim[s][mask] - m.signals[s][mask]) / sigma[s]
-                               for sim, m, mask, sigma in zip(sims, records, masks, sigmas,
-                                                              strict=True) for s in used])
+        return np.concatenate([(sim[s][:end][mask[:end]] - m.signals[s][mask]) / sigma[s]
+                               for sim, m, mask, sigma, end in zip(sims, records, masks,
+                                                                   sigmas, ends, strict=True)
+                               for s in used])
 
     last: dict[bytes, np.ndarray] = {}
 
@@ -439,12 +452,12 @@ def fit(scenario: Any, measurement: Any | Sequence[Any], keys: list[str], *,
 
     started = _time.perf_counter()
     z0 = x0 / scale
-    before = simulate(z0)
+    before = simulate(z0, whole=True)
     r0 = stack(before)
     sol = least_squares(residuals, z0, bounds=(lo / scale, hi / scale), x_scale="jac",
                         jac=jacobian, max_nfev=max_evaluations, method="trf", loss=loss,
                         f_scale=f_scale)
-    after = simulate(sol.x)
+    after = simulate(sol.x, whole=True)
     seconds = _time.perf_counter() - started
     fitted = sol.x * scale
     n, p = len(sol.fun), len(keys)
