@@ -17,15 +17,15 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
+from test_counterbalance_rest import radau_reference
 
 from hydrobench.config.bench import placed_values
 from hydrobench.config.scenario import load_scenario
 from hydrobench.model import layout as L
-from hydrobench.model.bench import bench_rhs, pilot
+from hydrobench.model.bench import pilot
 from hydrobench.model.compensator import compensated_flows
 from hydrobench.model.params import edge_array, pack
 from hydrobench.simulation.plant import Plant
-from hydrobench.solver.rosenbrock import reference_atol
 
 REPO = Path(__file__).resolve().parents[1]
 CRANE = REPO / "config" / "scenarios" / "crane_lowering.yaml"
@@ -133,25 +133,6 @@ def _lowering(bench: dict[str, Any], step: float) -> tuple[np.ndarray, np.ndarra
     return np.concatenate(([0.0], times)), np.array(rows), plant
 
 
-def _radau(plant: Plant, y0: np.ndarray, times: np.ndarray) -> np.ndarray:
-    p, edges, out = plant.params, plant.integrator.edges, np.empty(L.N_OUT)
-
-    def rhs(_t: float, y: np.ndarray, u: float) -> np.ndarray:
-        dy = np.empty(L.N_STATE)
-        bench_rhs(y, u, p, edges, dy, out)
-        return dy
-
-    y, pieces = y0.copy(), [y0[:, None]]
-    for start, end, u in PROFILE:
-        inside = times[(times > start) & (times <= end)]
-        sol = solve_ivp(rhs, (start, end), y, method="Radau", rtol=1e-8, atol=reference_atol(),
-                        t_eval=inside, args=(u,))
-        assert sol.success
-        pieces.append(sol.y)
-        y = sol.y[:, -1].copy()
-    return np.concatenate(pieces, axis=1).T
-
-
 @pytest.mark.slow
 def test_compensated_lowering_is_quiet_with_a_damped_pilot() -> None:
     """docs/stability.md: the dynamic compensator alone still swings (a compensated valve
@@ -165,7 +146,7 @@ def test_compensated_lowering_is_quiet_with_a_damped_pilot() -> None:
             late = (times > 1.55) & (times <= T_END)
             swings[orifice, step] = np.ptp(states[late, L.PA]) / BAR
         if orifice is not None:
-            ref = _radau(plant, states[0], times)
+            ref = radau_reference(plant, states[0], times, PROFILE)
             swings[orifice, "radau"] = np.ptp(ref[late, L.PA]) / BAR
             assert np.max(np.abs(states[:, L.PA] - ref[:, L.PA])) < 1.0 * BAR
     assert swings[None, 2e-4] > 50.0

@@ -59,10 +59,10 @@ def _fixed(step: float, friction: str = "stribeck") -> tuple[np.ndarray, np.ndar
     return np.concatenate(([0.0], times)), np.array(rows), plant
 
 
-@pytest.fixture(scope="module")
-def study() -> dict[str, Any]:
-    runs = {step: _fixed(step) for step in (2e-4, 5e-5)}
-    times, _, plant = runs[2e-4]
+def radau_reference(plant: Plant, y0: np.ndarray, times: np.ndarray,
+                    profile: tuple[tuple[float, float, float], ...]) -> np.ndarray:
+    """States at ``times`` by scipy's Radau at rtol 1e-8 on the plant's right-hand side,
+    piecewise over the (start, end, command) pieces of ``profile``."""
     p, edges = plant.params, plant.integrator.edges
     out = np.empty(L.N_OUT)
 
@@ -71,17 +71,25 @@ def study() -> dict[str, Any]:
         bench_rhs(y, u, p, edges, dy, out)
         return dy
 
-    y = runs[2e-4][1][0].copy()
+    y = y0.copy()
     pieces = [y[:, None]]
-    for start, end, u in PROFILE:
+    for start, end, u in profile:
         inside = times[(times > start) & (times <= end)]
         sol = solve_ivp(rhs, (start, end), y, method="Radau", rtol=1e-8, atol=reference_atol(),
                         t_eval=inside, args=(u,))
         assert sol.success
         pieces.append(sol.y)
         y = sol.y[:, -1].copy()
-    return {"times": times, "runs": runs, "reference": np.concatenate(pieces, axis=1).T,
-            "p_atm": p[L.P_ATM]}
+    return np.concatenate(pieces, axis=1).T
+
+
+@pytest.fixture(scope="module")
+def study() -> dict[str, Any]:
+    runs = {step: _fixed(step) for step in (2e-4, 5e-5)}
+    times, _, plant = runs[2e-4]
+    reference = radau_reference(plant, runs[2e-4][1][0], times, PROFILE)
+    p = plant.params
+    return {"times": times, "runs": runs, "reference": reference, "p_atm": p[L.P_ATM]}
 
 
 @pytest.mark.parametrize("step", [2e-4, 5e-5])
