@@ -12,8 +12,9 @@ dynamic relief valve on the supply, a bladder accumulator on the pump line
 counterbalance or 2-way flow control valve behind a line node of its own (Eq. 2.23).
 The cylinder's load may follow a table along the stroke, with an equivalent mass
 (:mod:`hydrobench.model.load`), and a stimulus in time (``LOAD_TIME``, set per tick by
-:class:`hydrobench.simulation.plant.Plant`). A pressure-compensated valve's compensators are static
-(``model.valve``) or spools with their own dynamics (``model.compensator``).
+:class:`hydrobench.simulation.plant.Plant`). A pressure-compensated valve's compensators
+are static (``model.valve``) or spools with their own dynamics (``model.compensator``);
+a counterbalance valve's pilot may sit behind a damping orifice (:func:`pilot`).
 """
 
 from __future__ import annotations

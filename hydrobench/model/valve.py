@@ -51,7 +51,8 @@ against the bench)::
     Q_PA = K_PA(U) sqrt(dp_c)          while pP - pA >= dp_c  (flow set by opening, dp_c)
     Q_PA = K_PA(U) sqrt(pP - pA)       below that margin: the plain orifice (Eq. 2.13)
 
-and likewise Q_PB; the return edges AT, BT are not compensated.
+and likewise Q_PB; the return edges AT, BT are not compensated. Compensators as spools
+with their own dynamics and damping orifice: :mod:`hydrobench.model.compensator`.
 """
 
 from __future__ import annotations
