@@ -41,7 +41,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from hydrobench.analysis import AnalysisError
-from hydrobench.analysis.parallel import Workers, evaluate_many
+from hydrobench.analysis.parallel import Session, Workers
 from hydrobench.analysis.sensitivity import get_parameter, with_parameters
 
 FIT_SIGNALS = ("p_a", "p_b", "position", "velocity", "q_a", "q_b", "q_supply", "q_tank")
@@ -419,7 +419,7 @@ def fit(scenario: Any, measurement: Any | Sequence[Any], keys: list[str], *,
         run_one = _Replay(scenario, tuple(records) if whole else windowed, tuple(keys),
                           tuple(scale.tolist()), method, rtol)
         items = [(z, i) for z in points for i in range(n_rec)]
-        flat = evaluate_many(run_one, items, workers)
+        flat = session.map(run_one, items)
         count[0] += len(points)
         if progress:
             progress(count[0])
@@ -452,12 +452,13 @@ def fit(scenario: Any, measurement: Any | Sequence[Any], keys: list[str], *,
 
     started = _time.perf_counter()
     z0 = x0 / scale
-    before = simulate(z0, whole=True)
-    r0 = stack(before)
-    sol = least_squares(residuals, z0, bounds=(lo / scale, hi / scale), x_scale="jac",
-                        jac=jacobian, max_nfev=max_evaluations, method="trf", loss=loss,
-                        f_scale=f_scale)
-    after = simulate(sol.x, whole=True)
+    with Session(workers) as session:
+        before = simulate(z0, whole=True)
+        r0 = stack(before)
+        sol = least_squares(residuals, z0, bounds=(lo / scale, hi / scale), x_scale="jac",
+                            jac=jacobian, max_nfev=max_evaluations, method="trf", loss=loss,
+                            f_scale=f_scale)
+        after = simulate(sol.x, whole=True)
     seconds = _time.perf_counter() - started
     fitted = sol.x * scale
     n, p = len(sol.fun), len(keys)

@@ -3,7 +3,8 @@
 
 A study (sensitivity designs, the records of a multi-record fit) is a list of model
 evaluations that do not depend on each other. :func:`evaluate_many` runs them and gives the
-results back in order, so a study's result does not depend on where its runs were done. The
+results back in order, so a study's result does not depend on where its runs were done
+(:class:`Session` keeps one local pool over many such rounds, as a fit's iterations). The
 function must be picklable (a module-level function or a dataclass instance with
 ``__call__``), as every pool needs.
 """
@@ -95,6 +96,33 @@ def evaluate_many(function: Callable[[Any], Any], items: Sequence[Any],
                 if progress:
                     progress(done, total)
     return results
+
+
+class Session:
+    """Workers kept for a study of many rounds (a fit's iterations): one local pool for all
+    of them instead of one per :func:`evaluate_many` call. A context manager; its
+    :meth:`map` is ``evaluate_many`` (serial and Dask as there)."""
+
+    def __init__(self, workers: Workers | None = None) -> None:
+        self.workers = workers or Workers()
+        self._pool: ProcessPoolExecutor | None = None
+
+    def __enter__(self) -> Session:
+        if not self.workers.dask and self.workers.jobs > 1:
+            self._pool = ProcessPoolExecutor(max_workers=self.workers.jobs,
+                                             mp_context=_pool_context())
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+
+    def map(self, function: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
+        """``[function(item) for item in items]`` in order, on the kept pool."""
+        if self._pool is None or len(items) <= 1:
+            return evaluate_many(function, items, self.workers)
+        return list(self._pool.map(_apply, [function] * len(items), items))
 
 
 def _on_dask(function: Callable[[Any], Any], items: Sequence[Any], address: str,
