@@ -26,6 +26,7 @@ import hydrobench.circuits
 from hydrobench.config.errors import ConfigError, Issue
 from hydrobench.config.loader import load_yaml
 from hydrobench.config.units import KINDS, UnitError, describe_value, from_si, to_si
+from hydrobench.model.components.flow_control_2way import COMPENSATOR_SPEC
 from hydrobench.model.components.spec import EDGE_COMMON, EDGE_KEYS, Param
 
 __all__ = ["COMPONENTS_DIR", "EXTRA_KINDS", "SHIPPED", "Param",  # noqa: F822 (SHIPPED: PEP 562)
@@ -234,9 +235,17 @@ each shipped file's spec lives, so that only the circuit a caller names is impor
 package itself, imported above, is only a docstring)."""
 
 
+_SHIPPED_IN_MODEL: dict[str, dict[str, Mapping[str, Param]]] = {
+    "valve_compensator": {"valve": COMPENSATOR_SPEC},
+}
+"""Shipped files of parts placed inside another component (no test circuit of their own)."""
+
+
 def shipped_spec(name: str) -> dict[str, Mapping[str, Param]]:
     """{section: spec} of the shipped file ``name`` (a key of :data:`SHIPPED`); imports
     only that file's test circuit, not the others and their kernels."""
+    if name in _SHIPPED_IN_MODEL:
+        return _SHIPPED_IN_MODEL[name]
     module_name, attribute, variant = _SHIPPED_AT[name]
     module = import_module(f"{hydrobench.circuits.__name__}.{module_name}")
     spec = getattr(module, attribute)
@@ -246,7 +255,7 @@ def shipped_spec(name: str) -> dict[str, Mapping[str, Param]]:
 def __getattr__(name: str) -> Any:
     """``SHIPPED`` (every shipped spec) on first use (PEP 562), importing every circuit."""
     if name == "SHIPPED":
-        value = {file: shipped_spec(file) for file in _SHIPPED_AT}
+        value = {file: shipped_spec(file) for file in (*_SHIPPED_AT, *_SHIPPED_IN_MODEL)}
         globals()[name] = value
         return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
@@ -263,6 +272,7 @@ PLACEABLE = {
     "accumulator": ("accumulator", "accumulator"),
     "counterbalance": ("counterbalance_valve", "valve"),
     "flow_control": ("flow_control_valve_2way", "valve"),
+    "compensator": ("valve_compensator", "valve"),
 }
 """The chapter-2 components a bench file can place: kind -> (shipped file, section)."""
 

@@ -51,7 +51,8 @@ against the bench)::
     Q_PA = K_PA(U) sqrt(dp_c)          while pP - pA >= dp_c  (flow set by opening, dp_c)
     Q_PA = K_PA(U) sqrt(pP - pA)       below that margin: the plain orifice (Eq. 2.13)
 
-and likewise Q_PB; the return edges AT, BT are not compensated.
+and likewise Q_PB; the return edges AT, BT are not compensated. Compensators as spools
+with their own dynamics and damping orifice: :mod:`hydrobench.model.compensator`.
 """
 
 from __future__ import annotations
@@ -118,12 +119,18 @@ def valve_flows(u: float, p_p: float, p_a: float, p_b: float, p_t: float, edges,
     q_pb = turbulent_flow(k_pb, dp_pb, dp0)
     q_at = turbulent_flow(k_at, p_a - p_t, dp0)
     q_bt = turbulent_flow(k_bt, p_b - p_t, dp0)
+    return port_flows(q_pa, q_pb, q_at, q_bt, u, p_p, p_t, edges, dp0)
+
+
+@kernel
+def port_flows(q_pa: float, q_pb: float, q_at: float, q_bt: float, u: float, p_p: float,
+               p_t: float, edges, dp0: float):
+    """(qA, qB, qP, qT) in m^3/s from the four edges' flows, with a tandem centre's P->T
+    path (the fifth row of ``edges``) where there is one (slides "Flow rates")."""
     if edges.shape[0] > 4:
         q_pt = turbulent_flow(edge_coefficient(u, edges, 4, True), p_p - p_t, dp0)
         return q_pa - q_at, q_pb - q_bt, q_pa + q_pb + q_pt, q_at + q_bt + q_pt
     return q_pa - q_at, q_pb - q_bt, q_pa + q_pb, q_at + q_bt
-
-
 
 
 @kernel

@@ -99,25 +99,29 @@ class Integrator:
             raise SolverError(_STATUS_TEXT.get(status, f"status {status}"), reached, self.state)
         self.time = float(t_end)
 
-    def run_schedule(self, times: np.ndarray, commands: np.ndarray,
-                     record: np.ndarray, resume: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    def run_schedule(self, times: np.ndarray, commands: np.ndarray, record: np.ndarray,
+                     loads: np.ndarray | None = None,
+                     resume: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Advance through ``times`` (s, starting at the current time) holding
-        ``commands[i]`` over [times[i], times[i+1]]; return the (states, outputs) rows at
-        the times flagged in ``record``. Same arithmetic as calling :meth:`advance`
-        per interval, without the Python round trip. ``resume``: the adaptive integrator
-        goes on with the step size the previous call ended with (a schedule cut where
-        the command changes then integrates as the whole one would).
+        ``commands[i]`` (and ``loads[i]``, the load stimulus in N or N m, if given) over
+        [times[i], times[i+1]]; return the (states, outputs) rows at the times flagged in
+        ``record``. Same arithmetic as calling :meth:`advance` per interval, without the
+        Python round trip. ``resume``: the adaptive integrator goes on with the step size
+        the previous call ended with (a schedule cut where the command changes then
+        integrates as the whole one would).
         """
         times = np.ascontiguousarray(times, dtype=np.float64)
         commands = np.ascontiguousarray(commands, dtype=np.float64)
+        loads = np.ascontiguousarray(np.empty(0) if loads is None else loads,
+                                     dtype=np.float64)
         record = np.ascontiguousarray(record, dtype=np.bool_)
         rows = int(record.sum())
         states = np.empty((rows, L.N_STATE))
         outputs = np.empty((rows, L.N_OUT))
         h_max = self.max_step if self.method == ADAPTIVE else self.step
         status, failed, steps, rejected, _, h_next = ros.integrate_schedule(
-            self.state, times, commands, record, h_max, self.method == ADAPTIVE, self.rtol,
-            self.params, self.edges, states, outputs,
+            self.state, times, commands, loads, record, h_max, self.method == ADAPTIVE,
+            self.rtol, self.params, self.edges, states, outputs,
             self._schedule_h if resume and self._schedule_h > 0.0 else h_max)
         self._schedule_h = h_next
         self.stats.steps += steps
