@@ -37,9 +37,10 @@ D, CD, THETA, KJ, DP_SET, X_MAX, RHO = 8e-3, 0.61, math.radians(69), 5e3, 10 * B
 def _crane(pilot_orifice: float | None) -> dict[str, Any]:
     bench = copy.deepcopy(load_scenario(CRANE).bench)
     bench["valve"]["compensator"] = {"parameters": "valve_compensator"}
+    counterbalance = bench["lines"]["a"]["counterbalance"]
+    counterbalance.pop("pilot_orifice", None)
     if pilot_orifice is not None:
-        bench["lines"]["a"]["counterbalance"].update(pilot_orifice=pilot_orifice,
-                                                     pilot_volume=5e-6)
+        counterbalance.update(pilot_orifice=pilot_orifice, pilot_volume=5e-6)
     return bench
 
 

@@ -2,8 +2,9 @@ description: a crane boom lowered and held - its load along the stroke (gravity 
   the linkage and its inertia reduced to the rod, hydrobench.model.load) held by a
   counterbalance valve in line A and a float-centre valve (hydrobench.model.valve);
   lowered from 1 s by P->B, A->T at -2 V, held again at 1.8 s with A and B vented to tank.
-  (With valve.compensator_pressure_drop the lowering oscillates - a physical instability
-  of a compensated valve feeding a counterbalance pilot, docs/stability.md)
+  The counterbalance pilot is fed through a damping orifice, as on real valves; with a
+  compensated valve (valve.compensator_pressure_drop or valve.compensator) and an undamped
+  pilot the lowering oscillates - a physical instability, docs/stability.md
 bench: ../bench.yaml
 circuit: open_loop
 duration: 4.5 s
@@ -21,7 +22,7 @@ bench_overrides:
   friction: {static_force: 300 N, coulomb_force: 250 N}
   lines:
     a:
-      counterbalance: {parameters: counterbalance_valve}
+      counterbalance: {parameters: counterbalance_valve, pilot_orifice: 0.05 mm, pilot_volume: 5 cm^3}
       line_volume: 0.05 l
 stimulus:
   kind: steps
