@@ -16,6 +16,7 @@ from test_fit_synthetic import quantised
 from test_import_real import RATE, N, write_twincat
 
 from hydrobench.analysis import fit as FT
+from hydrobench.analysis.parallel import Workers
 from hydrobench.analysis.sensitivity import get_parameter, with_parameters
 from hydrobench.config.scenario import load_scenario
 from hydrobench.io.template import mapping_template
@@ -100,7 +101,9 @@ def test_unknown_crane_from_a_twincat_export(tmp_path: Path) -> None:
     keys = list(HIDDEN)
     start = with_parameters(scenario, {k: f * HIDDEN[k]
                                        for k, f in zip(keys, FACTORS, strict=True)})
-    result = FT.fit(start, measured, keys, bounds=BOUNDS)
+    # two processes, as `fit --jobs 2` on the 2-core machines this runs on (the same result
+    # as serial: test_fit_parallel.py)
+    result = FT.fit(start, measured, keys, bounds=BOUNDS, workers=Workers(jobs=2))
     for key, value in zip(keys, result.fitted, strict=True):
         assert value == pytest.approx(HIDDEN[key], rel=0.03), key
     for signal in ("p_a", "p_b", "position"):
