@@ -20,7 +20,7 @@ import numpy as np
 
 from hydrobench.config.scenario import Scenario
 from hydrobench.control.pid import PID
-from hydrobench.control.stimuli import event_times
+from hydrobench.control.stimuli import Stimulus, event_times
 from hydrobench.model import layout as L
 from hydrobench.model.errors import HydrobenchError
 from hydrobench.simulation.plant import Plant, Sample
@@ -113,15 +113,17 @@ def open_loop_schedule(scenario: Scenario, first_tick: int = 0, last_tick: int |
     last_tick = ticks if last_tick is None else min(last_tick, ticks)
     decimation = max(1, round(scenario.rate / scenario.output_rate))
     grid = np.arange(first_tick, last_tick + 1, dtype=np.int64) * period_ns
-    events = np.array([round(t * NS) for t in event_times(scenario.stimulus, scenario.duration)],
-                      dtype=np.int64)
-    extra = events[(events % period_ns != 0) & (events > grid[0]) & (events < grid[-1])]
-    load = scenario.load
-    load_events = np.array([round(t * NS) for t in event_times(load, scenario.duration)]
-                           if load is not None else [], dtype=np.int64)
-    times_ns = np.union1d(np.union1d(grid, extra),
-                          load_events[(load_events % period_ns != 0)
-                                      & (load_events > grid[0]) & (load_events < grid[-1])])
+
+    def off_grid(stimulus: Stimulus | None) -> np.ndarray:
+        """A stimulus's discontinuities (ns) inside this span that fall between ticks."""
+        if stimulus is None:
+            return np.empty(0, dtype=np.int64)
+        events = np.array([round(t * NS) for t in event_times(stimulus, scenario.duration)],
+                          dtype=np.int64)
+        return events[(events % period_ns != 0) & (events > grid[0]) & (events < grid[-1])]
+
+    times_ns = np.union1d(np.union1d(grid, off_grid(scenario.stimulus)),
+                          off_grid(scenario.load))
     record = (times_ns % (period_ns * decimation) == 0) | (times_ns == ticks * period_ns)
     times = times_ns / NS
     commands = np.fromiter(map(scenario.stimulus.value, times.tolist()), np.float64,
