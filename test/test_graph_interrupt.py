@@ -87,3 +87,35 @@ def test_interrupted_run_stops_every_node_and_closes_the_bag(
     for topic in ('/bench/pressure/a', '/bench/pressure/b', '/bench/valve/spool'):
         assert abs(counts[topic] - ticks) <= 2, counts
     assert 'closed' in (logs / 'recorder.log').read_text()
+
+
+def test_composed_run_interrupted_while_starting_closes_the_bag(
+    ros_env: dict[str, str], tmp_path: Path
+) -> None:
+    """SIGINT to `hydrobench run --composed` while the plant is still being built (the
+    recorder already has its bag open): no traceback, the bag is complete and empty."""
+    from rosbags.highlevel import AnyReader
+
+    scenario = tmp_path / 'long_servo.yaml'
+    scenario.write_text(POSITION_SERVO.format(bench=BENCH, duration=600.0))
+    bag, logs = tmp_path / 'bag', tmp_path / 'logs'
+    launcher = subprocess.Popen(
+        [sys.executable, '-m', 'hydrobench.cli.main', 'run', str(scenario), '-o', str(bag),
+         '--lockstep', '--composed', '--log-dir', str(logs), '--json'],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        wait_for_log(logs / 'graph.log', 'recording')
+        plant_up = 'graph connected' in (logs / 'graph.log').read_text()
+        launcher.send_signal(signal.SIGINT)
+        out, err = launcher.communicate(timeout=60)
+    except Exception as exc:
+        launcher.kill()
+        raise AssertionError(f'{exc}\n{dump_logs(logs)}') from exc
+    log = (logs / 'graph.log').read_text()
+    assert 'Traceback' not in log + err, log + err
+    assert launcher.returncode == 130, f'{err}\n{log}'
+    assert yaml.safe_load(out)['exit'] == {'plant': 0}
+    with AnyReader([bag]) as reader:  # metadata written: the recorder closed it
+        read = sum(1 for _ in reader.messages())
+    if not plant_up:  # the usual case: the plant imports for about a second after this
+        assert read == 0 and 'closed' in log

@@ -491,6 +491,9 @@ def test_table_setpoint_lockstep_is_the_interpolated_table(ros_env: dict[str, st
     bag = tmp_path / 'bag'
     result = run_graph(load_scenario(path), bag, 'lockstep', tmp_path / 'logs')
     assert set(result.returncodes.values()) == {0} and 'controller' in result.returncodes
+    # a run shorter than the signal's look-ahead: all its values go out at once, and the
+    # signal stays on the plant's feed until the plant ticks (else tick 0 waits 60 s)
+    assert 'not connected' not in (tmp_path / 'logs' / 'plant.log').read_text()
     t_ns, setpoint = series(bag, '/bench/setpoint')
     ticks = np.arange(501, dtype=np.int64)
     np.testing.assert_array_equal(t_ns, ticks * 1_000_000)

@@ -148,9 +148,11 @@ def run_case(test: TestFile, case: Case, out_dir: Path, controller: str | None,
         plant = graph.procs["plant"]
         while plant.poll() is None:
             if proc is not None and proc.poll() is not None:
+                # the case has failed: end it now rather than run out its ready timeout
                 problems.append(f"the controller under test exited with code "
                                 f"{proc.returncode} during the case")
                 proc = None
+                break
             if time.monotonic() > deadline:
                 problems.append(f"the case did not end within its time budget of "
                                 f"{case.budget:g} s (controller hung or never published?)")

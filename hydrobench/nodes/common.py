@@ -83,6 +83,23 @@ def bench_qos(depth: int | None = None) -> QoSProfile:
     )
 
 
+RECORDER_LEASE_S = 2.0
+"""Liveliness lease of the recorder's progress topic: a plant waiting for a recorder whose
+process died (SIGKILL) knows it after this long, not after the DDS participant's lease
+(about 20 s)."""
+
+
+def progress_qos() -> QoSProfile:
+    """QoS of RECORDER_PROGRESS: reliable, depth 10, liveliness asserted by the recorder's
+    DDS participant within RECORDER_LEASE_S."""
+    from rclpy.duration import Duration
+    from rclpy.qos import LivelinessPolicy
+
+    return QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                      liveliness=LivelinessPolicy.AUTOMATIC,
+                      liveliness_lease_duration=Duration(seconds=RECORDER_LEASE_S))
+
+
 def period_ns(rate_hz: float) -> int:
     """Tick period in integer ns, rounded as the offline run rounds it."""
     return round(NS / rate_hz)
@@ -535,6 +552,8 @@ def run(prog: str, make: Callable[[argparse.Namespace], BenchNode],
         except (ConfigError, HydrobenchError, ValueError) as exc:
             print(f'{prog}: error: {exc}', file=sys.stderr)
             return EXIT_CONFIG
+        except KeyboardInterrupt:  # SIGINT before the node was up: nothing to finish
+            return 0
         executor = spinning([node], node)
         while not node.done.done():
             # a finite timeout: without one this executor busy-waits; a short one, as SIGINT

@@ -73,6 +73,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'composed: error: bad ROS arguments: {exc}', file=sys.stderr)
         return C.EXIT_CONFIG
     nodes: dict[str, C.BenchNode] = {}
+    finished: list[str] = []
     try:
         try:
             for name in names:
@@ -80,7 +81,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         except (ConfigError, HydrobenchError, ValueError) as exc:
             print(f'{name}: error: {exc}', file=sys.stderr)
             return C.EXIT_CONFIG
-        finished: list[str] = []
+        except KeyboardInterrupt:  # SIGINT while a node is built: end those already built
+            _finish_built(nodes)
+            return 0
         return _spin(nodes, finished)
     finally:
         signal.signal(signal.SIGINT, signal.SIG_DFL)
@@ -89,6 +92,20 @@ def main(argv: Sequence[str] | None = None) -> int:
             if name == 'plant' or name not in finished:
                 node.destroy_node()
         rclpy.try_shutdown()
+
+
+def _finish_built(nodes: dict[str, C.BenchNode]) -> None:
+    """Interrupted before the plant was built: finish the nodes there are, in the stop
+    order (a recorder closes its bag, empty but complete)."""
+    if not nodes:
+        return
+    executor = C.spinning(list(nodes.values()), next(iter(nodes.values())))
+    for name in STOP_ORDER:
+        if name in nodes:
+            node = nodes[name]
+            node.request_stop(0, 'SIGINT')
+            node.finish(executor)
+            executor.remove_node(node)
 
 
 def _spin(nodes: dict[str, C.BenchNode], finished: list[str]) -> int:

@@ -144,9 +144,15 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
             self.setpoint_pub = self.create_publisher(Float64, T.SETPOINT.name, qos)
             self.ahead_sub = self.create_subscription(
                 Float64MultiArray, C.SIGNAL_AHEAD, self._on_ahead, C.bench_qos(1000))
-        if self.lockstep and self.recorder_window > 0:
+        self.recorder_lost = False
+        if (self.lockstep and self.recorder_window > 0) or self.linger_ns > 0:
+            # its liveliness tells a recorder killed mid-run (or hung) within a lease
+            from rclpy.event_handler import SubscriptionEventCallbacks
+
             self.progress_sub = self.create_subscription(
-                UInt64, C.RECORDER_PROGRESS, self._on_progress, 10)
+                UInt64, C.RECORDER_PROGRESS, self._on_progress, C.progress_qos(),
+                event_callbacks=SubscriptionEventCallbacks(
+                    liveliness=self._on_recorder_liveliness))
 
         # Command state (all times monotonic ns).
         self.good_command = self.plant.command
@@ -203,19 +209,31 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
 
     # ---- start-up -------------------------------------------------------------------
 
+    def _missing_connections(self) -> list[str]:
+        """What the graph still lacks before tick 0: each as 'topic: have/need'."""
+        wants = [(self.sensors.joint, self.sensors.joint.get_subscription_count(),
+                  self.expect_subscribers, 'subscriber'),
+                 (self.sensors.bulk_pub, self.sensors.bulk_pub.get_subscription_count(),
+                  self.expect_bulk_subscribers, 'subscriber'),
+                 (self.command_sub, self.command_sub.get_publisher_count(),
+                  self.expect_command_publishers, 'publisher')]
+        wants += [(pub, pub.get_subscription_count(), self.expect_sensor_subscribers,
+                   'subscriber') for pub in self.sensors.sensor_publishers]
+        if self.setpoint_pub is not None:
+            wants += [(self.setpoint_pub, self.setpoint_pub.get_subscription_count(),
+                       self.expect_setpoint_subscribers, 'subscriber'),
+                      (self.ahead_sub, self.ahead_sub.get_publisher_count(), 1, 'publisher')]
+        missing = [f'{entity.topic_name}: {have}/{need} {kind}s'
+                   for entity, have, need, kind in wants if have < need]
+        if self.view is not None and not self.view.ready():
+            missing.append('the Foxglove view')
+        return missing
+
     def _check_ready(self) -> None:
         """Start tick 0 once the graph is connected (checked twice, 50 ms apart)."""
         now = time.monotonic_ns()
-        ok = (self.sensors.joint.get_subscription_count() >= self.expect_subscribers
-              and C.matched(self.sensors.sensor_publishers, self.expect_sensor_subscribers)
-              and (self.sensors.bulk_pub.get_subscription_count()
-                   >= self.expect_bulk_subscribers)
-              and self.command_sub.get_publisher_count() >= self.expect_command_publishers
-              and (self.view is None or self.view.ready())
-              and (self.setpoint_pub is None or (
-                  self.setpoint_pub.get_subscription_count() >= self.expect_setpoint_subscribers
-                  and self.ahead_sub.get_publisher_count() >= 1)))
-        if ok:
+        missing = self._missing_connections()
+        if not missing:
             self.ready_since_ns = self.ready_since_ns or now
             if now - self.ready_since_ns < 50_000_000:
                 return
@@ -223,7 +241,8 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
             self.ready_since_ns = None
             if not (self.startup_timeout_ns and now - self.start_ns > self.startup_timeout_ns):
                 return
-            self.get_logger().warning('graph not connected within startup_timeout: starting anyway')
+            self.get_logger().warning('graph not connected within startup_timeout '
+                                      f'({"; ".join(missing)}): starting anyway')
         self.ready_timer.cancel()
         self._start()
 
@@ -322,6 +341,17 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
         if self.awaiting_setpoint:
             self._emit()
             self._pump()
+
+    def _on_recorder_liveliness(self, info: object) -> None:
+        """The recorder's process stopped asserting liveliness (killed, or hung): stop
+        waiting for it, in flow control and when lingering; if it comes back, wait again."""
+        lost = getattr(info, 'alive_count', 1) == 0 and getattr(info, 'not_alive_count', 0) > 0
+        if lost and not self.recorder_lost:
+            self.get_logger().warning(f'the recorder gave no sign of life for '
+                                      f'{C.RECORDER_LEASE_S:g} s: not waiting for it')
+        self.recorder_lost = lost
+        if lost and self.blocked:
+            self._lockstep_check()
 
     def _on_progress(self, msg: UInt64) -> None:
         """Lockstep: the recorder has taken this many ticks; go on if it was behind."""
@@ -533,7 +563,7 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
             self._pump()
             return
         if self.blocked:
-            gone = self.progress_sub.get_publisher_count() == 0
+            gone = self.progress_sub.get_publisher_count() == 0 or self.recorder_lost
             if gone or now - self.blocked_since_ns > RECORDER_TIMEOUT_NS:
                 self.get_logger().warning(
                     'the recorder ' + ('is gone' if gone else 'stopped reporting progress')
@@ -548,6 +578,9 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
                                       'last one and running on until commands return')
             self.free_running = True
             self.waiting = False
+            # the recorder completes a tick with its command: without commands it cannot
+            # report progress, so flow control would only stall the plant (RECORDER_TIMEOUT)
+            self.recorder_window = 0
         if not self.free_running:
             return
         deadline = now + 4_000_000
@@ -580,13 +613,29 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
         self.linger_timer = self.create_timer(0.02, self._linger, clock=C.steady_clock())
 
     def _linger(self) -> None:
-        listening = any(p.get_subscription_count()
-                        for p in [*self.sensors.sensor_publishers, self.sensors.bulk_pub])
+        listening = not self.recorder_lost and any(
+            p.get_subscription_count()
+            for p in [*self.sensors.sensor_publishers, self.sensors.bulk_pub])
         if listening and time.monotonic_ns() - self.done_at_ns < self.linger_ns:
             return
         self.linger_timer.cancel()
-        C.flush_publishers([*self.sensors.publishers, self.diag_pub])
+        C.flush_publishers(self._tail_publishers())
         self.request_stop(0, 'done')
+
+    def _tail_publishers(self) -> list:
+        """The publishers whose last messages a reader still needs at the end of the run.
+
+        The joint state's planned readers (the controller, the real-time signal) are done
+        with it once the scenario is over; waiting for their acknowledgement costs up to the
+        DDS heartbeat period (about 2 s a run). A reader beyond those (a foreign recorder)
+        gets the flush. A recorder found dead (``recorder_lost``) stays matched until DDS
+        drops it and never acknowledges: then only the diagnostics are flushed."""
+        if self.recorder_lost:
+            return [self.diag_pub]
+        joint = self.sensors.joint
+        extra_reader = joint.get_subscription_count() > self.expect_subscribers
+        return [*self.sensors.sensor_publishers, self.sensors.bulk_pub, self.diag_pub,
+                *([joint] if extra_reader else [])]
 
     def _solver_failed(self, exc: Exception) -> None:
         if self._in_tick_thread():
@@ -600,7 +649,7 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
             self.check_timer.cancel()
         self.get_logger().error(f'solver failed, plant stopped: {exc}')
         self._publish_diagnostics()
-        C.flush_publishers([*self.sensors.publishers, self.diag_pub])
+        C.flush_publishers(self._tail_publishers())
         self.request_stop(C.EXIT_SOLVER, 'solver failed')
 
     def finish(self, executor: object) -> None:

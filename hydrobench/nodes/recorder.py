@@ -170,7 +170,8 @@ class RecorderNode(C.BenchNode):
         if bulk:
             self.bulk_sub = self.create_subscription(UInt8MultiArray, B.BULK_TOPIC,
                                                      self._on_bulk, qos, raw=True)
-        self.progress_pub = self.create_publisher(UInt64, C.RECORDER_PROGRESS, 10)
+        self.progress_pub = self.create_publisher(UInt64, C.RECORDER_PROGRESS,
+                                                  C.progress_qos())
         self.progress = UInt64()
         # lockstep flushes every flush_period of sim time, at a tick boundary, so that chunks
         # (and so the file) are the same every run; real time flushes on the wall clock

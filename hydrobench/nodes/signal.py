@@ -109,7 +109,8 @@ class SignalNode(C.BenchNode):
         self.ready = True
         if self.lockstep:
             self._send_ahead(0)
-            self.get_logger().info('connected; following /clock')
+            self.get_logger().info('connected; following the plant\'s ticks on '
+                                   + (B.BULK_TOPIC if self.follows_bulk else '/clock'))
         else:
             self.sub = self.create_subscription(
                 JointState, self.trigger_topic, self._on_state, C.bench_qos(), raw=True)
@@ -127,6 +128,11 @@ class SignalNode(C.BenchNode):
                       if slot == B.JOINT_SLOT]
             if stamps:
                 self._send_ahead(max(stamps) // self.period_ns)
+        if self.sent > self.final_tick >= 0 and self.follows_bulk:
+            # all sent and the plant ticking (before tick 0 it waits for this subscription):
+            # leave the feed, whose last reader the plant lingers for (the recorder)
+            self.destroy_subscription(self.clock_sub)
+            self.follows_bulk = False
 
     def _send_ahead(self, tick: int) -> None:
         """Send the values up to ``tick + AHEAD_TICKS`` (and not beyond the last tick), in
@@ -147,10 +153,6 @@ class SignalNode(C.BenchNode):
                 self.pub.publish(self.msg)
         self.sent = until + 1
         self.published += len(values)
-        if self.sent > self.final_tick >= 0 and self.follows_bulk:
-            # all sent: leave the feed, whose last reader the plant lingers for (the recorder)
-            self.destroy_subscription(self.clock_sub)
-            self.follows_bulk = False
 
     # ---- real time --------------------------------------------------------------------
 
