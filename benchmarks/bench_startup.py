@@ -4,9 +4,10 @@ whole-process ``hydrobench simulate`` of open_loop_step (6 s simulated, bag writ
 Baselines, run in the same benchmark: the bare interpreter of the same venv
 (``python -c pass``) and ``python -c "import numpy"``; for where simulate's time goes, the
 whole-process imports of the libraries it cannot do without (numba for the kernels,
-scipy.optimize for the plant's rest state). Every command runs ``--repeat`` times, the
-commands interleaved round by round after one warm-up round (which fills the kernel and
-message-definition caches); the best (shortest) wall time of each is reported, since other
+scipy.optimize for the plant's rest state, which a simulate now imports only when the rest
+state is not in its cache). Every command runs ``--repeat`` times, the commands interleaved
+round by round after one warm-up round (which fills the kernel, message-definition and
+rest-state caches); the best (shortest) wall time of each is reported, since other
 load only ever adds time. The commands run with Python's bytecode cache, as an installed
 package does, kept in a private ``PYTHONPYCACHEPREFIX`` (so even under
 ``PYTHONDONTWRITEBYTECODE=1`` hydrobench's own modules are not compiled anew each start);
@@ -58,7 +59,6 @@ def mark(name):
     marks.append((name, time.perf_counter()))
 import numpy; mark('numpy')
 import numba; mark('numba')
-import scipy.optimize; mark('scipy')
 from hydrobench.simulation.runs import simulate
 import hydrobench.io.bag_writer, hydrobench.io.samples; mark('hydrobench')
 from numba.core.registry import cpu_target
@@ -72,7 +72,6 @@ PHASE_NAMES = {
     'python': 'interpreter start (python -c pass)',
     'numpy': 'import numpy',
     'numba': 'import numba',
-    'scipy': 'import scipy.optimize (rest state)',
     'hydrobench': 'import hydrobench (simulate, bag writer)',
     'target': "numba's target set-up (first kernel call, even from the cache)",
     'simulate': 'simulate(): kernels from the cache, settle, run, bag',

@@ -15,7 +15,7 @@ import pytest
 
 from hydrobench.cli.main import VERB_GROUPS
 from hydrobench.io.topics import TOPICS
-from hydrobench.io.typestore import TYPESTORE, msgdef
+from hydrobench.io.typestore import TYPESTORE
 
 SCENARIO = Path(__file__).resolve().parents[1] / 'config' / 'scenarios' / 'open_loop_step.yaml'
 
@@ -59,20 +59,36 @@ def test_a_verb_imports_only_its_group() -> None:
     assert not {m for m in loaded if m.startswith('hydrobench.cli.') and m != 'hydrobench.cli.main'}
 
 
+def _simulate_loads(bag: Path, env: dict[str, str]) -> set[str]:
+    return _loaded_after(
+        'from hydrobench.cli.main import main\n'
+        f'assert main(["simulate", {str(SCENARIO)!r}, "-o", {str(bag)!r}, "--quiet"]) == 0',
+        env)
+
+
 def test_simulate_imports_only_what_the_run_uses(tmp_path) -> None:
     """A whole ``simulate`` (bag written) loads no test circuit (scipy.integrate), no bag
-    reader (rosbags' reader and typestores), no plotting, no ROS and no other verb group."""
-    for topic in TOPICS.values():
-        msgdef(topic.msgtype)  # the writer's definitions on disk, as after any first run
+    reader (rosbags' reader and typestores), no plotting, no ROS and no other verb group;
+    once the bench's rest state is cached, no root finder (scipy.optimize) either, and the
+    bag is the same byte for byte."""
+    from hydrobench.model._jit import cache_dir
+
+    cache = tmp_path / 'cache'  # a private cache, sharing only the compiled kernels
+    cache.mkdir()
+    cache_dir().mkdir(parents=True, exist_ok=True)
+    (cache / cache_dir().name).symlink_to(cache_dir(), target_is_directory=True)
+    env = {**os.environ, 'HYDROBENCH_CACHE_DIR': str(cache)}
+    first = _simulate_loads(tmp_path / 'first' / 'bag', env)  # also keeps the definitions
+    assert 'scipy.optimize' in first
+    assert len(list((cache / 'rest').glob('*.bin'))) == 1
     bag = tmp_path / 'bag'
-    loaded = _loaded_after(
-        'from hydrobench.cli.main import main\n'
-        f'assert main(["simulate", {str(SCENARIO)!r}, "-o", {str(bag)!r}, "--quiet"]) == 0')
+    loaded = _simulate_loads(bag, env)
     assert (bag / 'metadata.yaml').is_file()
+    assert (bag / 'bag.mcap').read_bytes() == (tmp_path / 'first' / 'bag' / 'bag.mcap').read_bytes()
     assert 'hydrobench.simulation.runs' in loaded and 'hydrobench.io.bag_writer' in loaded
     for unused in ('scipy.integrate', 'hydrobench.io.bag_reader',
                    'rosbags.highlevel', 'matplotlib', 'rclpy', 'hydrobench.analysis',
-                   'hydrobench.nodes', 'pandas', 'rosbags.typesys.stores'):
+                   'hydrobench.nodes', 'pandas', 'rosbags.typesys.stores', 'scipy.optimize'):
         assert not {m for m in loaded if m == unused or m.startswith(unused + '.')}, unused
     assert not {m for m in loaded if m.startswith('hydrobench.circuits.')}
     assert not {m for m in loaded if m.startswith('hydrobench.cli.')} - {'hydrobench.cli.main'}

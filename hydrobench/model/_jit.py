@@ -17,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import os
 from collections.abc import Callable
+from functools import cache
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -29,8 +30,9 @@ JIT_ENABLED = os.environ.get("HYDROBENCH_NO_JIT", "") not in ("1", "true", "yes"
 _PACKAGE = Path(__file__).resolve().parents[1]
 
 
-def _source_hash() -> str:
-    """Short hash of the core's kernel sources (model and solver)."""
+@cache
+def source_hash() -> str:
+    """Short hash of the core's kernel sources (model and solver), read once a process."""
     digest = hashlib.sha256()
     for folder in ("model", "solver"):
         for path in sorted((_PACKAGE / folder).rglob("*.py")):
@@ -41,7 +43,7 @@ def _source_hash() -> str:
 
 def cache_dir() -> Path:
     """Directory of the compiled kernels of this exact source."""
-    return cache_root() / f"numba-{_source_hash()}"
+    return cache_root() / f"numba-{source_hash()}"
 
 
 if JIT_ENABLED:

@@ -1,12 +1,63 @@
-"""Where hydrobench keeps what it can rebuild: compiled kernels, message definitions."""
+"""Where hydrobench keeps what it can rebuild: compiled kernels, message definitions, rest
+states.
+
+:func:`load_entry` and :func:`store_entry` keep small binary results keyed by the bytes
+of everything they depend on. An entry holds its key's hash and a checksum, so a
+truncated, corrupt or colliding file reads as missing (and is recomputed); an unwritable
+cache directory only means nothing is kept.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import os
+import tempfile
 from pathlib import Path
+
+_MAGIC = b"hydrobench-entry-1\n"
+_DIGEST = 32
 
 
 def cache_root() -> Path:
     """``$HYDROBENCH_CACHE_DIR``, else ``$XDG_CACHE_HOME/hydrobench`` (``~/.cache/hydrobench``)."""
     return Path(os.environ.get("HYDROBENCH_CACHE_DIR") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "hydrobench"))
+
+
+def entry_path(kind: str, key: bytes) -> Path:
+    """The file of the entry ``key`` of the cache ``kind`` (a folder below :func:`cache_root`)."""
+    return cache_root() / kind / f"{hashlib.sha256(key).hexdigest()[:40]}.bin"
+
+
+def _checksum(key: bytes, payload: bytes) -> bytes:
+    return hashlib.sha256(hashlib.sha256(key).digest() + payload).digest()
+
+
+def load_entry(kind: str, key: bytes) -> bytes | None:
+    """The payload kept under ``key``, or None if there is none or it does not check out."""
+    try:
+        data = entry_path(kind, key).read_bytes()
+    except OSError:
+        return None
+    if len(data) < len(_MAGIC) + _DIGEST or not data.startswith(_MAGIC):
+        return None
+    payload, digest = data[len(_MAGIC):-_DIGEST], data[-_DIGEST:]
+    return payload if digest == _checksum(key, payload) else None
+
+
+def store_entry(kind: str, key: bytes, payload: bytes) -> None:
+    """Keep ``payload`` under ``key`` (written whole, then renamed); silent if not writable."""
+    path = entry_path(kind, key)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    except OSError:
+        return
+    try:
+        with os.fdopen(fd, "wb") as file:
+            file.write(_MAGIC + payload + _checksum(key, payload))
+        os.replace(tmp, path)
+    except OSError:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)

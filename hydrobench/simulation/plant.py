@@ -7,16 +7,20 @@ class, so they run the same model with the same integrator. No ROS here.
 from __future__ import annotations
 
 import bisect
+import struct
 from dataclasses import dataclass, fields
+from functools import cache
+from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.optimize import root
 
 from hydrobench.config.bench import placed_values
 from hydrobench.control.stimuli import Stimulus, event_times
 from hydrobench.model import layout as L
+from hydrobench.model._jit import JIT_ENABLED, source_hash
 from hydrobench.model.bench import bench_rhs
+from hydrobench.model.cache import load_entry, store_entry
 from hydrobench.model.errors import HydrobenchError
 from hydrobench.model.params import pack
 from hydrobench.model.valve import SPOOL_LIMIT_V
@@ -55,6 +59,20 @@ OUTPUT_READINGS = (("effort", L.OUT_EFFORT), ("q_a", L.OUT_QA), ("q_b", L.OUT_QB
                    ("q_supply", L.OUT_QP), ("q_tank", L.OUT_QT),
                    ("friction", L.OUT_FRICTION), ("power", L.OUT_POWER))
 """Sample fields read off the integrator's outputs: (field, output index)."""
+
+REST_CACHE = "rest"
+"""The cache (folder below model.cache.cache_root) of settled states, see Plant.settle."""
+
+
+@cache
+def _code_version() -> bytes:
+    """What a settled state depends on besides its inputs: the kernels' and the solvers'
+    sources, this file (the root problem), numpy's and scipy's versions, the JIT switch."""
+    import scipy  # the bare package (numba imports it anyway), not scipy.optimize
+
+    return b"\0".join((source_hash().encode(), Path(__file__).read_bytes(),
+                       np.__version__.encode(), scipy.__version__.encode(),
+                       b"jit" if JIT_ENABLED else b"python"))
 
 
 class Plant:
@@ -119,7 +137,26 @@ class Plant:
         With placed components (states from X_PRV on) the root finder starts from a
         march to rest (:meth:`_march_to_rest`); where a valve rests on its stop and the
         root finder cannot converge, the marched state is kept.
+
+        The settled state is kept in the cache (``REST_CACHE``) under a hash of the
+        parameters, edges, state, command and code (:func:`_code_version`); the next
+        plant of the same bench reads exactly those floats back, without the root finder.
         """
+        key = b"\0".join((_code_version(), self.params.tobytes(),
+                          self.integrator.edges.tobytes(), self.state.tobytes(),
+                          struct.pack("<d", float(command))))
+        kept = load_entry(REST_CACHE, key)
+        if kept is not None and len(kept) == self.state.nbytes:
+            self.integrator.state[:] = np.frombuffer(kept, dtype=np.float64)
+        else:
+            self._solve_rest(command)
+            store_entry(REST_CACHE, key, self.integrator.state.tobytes())
+        self.command = float(command)
+
+    def _solve_rest(self, command: float) -> None:
+        """The root problem of :meth:`settle`, its solution written to the state."""
+        from scipy.optimize import root
+
         p = self.params
         free = [j for j in range(L.N_DYN) if j != L.X and _is_active(j, p)]
         y = self.state.copy()
@@ -149,7 +186,6 @@ class Plant:
         else:
             raise HydrobenchError(f"could not find the bench's rest state: {sol.message}")
         self.integrator.state[:] = y
-        self.command = float(command)
 
     def _march_to_rest(self, y: np.ndarray, free: list[int], scale: np.ndarray) -> np.ndarray:
         """A start for the root finder with placed components: 2 s of the bench's own
