@@ -23,7 +23,7 @@ fresh interpreter (wall time, CPU time and peak RSS of that process, from ``os.w
 On a shared machine wall times swing with the load; CPU times much less.
 
 Run: PYTHONPATH=. python benchmarks/bench_io.py [--seconds 120] [--long-minutes 10]
-     [--csv-minutes 10] [--no-process] [--json out.json]
+     [--csv-minutes 10] [--no-process] [--only data] [--json out.json]
 """
 
 from __future__ import annotations
@@ -314,8 +314,17 @@ def main() -> int:
     parser.add_argument('--no-process', action='store_true',
                         help='only the in-process writers')
     parser.add_argument('--json', help='write the figures here')
+    parser.add_argument('--only', choices=('data',),
+                        help='run only this part (data: import and compare of the CSV)')
     args = parser.parse_args()
     figures: dict[str, object] = {}
+    if args.only == 'data':
+        figures['data'] = data_tools(args.csv_minutes)
+        _print_processes(f'import and compare, {args.csv_minutes:g}-min 7-signal CSV',
+                         figures['data'], 'import, per-message writer (baseline)')
+        if args.json:
+            Path(args.json).write_text(json.dumps(figures, indent=2))
+        return 0
     if not args.no_process:
         # first, while this process is small: a child's peak RSS starts from its parent's
         figures['simulate'] = whole_process(args.seconds, args.long_minutes)

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -181,16 +181,17 @@ def _refine(a: np.ndarray, b: np.ndarray, lag: int) -> float:
     the whole lags are candidates too (an exact search where a bounded 1-D minimiser would
     iterate to a tolerance).
     """
-    best, best_x = _mismatch(a, b, lag), float(lag)
+    work = np.empty((3, len(b)))
+    best, best_x = _mismatch(a, b, lag, work), float(lag)
     candidates: list[float] = [lag - 1.0, lag + 1.0]
     for lo in (lag - 1.0, float(lag)):
-        f1, f2, f3 = (_mismatch(a, b, lo + s) for s in (0.25, 0.5, 0.75))
+        f1, f2, f3 = (_mismatch(a, b, lo + s, work) for s in (0.25, 0.5, 0.75))
         curvature = f1 - 2.0 * f2 + f3
         if math.isfinite(curvature) and curvature > 0.0:
             vertex = 0.5 - 0.25 * (f3 - f1) / (2.0 * curvature)
             candidates.append(lo + min(1.0, max(0.0, vertex)))
     for x in candidates:
-        value = _mismatch(a, b, x)
+        value = _mismatch(a, b, x, work)
         if value < best:
             best, best_x = value, x
     return best_x
@@ -228,14 +229,19 @@ def _correlate(a: np.ndarray, b: np.ndarray, lo: int | None = None, hi: int | No
     return full[(np.arange(lo, hi + 1) + (len(b) - 1)) % size]
 
 
-def _mismatch(a: np.ndarray, b: np.ndarray, lag: float) -> float:
+def _mismatch(a: np.ndarray, b: np.ndarray, lag: float, work: np.ndarray | None = None
+              ) -> float:
     """Mean squared difference of a(n + lag) and b[n] over their overlap, means removed.
 
     ``a`` is interpolated linearly at fractional lags, with np.interp's arithmetic (the
     slope times the distance from the sample below, plus that sample; a sample itself
     where a position falls on it), without its search: on slices of ``a`` when the
-    positions n + lag are exact (whole and quarter lags, as ``_refine`` asks).
+    positions n + lag are exact (whole and quarter lags, as ``_refine`` asks). ``work``:
+    three rows of at least len(b) floats for the intermediate arrays (the same operations
+    in the same order, so the same value, without allocating them at each call).
     """
+    if work is None:
+        work = np.empty((3, len(b)))
     whole = math.floor(lag)
     frac = lag - whole
     if 4.0 * frac == int(4.0 * frac) and abs(whole) + len(a) + len(b) < 2**50:
@@ -245,7 +251,10 @@ def _mismatch(a: np.ndarray, b: np.ndarray, lag: float) -> float:
             return math.inf
         x = a[first + whole:stop + whole]
         if frac:
-            x = (a[first + whole + 1:stop + whole + 1] - x) * frac + x
+            slope = work[0, :stop - first]
+            np.subtract(a[first + whole + 1:stop + whole + 1], x, out=slope)
+            np.multiply(slope, frac, out=slope)
+            x = np.add(slope, x, out=slope)
     else:
         pos = np.arange(len(b), dtype=np.float64) + lag
         first = int(np.searchsorted(pos, 0.0, 'left'))
@@ -258,8 +267,11 @@ def _mismatch(a: np.ndarray, b: np.ndarray, lag: float) -> float:
         if pos[-1] == len(a) - 1:
             x[-1] = a[-1]
     y = b[first:stop]
-    d = (x - x.mean()) - (y - y.mean())
-    return float(np.mean(d * d))
+    d, e = work[1, :len(y)], work[2, :len(y)]
+    np.subtract(x, x.mean(), out=d)
+    np.subtract(y, y.mean(), out=e)
+    np.subtract(d, e, out=d)
+    return float(np.mean(np.multiply(d, d, out=d)))
 
 
 def xcorr_offset(ref: tuple[np.ndarray, np.ndarray], cand: tuple[np.ndarray, np.ndarray],
@@ -354,8 +366,14 @@ def common_grid(ref: SeriesMap, cand: SeriesMap, names: Sequence[str], offset: f
     start = max(max(s[0], s[2]) for s in spans)
     end = min(min(s[1], s[3]) for s in spans)
     if dt is None:
-        steps = [median_step(ref[n][0]) for n in names] + [median_step(cand[n][0])
-                                                          for n in names]
+        found: dict[int, float] = {}  # signals of one record often share their times
+
+        def step_of(times: np.ndarray) -> float:
+            if id(times) not in found:
+                found[id(times)] = median_step(times)
+            return found[id(times)]
+
+        steps = [step_of(ref[n][0]) for n in names] + [step_of(cand[n][0]) for n in names]
         steps = [s for s in steps if math.isfinite(s) and s > 0]
         if not steps:
             raise CompareError('the signals have too few samples to compare')
@@ -402,16 +420,39 @@ def compare(ref: SeriesMap, cand: SeriesMap, signals: Sequence[str] | None = Non
     notes = []
     if align_method == 'auto' and alignment.method == 'none':
         notes.append('no command step in both runs: not aligned (use --align xcorr to search)')
-    out_ref: dict[str, np.ndarray] = {}
-    out_cand: dict[str, np.ndarray] = {}
-    result: dict[str, Metrics] = {}
-    for n in names:
+    shifted = grid - alignment.offset
+
+    def one(n: str) -> tuple[np.ndarray, np.ndarray, Metrics]:
         y = np.interp(grid, *ref[n])
-        yhat = np.interp(grid - alignment.offset, *cand[n])
-        out_ref[n], out_cand[n] = y, yhat
-        result[n] = metrics(grid, y, yhat, steady_fraction=steady_fraction,
-                            max_lag=delay_max_lag)
-    return Comparison(alignment, grid, out_ref, out_cand, result, step, notes)
+        yhat = np.interp(shifted, *cand[n])
+        return y, yhat, metrics(grid, y, yhat, steady_fraction=steady_fraction,
+                                max_lag=delay_max_lag)
+
+    done = _per_signal(one, names, len(grid))
+    return Comparison(alignment, grid, {n: d[0] for n, d in zip(names, done, strict=True)},
+                      {n: d[1] for n, d in zip(names, done, strict=True)},
+                      {n: d[2] for n, d in zip(names, done, strict=True)}, step, notes)
+
+
+_THREADED_SAMPLES = 100_000
+"""Grids from this long have their signals compared in threads (numpy's FFT and array
+operations release the GIL); the results are the same, each signal's own computation."""
+
+
+def _per_signal(one: Callable[[str], Any], names: Sequence[str], samples: int) -> list[Any]:
+    """``one(name)`` for each name, in order: in up to 4 threads (the CPUs this process
+    may use) for long grids, else one after the other."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cpus = os.cpu_count() or 1
+    workers = min(4, cpus, len(names))
+    if workers < 2 or samples < _THREADED_SAMPLES:
+        return [one(n) for n in names]
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(workers) as pool:
+        return list(pool.map(one, names))
 
 
 DATED_NS = 10**17

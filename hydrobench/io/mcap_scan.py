@@ -118,6 +118,9 @@ def _stride(pos: np.ndarray, size: int) -> tuple[int, list[int]]:
         if step >= size:
             if int(pos[-1] - pos[0]) == step * (n - 1) and (np.diff(pos) == step).all():
                 return step, [0]
+            head = pos[:2 * _MAX_JUMPS + 2]  # records of mixed sizes: rejected at once
+            if int(np.count_nonzero(np.diff(head) != step)) > _MAX_JUMPS:
+                return 0, []
             jumps = np.flatnonzero(np.diff(pos) != step)
             if len(jumps) <= _MAX_JUMPS:
                 return step, [0, *(jumps + 1).tolist()]
@@ -164,7 +167,21 @@ def _gather(buf: np.ndarray, pos: np.ndarray, dtype: str) -> np.ndarray:
         return np.concatenate([
             np.ndarray((hi - lo,), dtype=dtype, buffer=buf, offset=int(pos[lo]),
                        strides=(step,)) for lo, hi in _runs(pos, starts)])
+    if size == 8 and len(pos) and int(pos.min()) >= 0 and int(pos.max()) + 16 <= len(buf):
+        return _words_at(buf, pos).view(dtype)
     return _bytes_at(buf, pos, size).view(dtype).ravel()
+
+
+def _words_at(buf: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    """The 8 bytes at each of the positions ``pos`` of ``buf`` as one little-endian word,
+    from the two aligned words around each (positions at least 16 bytes before the end):
+    the same bits as :func:`_bytes_at`, in a few whole-array operations."""
+    words = buf[:(len(buf) - 8) // 8 * 8 + 8].view('<u8')
+    shift = ((pos & 7) << 3).astype(np.uint64)
+    q = pos >> 3
+    low = words[q] >> shift
+    high = (words[q + 1] << np.uint64(1)) << (np.uint64(63) - shift)  # shifts below 64
+    return (low | high).astype('<u8', copy=False)
 
 
 class _Channel:
@@ -209,7 +226,7 @@ class McapScan:
         self.counts: dict[int, int] = {}
         self.first_ns: dict[int, int] = {}
         self.last_by_cid: dict[int, int] = {}
-        self._batch: list[tuple[bytes, np.ndarray, np.ndarray]] = []
+        self._batch: list[tuple[bytes | memoryview, np.ndarray, np.ndarray]] = []
 
     def _open(self) -> Any:
         try:
@@ -332,14 +349,14 @@ class McapScan:
             finally:
                 self._flush(count)
 
-    def _chunk_messages(self, records: bytes, indexes: dict[int, np.ndarray],
+    def _chunk_messages(self, records: bytes | memoryview, indexes: dict[int, np.ndarray],
                         topics_only: bool, count: bool, where: int) -> None:
         """Handle one chunk's records: by its message indexes when they cover it all."""
         self.intact = where
-        n = len(records) - 2
+        n = len(records)
         arr = np.frombuffer(records, dtype=np.uint8)
         if indexes and all(cid in self.channels for cid in indexes):
-            offs = np.sort(np.concatenate(list(indexes.values())))
+            offs = np.sort(np.concatenate(list(indexes.values())), kind='stable')  # merges runs
             if len(offs) and offs[0] >= 0 and offs[-1] + 31 <= n:
                 lengths = _gather(arr, offs + 1, '<u8').astype(np.int64)
                 cids = _gather(arr, offs + 9, '<u2')
@@ -354,7 +371,7 @@ class McapScan:
                         self._flush(count)
                     return
         self._flush(count)
-        self._records(records, topics_only, count)
+        self._records(b''.join((records, b'\0\0')), topics_only, count)
 
     def _flush(self, count: bool) -> None:
         """Extract the values of the chunks batched so far, as one buffer: a channel's
@@ -362,11 +379,11 @@ class McapScan:
         if not self._batch:
             return
         batch, self._batch = self._batch, []
+        records = b''.join([*(r for r, _, _ in batch), b'\0\0'])  # the one copy
         if len(batch) == 1:
-            records, offs, cids = batch[0]
+            _, offs, cids = batch[0]
         else:
             bases = np.cumsum([0, *(len(r) for r, _, _ in batch[:-1])])
-            records = b''.join(r for r, _, _ in batch)
             offs = np.concatenate([o + base for (_, o, _), base in zip(batch, bases,
                                                                         strict=True)])
             cids = np.concatenate([c for _, _, c in batch])
@@ -377,10 +394,12 @@ class McapScan:
                 if len(mine):
                     self._extract(ch, arr, mine, count)
 
-    def _chunk(self, body: bytes) -> bytes:
-        """A chunk's records, padded by two bytes (so a channel id can always be read)."""
+    def _chunk(self, body: bytes) -> bytes | memoryview:
+        """A chunk's records (a view of ``body`` when stored uncompressed: the batch that
+        gathers them, padded by two bytes so that a channel id can always be read, is
+        their one copy)."""
         try:
-            return bytes(chunk_records(body)) + b'\0\0'
+            return chunk_records(memoryview(body))
         except CompressionError as err:
             raise MeasurementError(f'{self.path}: {err}') from err
 
