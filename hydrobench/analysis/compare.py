@@ -146,30 +146,75 @@ def _uniform(times: np.ndarray, values: np.ndarray, dt: float) -> tuple[float, n
     return float(times[0]), np.interp(grid, times, values)
 
 
-def _peak_lag(a: np.ndarray, b: np.ndarray, max_lag: int | None) -> float:
-    """Lag L (samples, sub-sample refined) maximising mean a[n + L] b[n] over the overlap.
-
-    Dividing by the overlap length removes the bias of the plain sum towards lag 0. Only
-    the lags allowed (within ``max_lag``, overlapping by half the shorter record) are
-    correlated, in a transform just long enough for them.
-    """
-    a = a - a.mean()
-    b = b - b.mean()
-    if not a.any() or not b.any():
-        raise CompareError('a constant signal cannot be cross-correlated')
-    need = max(2, min(len(a), len(b)) // 2)
-    lo, hi = need - len(b), len(a) - need
-    if min(len(a), len(b)) < need:
+def _lag_window(na: int, nb: int, max_lag: int | None) -> tuple[int, int]:
+    """The lags (lo, hi) searched between records of ``na`` and ``nb`` samples: within
+    ``max_lag``, overlapping by half the shorter record."""
+    need = max(2, min(na, nb) // 2)
+    lo, hi = need - nb, na - need
+    if min(na, nb) < need:
         lo, hi = 1, 0
     if max_lag is not None:
         lo, hi = max(lo, -max_lag), min(hi, max_lag)
     if lo > hi:
         raise CompareError('the records overlap too little to cross-correlate')
+    return lo, hi
+
+
+def _peak_lag(a: np.ndarray, b: np.ndarray, max_lag: int | None) -> float:
+    """Lag L (samples, sub-sample refined) maximising mean a[n + L] b[n] over the overlap.
+
+    Dividing by the overlap length removes the bias of the plain sum towards lag 0. Only
+    the lags allowed (``_lag_window``) are correlated, in a transform just long enough for
+    them.
+    """
+    (found,) = _peak_lags([(a, b)], max_lag)
+    if isinstance(found, CompareError):
+        raise found
+    return found
+
+
+_BATCH_BYTES = 256 << 20
+"""Memory (bytes) for the transforms of the pairs correlated together in ``_peak_lags``."""
+
+
+def _peak_lags(pairs: Sequence[tuple[np.ndarray, np.ndarray]], max_lag: int | None
+               ) -> list[float | CompareError]:
+    """``_peak_lag`` of each pair (all pairs of the same two lengths), or the CompareError
+    it raises. The transforms of several pairs are taken in one call, which pocketfft
+    vectorises across them (the same numbers, in about half the time); the refinements
+    run in threads for long records."""
+    found: list[float | CompareError] = [CompareError('')] * len(pairs)
+    centred = []
+    for i, (a, b) in enumerate(pairs):
+        a = a - a.mean()
+        b = b - b.mean()
+        if not a.any() or not b.any():
+            found[i] = CompareError('a constant signal cannot be cross-correlated')
+        else:
+            centred.append((i, a, b))
+    if not centred:
+        return found
+    na, nb = len(centred[0][1]), len(centred[0][2])
+    try:
+        lo, hi = _lag_window(na, nb, max_lag)
+    except CompareError as err:
+        for i, _, _ in centred:
+            found[i] = err
+        return found
     lags = np.arange(lo, hi + 1)
-    overlap = np.minimum(len(a), len(b) + lags) - np.maximum(0, lags)
-    corr = _correlate(a, b, lo, hi) / overlap
-    lag = int(lags[int(np.argmax(corr))])
-    return _refine(a, b, lag)
+    overlap = np.minimum(na, nb + lags) - np.maximum(0, lags)
+    size = _fast_len(max(na - lo, hi + nb))
+    group = max(1, _BATCH_BYTES // (8 * (na + nb) + 24 * size))
+    whole: list[tuple[int, np.ndarray, np.ndarray, int]] = []
+    for k in range(0, len(centred), group):
+        part = centred[k:k + group]
+        corrs = _correlate_many([a for _, a, _ in part], [b for _, _, b in part], lo, hi)
+        whole += [(i, a, b, int(lags[int(np.argmax(corr / overlap))]))
+                  for (i, a, b), corr in zip(part, corrs, strict=True)]
+    refined = _in_threads(lambda item: _refine(item[1], item[2], item[3]), whole, na)
+    for (i, _, _, _), lag in zip(whole, refined, strict=True):
+        found[i] = lag
+    return found
 
 
 def _refine(a: np.ndarray, b: np.ndarray, lag: int) -> float:
@@ -224,9 +269,24 @@ def _correlate(a: np.ndarray, b: np.ndarray, lo: int | None = None, hi: int | No
     """
     lo = 1 - len(b) if lo is None else lo
     hi = len(a) - 1 if hi is None else hi
-    size = _fast_len(max(len(a) - lo, hi + len(b)))
-    full = np.fft.irfft(np.fft.rfft(a, size) * np.fft.rfft(b[::-1], size), size)
-    return full[(np.arange(lo, hi + 1) + (len(b) - 1)) % size]
+    return _correlate_many([a], [b], lo, hi)[0]
+
+
+def _correlate_many(a: Sequence[np.ndarray], b: Sequence[np.ndarray], lo: int, hi: int
+                    ) -> list[np.ndarray]:
+    """``_correlate(a[k], b[k], lo, hi)`` for each k (records of the same two lengths),
+    several in one transform call: each row is transformed as alone (the same numbers)."""
+    na, nb = len(a[0]), len(b[0])
+    size = _fast_len(max(na - lo, hi + nb))
+    if len(a) == 1:
+        full = np.fft.irfft(np.fft.rfft(a[0], size) * np.fft.rfft(b[0][::-1], size), size)
+        rows = [full]
+    else:
+        spectra = np.fft.rfft(np.stack(a), size, axis=-1) * np.fft.rfft(
+            np.stack([x[::-1] for x in b]), size, axis=-1)
+        rows = list(np.fft.irfft(spectra, size, axis=-1))
+    where = (np.arange(lo, hi + 1) + (nb - 1)) % size
+    return [row[where] for row in rows]
 
 
 def _mismatch(a: np.ndarray, b: np.ndarray, lag: float, work: np.ndarray | None = None
@@ -285,18 +345,40 @@ def xcorr_offset(ref: tuple[np.ndarray, np.ndarray], cand: tuple[np.ndarray, np.
 
 def delay(reference: np.ndarray, candidate: np.ndarray, dt: float, max_lag: float) -> float:
     """How much later (s) the candidate shows the reference's features (cross-correlation)."""
-    try:
-        return -_peak_lag(reference, candidate, max(1, int(round(max_lag / dt)))) * dt
-    except CompareError:
-        return math.nan
+    return _delays([(reference, candidate)], dt, max_lag)[0]
+
+
+def _delays(pairs: Sequence[tuple[np.ndarray, np.ndarray]], dt: float, max_lag: float
+            ) -> list[float]:
+    """``delay`` of each (reference, candidate) pair, all of the same length."""
+    lags = _peak_lags(pairs, max(1, int(round(max_lag / dt))))
+    return [math.nan if isinstance(lag, CompareError) else -lag * dt for lag in lags]
+
+
+def _delay_settings(times: np.ndarray, max_lag: float | None) -> tuple[float, float]:
+    """(dt, max_lag) s of the delay search on the uniform ``times`` (default max_lag: a
+    tenth of their span)."""
+    dt = float(times[1] - times[0]) if len(times) > 1 else math.nan
+    if max_lag is None:
+        max_lag = 0.1 * (float(times[-1] - times[0]))
+    return dt, max_lag
 
 
 def metrics(times: np.ndarray, reference: np.ndarray, candidate: np.ndarray, *,
             steady_fraction: float = 0.1, max_lag: float | None = None) -> Metrics:
     """Error metrics of ``candidate`` against ``reference`` sampled at ``times`` (uniform)."""
-    n = len(times)
-    if n == 0:
+    if len(times) == 0:
         raise CompareError('no samples to compare')
+    dt, max_lag = _delay_settings(times, max_lag)
+    lag = delay(reference, candidate, dt, max_lag) if len(times) > 2 and max_lag > 0 \
+        else math.nan
+    return _metrics(times, reference, candidate, steady_fraction, lag)
+
+
+def _metrics(times: np.ndarray, reference: np.ndarray, candidate: np.ndarray,
+             steady_fraction: float, lag: float) -> Metrics:
+    """``metrics`` with the delay (s) already found."""
+    n = len(times)
     err = candidate - reference
     rmse = float(np.sqrt(np.mean(err * err)))
     span = float(np.max(reference) - np.min(reference))
@@ -305,10 +387,6 @@ def metrics(times: np.ndarray, reference: np.ndarray, candidate: np.ndarray, *,
     spread = float(np.linalg.norm(reference - reference.mean()))
     fit = 100.0 * (1.0 - float(np.linalg.norm(err)) / spread) if spread > 0 else math.nan
     tail = max(1, int(math.ceil(steady_fraction * n)))
-    dt = float(times[1] - times[0]) if n > 1 else math.nan
-    if max_lag is None:
-        max_lag = 0.1 * (float(times[-1] - times[0]))
-    lag = delay(reference, candidate, dt, max_lag) if n > 2 and max_lag > 0 else math.nan
     return Metrics(samples=n, rmse=rmse, nrmse=nrmse, max_error=float(abs(err[k])),
                    max_error_time=float(times[k]), fit_percent=fit,
                    mean_offset=float(np.mean(err)),
@@ -421,38 +499,38 @@ def compare(ref: SeriesMap, cand: SeriesMap, signals: Sequence[str] | None = Non
     if align_method == 'auto' and alignment.method == 'none':
         notes.append('no command step in both runs: not aligned (use --align xcorr to search)')
     shifted = grid - alignment.offset
-
-    def one(n: str) -> tuple[np.ndarray, np.ndarray, Metrics]:
-        y = np.interp(grid, *ref[n])
-        yhat = np.interp(shifted, *cand[n])
-        return y, yhat, metrics(grid, y, yhat, steady_fraction=steady_fraction,
-                                max_lag=delay_max_lag)
-
-    done = _per_signal(one, names, len(grid))
-    return Comparison(alignment, grid, {n: d[0] for n, d in zip(names, done, strict=True)},
-                      {n: d[1] for n, d in zip(names, done, strict=True)},
-                      {n: d[2] for n, d in zip(names, done, strict=True)}, step, notes)
+    series = _in_threads(lambda n: (np.interp(grid, *ref[n]), np.interp(shifted, *cand[n])),
+                         names, len(grid))
+    dt_lag, lag_span = _delay_settings(grid, delay_max_lag)
+    lags = _delays(series, dt_lag, lag_span) if len(grid) > 2 and lag_span > 0 else [
+        math.nan] * len(names)
+    result = _in_threads(lambda k: _metrics(grid, *series[k], steady_fraction, lags[k]),
+                         range(len(names)), len(grid))
+    return Comparison(alignment, grid, {n: s[0] for n, s in zip(names, series, strict=True)},
+                      {n: s[1] for n, s in zip(names, series, strict=True)},
+                      dict(zip(names, result, strict=True)), step, notes)
 
 
 _THREADED_SAMPLES = 100_000
-"""Grids from this long have their signals compared in threads (numpy's FFT and array
+"""Records from this long have their signals compared in threads (numpy's FFT and array
 operations release the GIL); the results are the same, each signal's own computation."""
 
 
-def _per_signal(one: Callable[[str], Any], names: Sequence[str], samples: int) -> list[Any]:
-    """``one(name)`` for each name, in order: in up to 4 threads (the CPUs this process
-    may use) for long grids, else one after the other."""
+def _in_threads(func: Callable[[Any], Any], items: Sequence[Any], samples: int) -> list[Any]:
+    """``func(item)`` for each item, in order: in up to 4 threads (the CPUs this process
+    may use) for records of ``samples`` from ``_THREADED_SAMPLES``, else one after the
+    other."""
     try:
         cpus = len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
         cpus = os.cpu_count() or 1
-    workers = min(4, cpus, len(names))
+    workers = min(4, cpus, len(items))
     if workers < 2 or samples < _THREADED_SAMPLES:
-        return [one(n) for n in names]
+        return [func(item) for item in items]
     from concurrent.futures import ThreadPoolExecutor
 
     with ThreadPoolExecutor(workers) as pool:
-        return list(pool.map(one, names))
+        return list(pool.map(func, items))
 
 
 DATED_NS = 10**17
