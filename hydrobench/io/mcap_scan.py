@@ -118,9 +118,6 @@ def _stride(pos: np.ndarray, size: int) -> tuple[int, list[int]]:
         if step >= size:
             if int(pos[-1] - pos[0]) == step * (n - 1) and (np.diff(pos) == step).all():
                 return step, [0]
-            head = pos[:2 * _MAX_JUMPS + 2]  # records of mixed sizes: rejected at once
-            if int(np.count_nonzero(np.diff(head) != step)) > _MAX_JUMPS:
-                return 0, []
             jumps = np.flatnonzero(np.diff(pos) != step)
             if len(jumps) <= _MAX_JUMPS:
                 return step, [0, *(jumps + 1).tolist()]
