@@ -18,7 +18,8 @@ fresh interpreter (wall time, CPU time and peak RSS of that process, from ``os.w
   (time) and the 10-min run kept in memory, as the Python API's ``hb.simulate`` without a
   bag holds it, then written with ``Run.write_bag`` (peak RSS);
 * ``hydrobench import`` of the bench_data CSV (10 min, 7 signals, 1 kHz) and the same import
-  writing the messages one by one (baseline); ``hydrobench compare`` of the bag and the CSV.
+  writing the messages one by one (baseline); ``hydrobench compare`` of the bag and the CSV
+  (the second of two runs, with a bytecode cache, as an installed package starts).
 
 On a shared machine wall times swing with the load; CPU times much less.
 
@@ -181,10 +182,14 @@ def in_process(seconds: float) -> dict[str, object]:
             'bulk_rate': count / bulk_s}
 
 
-def _child(argv: list[str]) -> dict[str, float]:
-    """Wall time (s), CPU time (s) and peak RSS (MiB) of one fresh process."""
+def _child(argv: list[str], pycache: Path | None = None) -> dict[str, float]:
+    """Wall time (s), CPU time (s) and peak RSS (MiB) of one fresh process (``pycache``: a
+    bytecode cache for it, as an installed package has, even under PYTHONDONTWRITEBYTECODE)."""
     env = {**os.environ, 'PYTHONPATH': os.pathsep.join(
         [str(REPO), os.environ.get('PYTHONPATH', '')])}
+    if pycache is not None:
+        env.pop('PYTHONDONTWRITEBYTECODE', None)
+        env['PYTHONPYCACHEPREFIX'] = str(pycache)
     start = time.perf_counter()
     proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     _, status, usage = os.wait4(proc.pid, 0)
@@ -247,8 +252,9 @@ def data_tools(minutes: float) -> dict[str, dict[str, float]]:
         out['bulk and per-message bags identical (1 = yes)'] = {'value': float(all(
             (new / f).read_bytes() == (old / f).read_bytes()
             for f in ('bag.mcap', 'metadata.yaml')))}
-        out['compare'] = _child([*cli, 'compare', str(new), csv, '--map-cand', mapping,
-                                 '--json'])
+        command = [*cli, 'compare', str(new), csv, '--map-cand', mapping, '--json']
+        _child(command, folder / 'pycache')  # fills the bytecode cache
+        out['compare'] = _child(command, folder / 'pycache')
     return out
 
 

@@ -173,8 +173,9 @@ def _peak_lag(a: np.ndarray, b: np.ndarray, max_lag: int | None) -> float:
     return found
 
 
-_BATCH_BYTES = 256 << 20
-"""Memory (bytes) for the transforms of the pairs correlated together in ``_peak_lags``."""
+_BATCH_BYTES = 128 << 20
+"""Memory (bytes) for the transforms of the pairs correlated together in ``_peak_lags``
+(from three rows on, pocketfft takes about 40 % of the time a row alone takes)."""
 
 
 def _peak_lags(pairs: Sequence[tuple[np.ndarray, np.ndarray]], max_lag: int | None
@@ -205,6 +206,7 @@ def _peak_lags(pairs: Sequence[tuple[np.ndarray, np.ndarray]], max_lag: int | No
     overlap = np.minimum(na, nb + lags) - np.maximum(0, lags)
     size = _fast_len(max(na - lo, hi + nb))
     group = max(1, _BATCH_BYTES // (8 * (na + nb) + 24 * size))
+    group = -(-len(centred) // -(-len(centred) // group))  # as even as the groups can be
     whole: list[tuple[int, np.ndarray, np.ndarray, int]] = []
     for k in range(0, len(centred), group):
         part = centred[k:k + group]
