@@ -97,3 +97,21 @@ def test_entries_round_trip_and_check_their_key(cache: Path) -> None:
     assert load_entry('kind', b'other key') is None
     store_entry('kind', b'key', b'')
     assert load_entry('kind', b'key') == b''
+
+
+def test_old_entries_are_pruned(cache: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import os
+
+    from hydrobench.model import cache as store
+
+    for k in range(30):
+        store_entry('kind', f'key {k}'.encode(), b'x')
+        os.utime(entry_path('kind', f'key {k}'.encode()), ns=(k * 10**9, k * 10**9))
+    store.prune('kind', 10)
+    kept = {p.name for p in (cache / 'kind').glob('*.bin')}
+    assert kept == {entry_path('kind', f'key {k}'.encode()).name for k in range(20, 30)}
+    monkeypatch.setattr(store, 'KEEP', 5)
+    for k in range(300):  # about one new key in 32 prunes
+        store_entry('many', f'key {k}'.encode(), b'x')
+    left = len(list((cache / 'many').glob('*.bin')))
+    assert 5 <= left < 100

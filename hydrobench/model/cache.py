@@ -17,6 +17,9 @@ from pathlib import Path
 
 _MAGIC = b"hydrobench-entry-1\n"
 _DIGEST = 32
+KEEP = 2000
+"""Entries kept of each kind: the oldest beyond are removed now and then (a fit keeps one
+rest state per parameter set it tries)."""
 
 
 def cache_root() -> Path:
@@ -61,3 +64,20 @@ def store_entry(kind: str, key: bytes, payload: bytes) -> None:
     except OSError:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
+        return
+    if hashlib.sha256(key).digest()[-1] < 8:  # one new key in 32 checks the folder
+        prune(kind, KEEP)
+
+
+def prune(kind: str, keep: int) -> None:
+    """Remove all but the ``keep`` most recently written entries of ``kind``; silent on
+    errors (another process may be pruning too)."""
+    folder = cache_root() / kind
+    try:
+        found = [(entry.stat().st_mtime_ns, entry) for entry in folder.glob("*.bin")]
+    except OSError:
+        return
+    found.sort(key=lambda item: item[0], reverse=True)
+    for _, entry in found[keep:]:
+        with contextlib.suppress(OSError):
+            entry.unlink()
