@@ -73,7 +73,8 @@ PHASE_NAMES = {
     'numpy': 'import numpy',
     'numba': 'import numba',
     'hydrobench': 'import hydrobench (simulate, bag writer)',
-    'target': "numba's target set-up (first kernel call, even from the cache)",
+    'target': "numba's target set-up (first kernel call, even from the cache; it imports "
+              "scipy.linalg for numba's BLAS check)",
     'simulate': 'simulate(): kernels from the cache, settle, run, bag',
     'again': '(after: the same simulate() again, kernels loaded, no bag)',
 }
