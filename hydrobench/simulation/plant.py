@@ -70,9 +70,9 @@ def _code_version() -> bytes:
     sources, this file (the root problem), numpy's and scipy's versions, the JIT switch."""
     import scipy  # the bare package (numba imports it anyway), not scipy.optimize
 
-    return b"\0".join((source_hash().encode(), Path(__file__).read_bytes(),
-                       np.__version__.encode(), scipy.__version__.encode(),
-                       b"jit" if JIT_ENABLED else b"python"))
+    parts = (source_hash().encode(), Path(__file__).read_bytes(), np.__version__.encode(),
+             scipy.__version__.encode(), b"jit" if JIT_ENABLED else b"python")
+    return b"".join(struct.pack("<Q", len(part)) + part for part in parts)
 
 
 class Plant:
@@ -142,9 +142,9 @@ class Plant:
         parameters, edges, state, command and code (:func:`_code_version`); the next
         plant of the same bench reads exactly those floats back, without the root finder.
         """
-        key = b"\0".join((_code_version(), self.params.tobytes(),
-                          self.integrator.edges.tobytes(), self.state.tobytes(),
-                          struct.pack("<d", float(command))))
+        parts = (_code_version(), self.params.tobytes(), self.integrator.edges.tobytes(),
+                 self.state.tobytes(), struct.pack("<d", float(command)))
+        key = b"".join(struct.pack("<Q", len(part)) + part for part in parts)
         kept = load_entry(REST_CACHE, key)
         if kept is not None and len(kept) == self.state.nbytes:
             self.integrator.state[:] = np.frombuffer(kept, dtype=np.float64)
