@@ -65,18 +65,25 @@ pub = node.create_publisher(Float64, '/bench/valve/command',
 while pub.get_subscription_count() < 2:
     time.sleep(0.01)
 time.sleep(0.3)
+gap, last = 0.0, None
+def sent():
+    global gap, last
+    now = time.monotonic()
+    gap, last = max(gap, now - (last or now)), now
 for value in (math.nan, math.inf, -math.inf, 1e9, -1e9):
     pub.publish(Float64(data=value))
+    sent()
     time.sleep(0.01)
 start = time.monotonic()
 nan = Float64(data=math.nan)
 for i in range(1000):
     for _ in range(10):
         pub.publish(nan)
+    sent()
     delay = start + (i + 1) * 1e-3 - time.monotonic()
     if delay > 0:
         time.sleep(delay)
-print(f'{time.monotonic() - start:.3f}', flush=True)
+print(f'{gap:.3f}', flush=True)
 pub.wait_for_all_acked()
 node.destroy_node()
 rclpy.shutdown()
@@ -207,8 +214,10 @@ def test_bad_commands_are_counted_and_survived(ros_env: dict[str, str], tmp_path
     finally:
         graph.close()
     assert result.returncodes['plant'] == 0
-    burst_s = float(sender.stdout.strip())
-    assert burst_s < 2.0  # 10 000 in about a second, on a loaded machine
+    # the longest pause between two bad commands sent: well under the plant's burst gap
+    # (1 s) unless the machine stalled the sender, which would start a second burst
+    pause_s = float(sender.stdout.strip())
+    bursts = 1 if pause_s < 0.5 else None
     final = diagnostics(bag)[-1]
     rejected, clamped = int(final['commands_rejected']), int(final['commands_clamped'])
     # all counted that reached the plant (its queue may overflow on a loaded machine)
@@ -216,8 +225,8 @@ def test_bad_commands_are_counted_and_survived(ros_env: dict[str, str], tmp_path
     assert clamped >= 2, final
     # logged once per burst: the singles and the burst came without a second's pause
     log = (logs / 'plant.log').read_text()
-    assert log.count('rejecting non-finite valve command') == 1, log
-    assert log.count('clamping valve command') == 1, log
+    for text in ('rejecting non-finite valve command', 'clamping valve command'):
+        assert log.count(text) == bursts if bursts else log.count(text) >= 1, log
     assert final['solver'] == 'ok'
     t, x = series(bag, '/bench/cylinder/joint_state', 'position')
     assert np.all(np.isfinite(x))
