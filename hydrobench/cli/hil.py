@@ -6,6 +6,10 @@ import argparse
 import json
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from hydrobench.nodes.workers import GraphWorker
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -38,13 +42,28 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def cmd_hil(args: argparse.Namespace) -> int:
     """Run the test file; 0 when every case passed, 1 otherwise."""
+    from hydrobench.nodes.graph import node_env
+    from hydrobench.nodes.workers import GraphWorker
+
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    # lockstep cases run in persistent graph workers: started first, their imports overlap
+    # with ours and the test file's load (a real-time test file closes them unused)
+    workers = [] if args.separate_processes or args.mode == "realtime" else [
+        GraphWorker(node_env()) for _ in range(max(1, min(args.jobs, 8)))]
+    try:
+        return _run(args, workers)
+    finally:
+        for worker in workers:
+            worker.close()
+
+
+def _run(args: argparse.Namespace, workers: list[GraphWorker]) -> int:
     from dataclasses import replace
 
     from hydrobench.hil.runner import run_test_file
     from hydrobench.hil.spec import load_test_file
     from hydrobench.model.errors import HydrobenchError
 
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     test = load_test_file(args.test_file, out / "cases")
@@ -65,7 +84,7 @@ def cmd_hil(args: argparse.Namespace) -> int:
                                   f"got {args.domains}")
     outcomes = run_test_file(test, out, controller, progress=not args.quiet, jobs=args.jobs,
                              composed=not args.separate_processes,
-                             domains=domains)
+                             domains=domains, workers=workers)
     failed = [o for o in outcomes if not o.passed]
     if args.json:
         print(json.dumps({"passed": not failed, "report": str(out / "report.md"),

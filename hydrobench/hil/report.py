@@ -27,6 +27,12 @@ class CaseOutcome:
         return passed(self.results)
 
 
+def prepare_plots() -> None:
+    """Import what ``plot_case`` draws with (about 0.7 s), e.g. while the first cases run."""
+    from matplotlib.backends import backend_agg  # noqa: F401
+    from matplotlib.figure import Figure  # noqa: F401
+
+
 def plot_case(outcome: CaseOutcome, path: Path, output_label: str, scale: float) -> None:
     """Setpoint and output, valve command and chamber pressures of one case.
 
@@ -41,19 +47,20 @@ def plot_case(outcome: CaseOutcome, path: Path, output_label: str, scale: float)
     axes[0].plot(rec.time, rec.setpoint * scale, "k--", label="setpoint")
     axes[0].plot(rec.time, rec.output * scale, label="output")
     axes[0].set_ylabel(output_label)
-    axes[0].legend(loc="best")
+    axes[0].legend(loc="upper right")
     axes[1].plot(rec.time, rec.command, color="tab:red")
     axes[1].set_ylabel("valve command (V)")
     axes[2].plot(rec.time, (rec.p_a - rec.p_atm) / 1e5, label="p_A")
     axes[2].plot(rec.time, (rec.p_b - rec.p_atm) / 1e5, label="p_B")
     axes[2].set_ylabel("pressure (bar gauge)")
-    axes[2].legend(loc="best")
+    axes[2].legend(loc="upper right")
     axes[2].set_xlabel("time (s)")
     verdict = "PASS" if outcome.passed else "FAIL"
     axes[0].set_title(f"{outcome.name}: {verdict}")
     for ax in axes:
         ax.grid(True, alpha=0.3)
-    fig.tight_layout()
+    # a fixed layout and legend place: tight_layout and loc="best" doubled the drawing time
+    fig.subplots_adjust(left=0.1, right=0.97, top=0.95, bottom=0.07, hspace=0.12)
     fig.savefig(path, dpi=100)
 
 

@@ -15,26 +15,28 @@ domain of its own, so they cannot see each other; lockstep verdicts equal a seri
 from __future__ import annotations
 
 import os
-import queue
 import shlex
 import signal
 import subprocess
 import sys
+import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 import numpy as np
 
 from hydrobench.config.scenario import load_scenario
-from hydrobench.hil.report import CaseOutcome, plot_case, write_junit, write_markdown
+from hydrobench.hil.report import CaseOutcome, plot_case, prepare_plots, write_junit, write_markdown
 from hydrobench.hil.spec import Case, TestFile, faults_json
 from hydrobench.hil.verdict import CaseRecord, evaluate
 from hydrobench.io import BagError, read_series_many
 from hydrobench.io import topics as T
 from hydrobench.io.samples import joint_topic
-from hydrobench.nodes.graph import Graph, GraphError
+from hydrobench.nodes.graph import Graph, GraphError, node_env
+from hydrobench.nodes.workers import GraphWorker
 
 OUR_CONTROLLER = "hydrobench's controller node"
 
@@ -106,14 +108,33 @@ def _diagnostics_timeouts(log: Path | None) -> int:
     return text.count("no valve command for") + text.count("lockstep: no command for tick")
 
 
+@dataclass
+class _Ran:
+    """A case's graph has run: what judging it needs."""
+
+    scenario: Any
+    bag: Path
+    plant_log: Path | None
+    problems: list[str]
+    wall_time: float
+
+
 def run_case(test: TestFile, case: Case, out_dir: Path, controller: str | None,
-             domain: int | None = None, composed: bool = True) -> CaseOutcome:
+             domain: int | None = None, composed: bool = True,
+             worker: GraphWorker | None = None) -> CaseOutcome:
     """One case: graph + controller under test, bag, verdict (never hangs past the budget).
 
     ``domain``: the ROS_DOMAIN_ID of the case's graph and controller (default: this
     process's). ``composed``: in lockstep, the graph's nodes in one process (one start-up;
-    the verdicts are those of separate processes).
+    the verdicts are those of separate processes), in ``worker`` if given (imported once
+    for many cases).
     """
+    return _judge(test, case, _run_graph(test, case, out_dir, controller, domain, composed,
+                                         worker))
+
+
+def _run_graph(test: TestFile, case: Case, out_dir: Path, controller: str | None,
+               domain: int | None, composed: bool, worker: GraphWorker | None) -> _Ran:
     scenario = load_scenario(case.scenario_file)
     case_dir = out_dir / case.name
     bag = case_dir / "bag"
@@ -127,7 +148,8 @@ def run_case(test: TestFile, case: Case, out_dir: Path, controller: str | None,
         env["ROS_DOMAIN_ID"] = str(domain)
     graph = Graph(scenario, bag, test.mode, external_controller=external, overwrite=True,
                   log_dir=logs, env=env, overrides={"plant": plant_params},
-                  composed=composed and test.mode == "lockstep")
+                  composed=composed and test.mode == "lockstep",
+                  worker=worker if composed and test.mode == "lockstep" else None)
     problems: list[str] = []
     started = time.monotonic()
     proc: subprocess.Popen[bytes] | None = None
@@ -179,16 +201,22 @@ def run_case(test: TestFile, case: Case, out_dir: Path, controller: str | None,
         if any(p.poll() is None for p in graph.procs.values()):
             graph.stop()
         graph.close()
-    wall = time.monotonic() - started
+    return _Ran(scenario, bag, graph.logs.get("plant"), problems,
+                time.monotonic() - started)
+
+
+def _judge(test: TestFile, case: Case, ran: _Ran) -> CaseOutcome:
+    """The verdict of a case whose graph has run: its recording against the criteria."""
+    scenario, bag, problems = ran.scenario, ran.bag, ran.problems
     stroke = scenario.bench["cylinder"]["stroke"] if scenario.actuator == "cylinder" else np.inf
     record = _record(bag, scenario.actuator, test.output_kind, stroke, problems)
     record = CaseRecord(**{**record.__dict__, "command_timeouts": _diagnostics_timeouts(
-        graph.logs.get("plant"))})
+        ran.plant_log)})
     unit = {"length": ("mm", 1e3), "angle": ("rad", 1.0),
             "angular_velocity": ("rpm", 60 / (2 * np.pi))}[test.output_kind]
     results = evaluate(record, case.criteria, unit)
     return CaseOutcome(case.name, results, record if len(record.time) >= 3 else None,
-                       bag if bag.exists() else None, wall)
+                       bag if bag.exists() else None, ran.wall_time)
 
 
 def job_domains(jobs: int, base: int | None = None) -> list[int]:
@@ -202,41 +230,67 @@ def job_domains(jobs: int, base: int | None = None) -> list[int]:
 def run_test_file(test: TestFile, out_dir: Path, controller: str | None,
                   progress: bool = True, jobs: int = 1,
                   domains: list[int] | None = None,
-                  composed: bool = True) -> list[CaseOutcome]:
+                  composed: bool = True,
+                  workers: list[GraphWorker] | None = None) -> list[CaseOutcome]:
     """Every case of the test file, then the Markdown and JUnit reports in ``out_dir``.
 
-    ``jobs`` cases run at a time, each on one of ``domains`` (default ``job_domains``).
+    ``jobs`` cases run at a time, each on one of ``domains`` (default ``job_domains``). In
+    lockstep composed each job runs its graphs one after another in a persistent worker
+    process (imported once): those of ``workers`` (started early by the caller; they are
+    closed here), else new ones. A case's recording is judged and plotted while the job's
+    next case runs.
     """
     total = len(test.cases)
     jobs = max(1, min(jobs, total))
-    free: queue.SimpleQueue[int | None] = queue.SimpleQueue()
-    for domain in (domains or job_domains(jobs))[:jobs] if jobs > 1 else [None]:
-        free.put(domain)
-
+    workers = list(workers or [])
+    in_workers = composed and test.mode == "lockstep"
+    for unused in workers[jobs if in_workers else 0:]:
+        unused.discard()
+    if in_workers:
+        workers = workers[:jobs] + [GraphWorker(node_env()) for _ in range(jobs - len(workers))]
     label, scale = {"length": ("position (mm)", 1e3), "angle": ("angle (rad)", 1.0),
                     "angular_velocity": ("speed (rad/s)", 1.0)}[test.output_kind]
-    plots = {}
+    plots: dict[str, str] = {}
+    todo = iter(enumerate(test.cases, 1))
+    taking = threading.Lock()
+    judged: dict[int, Future[CaseOutcome]] = {}
 
-    def one(i: int, case: Case) -> CaseOutcome:
-        domain = free.get()
-        try:
-            if progress:
-                print(f"[{i}/{total}] {case.name} ...", file=sys.stderr, flush=True)
-            outcome = run_case(test, case, out_dir, controller, domain, composed)
-        finally:
-            free.put(domain)
+    def judge(i: int, case: Case, ran: _Ran) -> CaseOutcome:
+        outcome = _judge(test, case, ran)
         if progress:
             verdict = "PASS" if outcome.passed else "FAIL"
             print(f"[{i}/{total}] {case.name}: {verdict} ({outcome.wall_time:.1f} s)",
                   file=sys.stderr, flush=True)
-        if outcome.record is not None:  # here, while the other jobs' graphs run
+        if outcome.record is not None:
             png = out_dir / f"{outcome.name}.png"
             plot_case(outcome, png, label, scale)
             plots[outcome.name] = png.name
         return outcome
 
-    with ThreadPoolExecutor(max_workers=jobs) as pool:
-        outcomes = list(pool.map(one, range(1, total + 1), test.cases))
+    def job(domain: int | None, worker: GraphWorker | None) -> None:
+        while True:
+            with taking:
+                i, case = next(todo, (0, None))
+                if case is None:
+                    return
+            if progress:
+                print(f"[{i}/{total}] {case.name} ...", file=sys.stderr, flush=True)
+            ran = _run_graph(test, case, out_dir, controller, domain, composed, worker)
+            judged[i] = judging.submit(judge, i, case, ran)  # while this job's next case runs
+
+    job_ids = (domains or job_domains(jobs))[:jobs] if jobs > 1 else [None]
+    try:
+        with ThreadPoolExecutor(max_workers=1) as judging:
+            judging.submit(prepare_plots)  # while the first graphs start
+            with ThreadPoolExecutor(max_workers=jobs) as pool:
+                ran_all = [pool.submit(job, domain, workers[n] if in_workers else None)
+                           for n, domain in enumerate(job_ids)]
+                for f in ran_all:
+                    f.result()
+            outcomes = [judged[i].result() for i in sorted(judged)]
+    finally:
+        for worker in workers:
+            worker.close()
     plots = {o.name: plots[o.name] for o in outcomes if o.name in plots}
     suite = Path(test.file).stem
     write_markdown(out_dir / "report.md", f"{suite} ({test.mode})", outcomes, plots,

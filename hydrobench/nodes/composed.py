@@ -13,10 +13,17 @@ final tick in lockstep) is finished and removed at once. Then the others are fin
 the graph's stop order (signal, controller: flush; recorder: drain and close the bag).
 SIGINT/SIGTERM stop the plant first, the same way. Exit status: the plant's, or the first
 other node's that failed; configuration errors print one line and give EXIT_CONFIG.
+
+``python -m hydrobench.nodes.composed --serve`` is a persistent worker (nodes/workers.py):
+it imports the nodes (rclpy, the kernels, scipy) once, then runs one composed graph per
+request line on stdin, each with its own rclpy context, environment and log file.
 """
 
 from __future__ import annotations
 
+import gc
+import json
+import os
 import signal
 import sys
 import time
@@ -30,6 +37,9 @@ from hydrobench.model.errors import HydrobenchError
 from hydrobench.nodes import common as C
 
 STOP_ORDER = ('plant', 'signal', 'controller', 'recorder')
+PRELOAD = (*(f'hydrobench.nodes.{n}' for n in STOP_ORDER), 'hydrobench.simulation.offline',
+           'hydrobench.simulation.faults', 'hydrobench.config.scenario', 'hydrobench.io')
+"""What a graph worker imports before its first graph (the nodes import these lazily)."""
 RECORDER_WAIT_S = 5.0
 """After the plant: how long the recorder may take to end by itself before it is stopped."""
 
@@ -140,5 +150,46 @@ def _spin(nodes: dict[str, C.BenchNode], finished: list[str]) -> int:
     return next((c for c in codes if c), 0)
 
 
+def serve() -> int:
+    """Worker loop: each stdin line ``{"argv": [...], "env": {...}, "log": path}`` runs
+    ``main(argv)`` with that environment, its output into ``log``; the answer is one line
+    ``{"code": status}`` on stdout. Ends at the end of stdin."""
+    for name in PRELOAD:  # the imports (rclpy, kernels, scipy) before the first graph
+        __import__(name)
+    answers = os.fdopen(os.dup(1), 'w')
+    saved = os.dup(1), os.dup(2)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    while True:
+        try:
+            line = sys.stdin.readline()
+        except KeyboardInterrupt:  # a stop that came after its graph had ended
+            continue
+        if not line:
+            sys.stdout.flush()
+            os._exit(0)  # nothing left to finish: skip the interpreter's slow teardown
+        request = json.loads(line)
+        os.environ.clear()
+        os.environ.update(request['env'])
+        with open(request['log'], 'ab') as log:
+            os.dup2(log.fileno(), 1)
+            os.dup2(log.fileno(), 2)
+        try:
+            code = main(request['argv'])
+        except KeyboardInterrupt:
+            code = 0
+        except Exception as exc:  # noqa: BLE001 - the worker outlives a failed graph
+            print(f'composed: error: {type(exc).__name__}: {exc}', file=sys.stderr)
+            code = 1
+        finally:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            gc.unfreeze()  # the graph's objects may go now (spinning froze them)
+        answers.write(json.dumps({'code': code}) + '\n')
+        answers.flush()
+
+
 if __name__ == '__main__':
-    sys.exit(main())
+    sys.exit(serve() if sys.argv[1:] == ['--serve'] else main())

@@ -25,13 +25,16 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 from hydrobench.control.pid import PIDGains
 from hydrobench.io.bag_dir import prepare_bag_dir
 from hydrobench.model.errors import HydrobenchError
 from hydrobench.nodes import stimulus_param
 from hydrobench.nodes.bulk import bulk_topics
+
+if TYPE_CHECKING:
+    from hydrobench.nodes.workers import GraphWorker
 
 LOCKSTEP = 'lockstep'
 REALTIME = 'realtime'
@@ -179,11 +182,13 @@ class Graph:
                  overwrite: bool = False, log_dir: str | os.PathLike[str] | None = None,
                  env: Mapping[str, str] | None = None,
                  overrides: Mapping[str, Mapping[str, Any]] | None = None,
-                 composed: bool = False) -> None:
+                 composed: bool = False, worker: GraphWorker | None = None) -> None:
         self.scenario = scenario
-        self.composed = composed
+        self.composed = composed or worker is not None
         """Every node in one process (nodes/composed.py), known here as 'plant'."""
-        if composed and mode != LOCKSTEP:
+        self.worker = worker
+        """Composed: the persistent process running the graph (default: a new process)."""
+        if self.composed and mode != LOCKSTEP:
             raise GraphError('composed runs lockstep only: in one process the other nodes '
                              "would share the real-time plant's interpreter lock")
         self.output = Path(output)
@@ -227,14 +232,20 @@ class Graph:
 
     def _start_composed(self) -> None:
         names = ','.join(n for n in NODE_ORDER if n in self.nodes)
+        args = [names, '--ros-args', '--params-file', str(self.params_file)]
         out: IO[bytes] | None = None
         if self.log_dir is not None:
             log = self.log_dir / 'graph.log'
             self.logs = {name: log for name in self.nodes}
+            if self.worker is not None:
+                log.write_bytes(b'')
+                self.procs['plant'] = self.worker.run(args, self.env, log)  # type: ignore[assignment]
+                return
             out = log.open('wb')
             self._files.append(out)
-        cmd = [sys.executable, '-m', 'hydrobench.nodes.composed', names, '--ros-args',
-               '--params-file', str(self.params_file)]
+        elif self.worker is not None:
+            raise GraphError('a graph worker needs a log directory')
+        cmd = [sys.executable, '-m', 'hydrobench.nodes.composed', *args]
         self.procs['plant'] = subprocess.Popen(
             cmd, env=self.env, stdin=subprocess.DEVNULL, stdout=out,
             stderr=subprocess.STDOUT if out else None, start_new_session=True,
