@@ -53,8 +53,8 @@ def cmd_hil(args: argparse.Namespace) -> int:
     try:
         return _run(args, workers)
     finally:
-        for worker in workers:
-            worker.close()
+        for worker in workers:  # unused (a bad test file): no need to wait for its imports
+            worker.discard()
 
 
 def _run(args: argparse.Namespace, workers: list[GraphWorker]) -> int:

@@ -10,6 +10,9 @@ publishes gives a failing verdict with its reason, not a hung harness.
 
 With ``jobs`` > 1 the cases run in parallel, each graph (and controller under test) on a DDS
 domain of its own, so they cannot see each other; lockstep verdicts equal a serial run's.
+In lockstep each job runs its graphs in one persistent worker process (nodes/workers.py:
+the imports of rclpy, the kernels and scipy once per job, not once per case), and a case is
+judged and plotted in a thread of its own while the job's next case runs.
 """
 
 from __future__ import annotations

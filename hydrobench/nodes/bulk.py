@@ -103,14 +103,16 @@ def unpack(raw: bytes) -> Iterator[list[tuple[int, bytes]]]:
     _, dims, _, length = _HEADER.unpack_from(raw, 0)
     if dims:
         return
-    view = memoryview(raw)
+    raw = bytes(raw)  # (a no-op for the bytes of a raw subscription) slices are then bytes
+    count_at, record_at, head = _COUNT.unpack_from, _RECORD.unpack_from, _RECORD.size
     pos, end = _HEADER.size + _MASK.size, min(len(raw), _HEADER.size + length)
     while pos + _COUNT.size <= end:
-        (count,), pos = _COUNT.unpack_from(raw, pos), pos + _COUNT.size
+        (count,), pos = count_at(raw, pos), pos + _COUNT.size
         records = []
+        append = records.append
         for _ in range(count):
-            slot, size = _RECORD.unpack_from(raw, pos)
-            pos += _RECORD.size
-            records.append((slot, bytes(view[pos:pos + size])))
+            slot, size = record_at(raw, pos)
+            pos += head
+            append((slot, raw[pos:pos + size]))
             pos += size
         yield records

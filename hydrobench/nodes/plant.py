@@ -396,6 +396,12 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
 
     def _publish_tick(self, k: int) -> None:
         """Publish the state at tick ``k`` (lockstep: /clock and the setpoint first)."""
+        sample = self.plant.sample()
+        if self.faults is not None:
+            self.faults.act_on_plant(self.plant.time, self.plant)
+            sample = self.faults.sample(self.plant.time, sample)
+        # the work done, the tick's messages go out back to back: a controller then wakes
+        # once for its setpoint and state (the state triggers it)
         if self.lockstep:
             t_ns = k * self.period_ns
             self.clock_pub.publish(C.clock_cdr(t_ns))
@@ -406,12 +412,8 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
                     self.sensors.bulk.add(B.SETPOINT_SLOT, setpoint)
         else:
             t_ns = self.t0_ns + k * self.period_ns
-        sample = self.plant.sample()
-        if self.faults is not None:
-            self.faults.act_on_plant(self.plant.time, self.plant)
-            sample = self.faults.sample(self.plant.time, sample)
-            if sample is None:
-                return
+        if sample is None:  # a dropped measurement (faults)
+            return
         self.sensors.publish(sample, t_ns)
         self.published_at_ns = time.monotonic_ns()
         self.awaiting_reply = True

@@ -21,7 +21,9 @@ and close the bag. In lockstep the recorder ends by itself after the final tick.
 from __future__ import annotations
 
 import collections
+import functools
 import importlib
+import operator
 import shutil
 import sys
 import time
@@ -41,6 +43,7 @@ PLANT_FLOATS = frozenset(topic for topic, _ in S.FLOAT_FIELDS)
 TICK_FLOATS = frozenset((T.VALVE_COMMAND.name, T.SETPOINT.name))
 WRITE_BATCH = 1024
 """Messages buffered before they go to the bag writer in one call (and at every flush)."""
+_TOPIC = operator.itemgetter(0)
 MAX_REFERENCES = 100_000
 """Joint-state stamps kept for pairing; older ones are dropped once every topic used them."""
 
@@ -180,20 +183,21 @@ class RecorderNode(C.BenchNode):
         self.get_logger().info(f'recording {len(self.types)} topics into {path} ({self.mode})')
 
     def _callback_for(self, name: str, msgtype: str) -> Callable[[bytes], None]:
-        """The raw callback of one topic, by how its log time is found."""
+        """The raw callback of one topic, by how its log time is found (a partial: cheaper
+        to call than a lambda, once a message)."""
         self.counts[name] = 0
         if name == self.reference:
             self.tick_topics.add(name)
-            return lambda raw: self._on_reference(name, msgtype, raw)
+            return functools.partial(self._on_reference, name, msgtype)
         if name in PLANT_FLOATS or (self.lockstep and name in TICK_FLOATS):
             self.paired.add(name)
             self.tick_topics.add(name)
             self.pending[name] = collections.deque()
-            return lambda raw: self._on_paired(name, msgtype, raw)
+            return functools.partial(self._on_paired, name, msgtype)
         if msgtype in STAMPED and name in T.TOPICS and msgtype != T.DIAGNOSTIC_ARRAY:
             self.tick_topics.add(name)
-            return lambda raw: self._on_stamped(name, msgtype, raw)
-        return lambda raw: self._on_other(name, msgtype, raw)
+            return functools.partial(self._on_stamped, name, msgtype)
+        return functools.partial(self._on_other, name, msgtype)
 
     def _keep(self, index: int) -> bool:
         return index % self.decimation == 0 or index == self.final_tick
@@ -233,9 +237,13 @@ class RecorderNode(C.BenchNode):
             self._release(self.released)
 
     def _release(self, index: int) -> None:
-        for name, msgtype, t_ns, raw in sorted(self.staged.pop(index, ()),
-                                               key=lambda m: m[0]):
-            self._write(name, msgtype, t_ns, raw)
+        staged = self.staged.pop(index, None)
+        if staged and not self.closed:  # as _write one by one, the tick's at once
+            staged.sort(key=_TOPIC)
+            self.batch += staged
+            self.written += len(staged)
+            if len(self.batch) >= WRITE_BATCH:
+                self._write_batch()
         self.released = index + 1
         if self.released % C.PROGRESS_EVERY == 0:
             # lockstep flow control: ticks with every topic in, so that no publisher (a
