@@ -13,12 +13,14 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from hydrobench.model.errors import HydrobenchError
-from hydrobench.simulation.plant import Plant, Sample
+
+if TYPE_CHECKING:  # annotations only: loading a fault file needs no plant (nor scipy)
+    from hydrobench.simulation.plant import Plant, Sample
 
 SENSOR_SIGNALS = ("position", "velocity", "effort", "p_a", "p_b", "p_supply", "p_tank", "spool")
 SENSOR_KINDS = ("sensor_noise", "sensor_bias", "quantization", "sensor_delay", "dropout",
