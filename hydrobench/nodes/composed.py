@@ -40,6 +40,8 @@ STOP_ORDER = ('plant', 'signal', 'controller', 'recorder')
 PRELOAD = (*(f'hydrobench.nodes.{n}' for n in STOP_ORDER), 'hydrobench.simulation.offline',
            'hydrobench.simulation.faults', 'hydrobench.config.scenario', 'hydrobench.io')
 """What a graph worker imports before its first graph (the nodes import these lazily)."""
+_after = {'SIGINT': signal.SIG_DFL}
+"""SIGINT's handler once a graph has ended (a worker between graphs ignores it)."""
 RECORDER_WAIT_S = 5.0
 """After the plant: how long the recorder may take to end by itself before it is stopped."""
 
@@ -96,7 +98,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
         return _spin(nodes, finished)
     finally:
-        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        signal.signal(signal.SIGINT, _after['SIGINT'])
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
         for name, node in nodes.items():
             if name == 'plant' or name not in finished:
@@ -154,16 +156,15 @@ def serve() -> int:
     """Worker loop: each stdin line ``{"argv": [...], "env": {...}, "log": path}`` runs
     ``main(argv)`` with that environment, its output into ``log``; the answer is one line
     ``{"code": status}`` on stdout. Ends at the end of stdin."""
+    # outside a graph a SIGINT (a stop that came before or after it ran) is ignored
+    _after['SIGINT'] = signal.SIG_IGN
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     for name in PRELOAD:  # the imports (rclpy, kernels, scipy) before the first graph
         __import__(name)
     answers = os.fdopen(os.dup(1), 'w')
     saved = os.dup(1), os.dup(2)
-    signal.signal(signal.SIGINT, signal.default_int_handler)
     while True:
-        try:
-            line = sys.stdin.readline()
-        except KeyboardInterrupt:  # a stop that came after its graph had ended
-            continue
+        line = sys.stdin.readline()
         if not line:
             sys.stdout.flush()
             os._exit(0)  # nothing left to finish: skip the interpreter's slow teardown
@@ -174,14 +175,15 @@ def serve() -> int:
             os.dup2(log.fileno(), 1)
             os.dup2(log.fileno(), 2)
         try:
+            signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a new process
             code = main(request['argv'])
-        except KeyboardInterrupt:
+        except KeyboardInterrupt:  # before main had its own handling
             code = 0
         except Exception as exc:  # noqa: BLE001 - the worker outlives a failed graph
             print(f'composed: error: {type(exc).__name__}: {exc}', file=sys.stderr)
             code = 1
         finally:
-            signal.signal(signal.SIGINT, signal.default_int_handler)
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
             sys.stdout.flush()
             sys.stderr.flush()
             os.dup2(saved[0], 1)
