@@ -132,7 +132,8 @@ def graph_run(scenario: Path, mode: str, env: dict[str, str],
                str(Path(tmp) / 'bag'), f'--{mode}', '--log-dir', str(logs), '--timeout', '120',
                *(['--composed'] if composed else [])]
         start = time.time()
-        subprocess.run(cmd, env=env, check=True, capture_output=True, timeout=180)
+        # from REPO: `python -m` puts the working directory first on sys.path
+        subprocess.run(cmd, env=env, check=True, capture_output=True, timeout=180, cwd=REPO)
         end = time.time()
         events = _events(logs)
     tick0, last, closed = (events['graph connected: tick 0'], events['scenario done'],
@@ -160,7 +161,7 @@ def hil_run(jobs: int, env: dict[str, str]) -> dict[str, float]:
         done = subprocess.run([sys.executable, '-m', 'hydrobench.cli.main', 'hil',
                                str(test_file), '-o', str(Path(tmp) / 'report'), '--json',
                                '--quiet', '--jobs', str(jobs)], env=env, capture_output=True,
-                              text=True, timeout=600)
+                              text=True, timeout=600, cwd=REPO)
         wall = time.monotonic() - start
     verdict = json.loads(done.stdout)
     return {'jobs': jobs, 'simulated_s': simulated, 'wall_s': wall,

@@ -165,7 +165,7 @@ def run(duration: float, rate: float, priority: int, foxglove: bool = False
                                        '--json', str(Path(tmp) / 'client.json')], env=env)
         before = os.times()
         start = time.monotonic()
-        plant = subprocess.Popen(node_command('plant', ros_args=params), env=env)
+        plant = subprocess.Popen(node_command('plant', ros_args=params), env=env, cwd=REPO)
         code = plant.wait()
         wall = time.monotonic() - start
         after = os.times()
