@@ -50,8 +50,9 @@ if JIT_ENABLED:
     numba.config.CACHE_DIR = str(cache_dir())
 
     def kernel(func: F) -> F:
-        """Compile ``func`` in nopython mode, caching the machine code on disk."""
-        return numba.njit(cache=True, fastmath=False, error_model="numpy")(func)
+        """Compile ``func`` in nopython mode, caching the machine code on disk; the
+        compiled call releases the GIL (an offline run integrates in a worker thread)."""
+        return numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)(func)
 
 else:
 

@@ -11,8 +11,10 @@ integer nanoseconds so that 2.923 s is 2 923 000 000 ns, not a float near it.
 from __future__ import annotations
 
 import sys
+import threading
 from array import array
 from collections.abc import Callable, Iterator, Mapping
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field, fields
 from typing import Protocol
 
@@ -192,17 +194,50 @@ def _run_open_loop(scenario: Scenario, plant: Plant, sink: SampleSink | BlockSin
     """The open-loop run in compiled calls of about ``CHUNK_TICKS`` ticks, each chunk handed
     to ``sink`` as soon as it is integrated; the samples are bit for bit those of one
     whole-run call. With ``keep`` False only the sample times stay in the returned
-    recording, so memory is bounded by the chunk."""
+    recording, so memory is bounded by the chunk.
+
+    Pipelined: one worker thread integrates the chunks in order (the compiled kernels
+    release the GIL) while this thread builds the next schedule and hands the previous
+    chunk to ``sink``; at most two chunks are in flight. After a chunk fails the worker
+    integrates no further one, so the plant is left where the serial loop would leave it.
+    """
     kept: dict[str, list[np.ndarray]] = {}
     adaptive = plant.integrator.method != FIXED
     bar = Progress(round(scenario.duration * NS), progress)
-    for k, (times, commands, record) in enumerate(_schedule_chunks(scenario, adaptive)):
-        columns = plant.run_schedule(times, commands, record, resume=k > 0)
-        bar.update(round(times[-1] * NS))
+    failed = threading.Event()
+
+    def integrate(times: np.ndarray, commands: np.ndarray, record: np.ndarray,
+                  resume: bool) -> dict[str, np.ndarray] | None:
+        if failed.is_set():
+            return None
+        try:
+            return plant.run_schedule(times, commands, record, resume=resume)
+        except BaseException:
+            failed.set()
+            raise
+
+    def finish(future: Future[dict[str, np.ndarray] | None], end: float) -> None:
+        columns = future.result()
+        assert columns is not None
+        bar.update(round(end * NS))
         columns["setpoint"] = np.full(len(columns["time"]), np.nan)
         _deliver(sink, columns)
         for name in columns if keep else ("time",):
             kept.setdefault(name, []).append(columns[name])
+
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="hydrobench-integrate")
+    try:
+        pending: tuple[Future[dict[str, np.ndarray] | None], float] | None = None
+        for k, (times, commands, record) in enumerate(_schedule_chunks(scenario, adaptive)):
+            future = pool.submit(integrate, times, commands, record, k > 0)
+            if pending is not None:
+                finish(*pending)
+            pending = (future, float(times[-1]))
+        if pending is not None:
+            finish(*pending)
+    finally:
+        failed.set()
+        pool.shutdown(wait=True, cancel_futures=True)
     bar.close()
     return Recording(plant.actuator, {name: np.concatenate(parts) if len(parts) > 1
                                       else parts[0] for name, parts in kept.items()})

@@ -112,12 +112,10 @@ def active_states(p):
 
 
 @kernel
-def jacobian(y, u_in: float, p, edges, f0, jac, scales, active) -> None:
+def jacobian(y, u_in: float, p, edges, f0, jac, scales, active, f1, out) -> None:
     """Forward-difference Jacobian df/dy over the active dynamic columns (``active``, of
     :func:`active_states`); f0 = f(y) on return. Inactive columns are not touched: they
-    are zero and no stage reads them."""
-    out = np.empty(L.N_OUT)
-    f1 = np.empty(L.N_STATE)
+    are zero and no stage reads them. ``f1`` (N_STATE) and ``out`` (N_OUT) are scratch."""
     bench_rhs(y, u_in, p, edges, f0, out)
     for j in active:
         keep = y[j]
@@ -183,7 +181,8 @@ def lu_solve(a, piv, b) -> None:
 
 @kernel
 def _factor_w(jac, gh: float, w, piv, active) -> bool:
-    """Factorise M = I - g h J over the active dynamic states (W = M / (g h)).
+    """Factorise M = I - g h J over the active dynamic states (W = M / (g h)) into ``w``
+    (m x m, m = active.size).
 
     An inactive state's row and column of M are those of the identity (its rate and
     its Jacobian column are zero), so leaving them out changes no other entry of the
@@ -194,14 +193,15 @@ def _factor_w(jac, gh: float, w, piv, active) -> bool:
         for b in range(m):
             w[a, b] = -gh * jac[active[a], active[b]]
         w[a, a] += 1.0
-    return lu_factor(w[:m, :m], piv[:m])
+    return lu_factor(w, piv)
 
 
 @kernel
 def _stage(w, piv, jac, gh: float, rhs, u, active, z) -> None:
     """u = W^-1 rhs = g h M^-1 rhs; the integrals' rows by their Jacobian rows.
 
-    ``z`` (N_DYN) is scratch for the active states' block; an inactive state's row of
+    ``w`` holds the m x m factors of :func:`_factor_w`, ``z`` (N_DYN) is scratch for the
+    active states' block; an inactive state's row of
     M is the identity row, so its u is g h rhs.
     """
     m = active.size
@@ -209,7 +209,7 @@ def _stage(w, piv, jac, gh: float, rhs, u, active, z) -> None:
         u[i] = gh * rhs[i]
     for a in range(m):
         z[a] = u[active[a]]
-    lu_solve(w[:m, :m], piv[:m], z[:m])
+    lu_solve(w, piv, z)
     for a in range(m):
         u[active[a]] = z[a]
     for i in range(L.N_DYN, L.N_STATE):
@@ -237,8 +237,9 @@ def rodas3_step(y, h: float, u_in: float, p, edges, scales, work, jac, w, piv, o
                 y_new, active) -> bool:
     """One RODAS3 step of length h from y into y_new; work[3] = error estimate u4.
 
-    ``work`` (8, N_STATE), ``jac`` (N_STATE, N_DYN), ``w`` (N_DYN, N_DYN), ``piv``
-    and ``out`` are scratch arrays; ``active`` the indices of :func:`active_states`.
+    ``work`` (9, N_STATE), ``jac`` (N_STATE, N_DYN), ``w`` (m, m), ``piv`` (m) and
+    ``out`` are scratch arrays (:func:`_workspace`); ``active`` the m indices of
+    :func:`active_states`. ``out`` does not hold y_new's outputs on return.
     Returns False when the iteration matrix is singular.
     """
     u1 = work[0]
@@ -249,7 +250,7 @@ def rodas3_step(y, h: float, u_in: float, p, edges, scales, work, jac, w, piv, o
     f = work[5]
     ys = work[6]
     z = work[7]
-    jacobian(y, u_in, p, edges, f0, jac, scales, active)
+    jacobian(y, u_in, p, edges, f0, jac, scales, active, work[8], out)
     gh = GAMMA * h
     if not _factor_w(jac, gh, w, piv, active):
         return False
@@ -282,15 +283,24 @@ def advance_fixed(y, t: float, t_end: float, h_max: float, u_in: float, p, edges
     ``y`` is updated in place, ``out`` holds the outputs at t_end. Returns
     (status, time reached, steps taken).
     """
-    f = np.empty(L.N_STATE)
+    scales, work, active, jac, w, piv = _workspace(p)
+    return _fixed_interval(y, t, t_end, h_max, u_in, p, edges, out, scales, work, active,
+                           jac, w, piv)
+
+
+@kernel
+def _fixed_interval(y, t: float, t_end: float, h_max: float, u_in: float, p, edges, out,
+                    scales, work, active, jac, w, piv):
+    """:func:`advance_fixed` in the scratch arrays of :func:`_workspace` (rows 9 and 10
+    of ``work`` too), which a schedule allocates once for all its intervals."""
+    f = work[10]
     span = t_end - t
     if span <= 0.0:
         bench_rhs(y, u_in, p, edges, f, out)
         return OK, t, 0
     n = max(1, int(math.ceil(span / h_max - 1e-9)))
     h = span / n
-    scales, work, active, jac, w, piv = _workspace(p)
-    y_new = np.empty(L.N_STATE)
+    y_new = work[9]
     for step in range(n):
         if not rodas3_step(y, h, u_in, p, edges, scales, work, jac, w, piv, out, y_new,
                            active):
@@ -308,10 +318,12 @@ def advance_fixed(y, t: float, t_end: float, h_max: float, u_in: float, p, edges
 @kernel
 def _workspace(p):
     """(difference scales, stage work rows, active states, Jacobian, iteration matrix,
-    pivots) of the RODAS3 steps of the bench ``p``."""
-    return (difference_scales(), np.empty((8, L.N_STATE)), active_states(p),
-            np.empty((L.N_STATE, L.N_DYN)), np.empty((L.N_DYN, L.N_DYN)),
-            np.empty(L.N_DYN, dtype=np.int64))
+    pivots) of the RODAS3 steps of the bench ``p``: the matrix and the pivots sized to
+    the m active states, so that the factorisation works on a compact array."""
+    active = active_states(p)
+    m = active.size
+    return (difference_scales(), np.empty((11, L.N_STATE)), active,
+            np.empty((L.N_STATE, L.N_DYN)), np.empty((m, m)), np.empty(m, dtype=np.int64))
 
 
 @kernel
@@ -485,11 +497,12 @@ def integrate_schedule(y, times, commands, loads, record, h_max: float, adaptive
                 return status, i, steps, rejected, row, h_next
             i = j
         return OK, -1, steps, rejected, row, h_next
+    scales, work, active, jac, w, piv = _workspace(p)
     for i in range(n - 1):
         if loaded:
             p[L.LOAD_TIME] = loads[i]
-        status, _, taken = advance_fixed(y, times[i], times[i + 1], h_max, commands[i], p,
-                                         edges, out)
+        status, _, taken = _fixed_interval(y, times[i], times[i + 1], h_max, commands[i], p,
+                                           edges, out, scales, work, active, jac, w, piv)
         steps += taken
         if status != OK:
             return status, i, steps, rejected, row, h_max
