@@ -20,6 +20,10 @@ fresh interpreter (wall time, CPU time and peak RSS of that process, from ``os.w
 * ``hydrobench import`` of the bench_data CSV (10 min, 7 signals, 1 kHz) and the same import
   writing the messages one by one (baseline); ``hydrobench compare`` of the bag and the CSV.
 
+In this process too, the integration alone (``--seconds`` of the square wave in one
+compiled call, CPU time per 1 kHz tick, best of three): the fixed-step kernel the plant
+node runs and the adaptive one, with their RODAS3 steps per tick.
+
 On a shared machine wall times swing with the load; CPU times much less.
 
 Run: PYTHONPATH=. python benchmarks/bench_io.py [--seconds 120] [--long-minutes 10]
@@ -161,6 +165,31 @@ def mcap_library(path: Path, bag: Path) -> tuple[float, int]:
     return time.process_time() - start, len(messages)
 
 
+def per_tick(seconds: float) -> dict[str, dict[str, float]]:
+    """CPU time per tick of the square wave's schedule in one compiled call, each method."""
+    from hydrobench.config.scenario import load_scenario
+    from hydrobench.simulation.offline import make_plant, open_loop_schedule
+
+    out: dict[str, dict[str, float]] = {}
+    with tempfile.TemporaryDirectory(prefix='bench_io_') as tmp:
+        path = Path(tmp) / 'square.yaml'
+        path.write_text(SQUARE.format(seconds=seconds, bench=REPO / 'config' / 'bench.yaml'))
+        scenario = load_scenario(path)
+    times, commands, record = open_loop_schedule(scenario)
+    for method in ('fixed', 'adaptive'):
+        best, steps = float('inf'), 0
+        for _ in range(4):  # the first call compiles or loads the kernels
+            plant = make_plant(scenario)
+            plant.integrator.method = method
+            start = time.process_time()
+            plant.run_schedule(times, commands, record)
+            best = min(best, time.process_time() - start)
+            steps = plant.integrator.stats.steps
+        ticks = len(times) - 1
+        out[method] = {'us_per_tick': 1e6 * best / ticks, 'steps_per_tick': steps / ticks}
+    return out
+
+
 def in_process(seconds: float) -> dict[str, object]:
     """The three writers on the same samples; rates and ratios."""
     ticks = int(seconds * 1000)
@@ -263,6 +292,11 @@ def _summary(figures: dict[str, object], seconds: float, minutes: float,
     summary.add('io', 'bulk bag writing', w['bulk_rate'] / 1e6, 'M msg/s',
                 baseline=f'per-message {w["per_message_rate"] / 1e6:.2f} M msg/s',
                 ratio=w['per_message_s'] / w['bulk_s'], target='>= 1 M msg/s')
+    ticks = figures['per_tick']
+    assert isinstance(ticks, dict)
+    summary.add('io', 'fixed-step integration per 1 kHz tick (CPU)',
+                ticks['fixed']['us_per_tick'], 'us',
+                baseline=f'adaptive {ticks["adaptive"]["us_per_tick"]:.2f} us')
     sim = figures.get('simulate')
     if isinstance(sim, dict):
         base = sim[f'square wave {seconds:g} s, per-message sink (baseline)']
@@ -320,6 +354,11 @@ def main() -> int:
         # first, while this process is small: a child's peak RSS starts from its parent's
         figures['simulate'] = whole_process(args.seconds, args.long_minutes)
         figures['data'] = data_tools(args.csv_minutes)
+    figures['per_tick'] = ticks = per_tick(args.seconds)
+    print(f'integration of the {args.seconds:g} s square wave, one compiled call (CPU time)')
+    for method, r in ticks.items():
+        print(f'  {method:9s} {r["us_per_tick"]:6.2f} us/tick, '
+              f'{r["steps_per_tick"]:.2f} steps/tick')
     figures['writers'] = w = in_process(args.seconds)
     print(f'bag writing, {w["messages"]} messages ({args.seconds:g} s of plant samples at '
           f'1 kHz); bulk and per-message bags identical: {w["identical_bytes"]}')

@@ -19,7 +19,20 @@ adaptive mode controls the local error by the embedded solution.
 
 The Jacobian is taken by forward differences over the N_DYN states that feed
 back; the running integrals (flows, work) get their rows too, so that linear
-invariants such as the fluid balance are kept to rounding error.
+invariants such as the fluid balance are kept to rounding error. The plain cylinder
+bench (the shipped default: ideal supply, Stribeck friction, first-order spool, no
+line components) takes it in closed form instead (:mod:`hydrobench.model.bench_jacobian`;
+differences still where the equations switch branch): one right-hand side and the
+derivatives instead of six right-hand sides a step. That is the exact Jacobian where
+the differences had an error of about 1e-7 relative, so results move by rounding-sized
+amounts: against the difference Jacobian (session 5), open_loop_step moves by at most
+5e-8 of full range fixed-step (velocity; pressures 4e-9 of 100 bar, position 1e-11 of
+the stroke) and 6e-7 adaptive, position_servo by at most 1e-8 either way; the errors
+against the Radau reference of test_accuracy are unchanged in their first three digits.
+
+A fixed-step schedule (:func:`integrate_schedule`) allocates its scratch arrays once
+(:func:`_workspace`) for all its ticks; the iteration matrix is factorised as a compact
+m x m array of the m active states.
 """
 
 from __future__ import annotations
@@ -31,6 +44,7 @@ import numpy as np
 from hydrobench.model import layout as L
 from hydrobench.model._jit import kernel
 from hydrobench.model.bench import bench_rhs, project
+from hydrobench.model.bench_jacobian import core_jacobian
 
 GAMMA = 0.5
 
@@ -115,8 +129,13 @@ def active_states(p):
 def jacobian(y, u_in: float, p, edges, f0, jac, scales, active, f1, out) -> None:
     """Forward-difference Jacobian df/dy over the active dynamic columns (``active``, of
     :func:`active_states`); f0 = f(y) on return. Inactive columns are not touched: they
-    are zero and no stage reads them. ``f1`` (N_STATE) and ``out`` (N_OUT) are scratch."""
+    are zero and no stage reads them. ``f1`` (N_STATE) and ``out`` (N_OUT) are scratch.
+
+    The plain cylinder bench takes its Jacobian in closed form instead
+    (:func:`hydrobench.model.bench_jacobian.core_jacobian`) wherever that applies."""
     bench_rhs(y, u_in, p, edges, f0, out)
+    if core_jacobian(y, u_in, p, edges, jac):
+        return
     for j in active:
         keep = y[j]
         delta = 1e-7 * max(abs(keep), scales[j])
