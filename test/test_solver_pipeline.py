@@ -1,0 +1,76 @@
+"""The open-loop run integrates in a worker thread while its caller writes the chunks."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import hydrobench.simulation.offline as offline
+from hydrobench.config.scenario import load_scenario
+from hydrobench.simulation.plant import Plant, Sample
+from hydrobench.solver.integrator import SolverError
+
+SCENARIO = Path(__file__).resolve().parents[1] / "config" / "scenarios" / "open_loop_step.yaml"
+
+
+class Blocks:
+    """A block sink noting the first time of each block and the thread that wrote it."""
+
+    def __init__(self) -> None:
+        self.starts: list[int] = []
+        self.threads: set[str] = set()
+
+    def __call__(self, t_ns: int, sample: Sample, setpoint: float | None) -> None:
+        raise AssertionError("an open-loop run hands blocks")
+
+    def write_block(self, t_ns: np.ndarray, columns: Mapping[str, np.ndarray],
+                    setpoints: np.ndarray) -> None:
+        self.starts.append(int(t_ns[0]))
+        self.threads.add(threading.current_thread().name)
+
+
+def test_chunks_integrate_off_the_caller_thread_and_arrive_in_order(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(offline, "CHUNK_TICKS", 1000)
+    integrated_on: set[str] = set()
+    schedule = Plant.run_schedule
+
+    def noted(self: Plant, *args: np.ndarray, **kwargs: bool) -> dict[str, np.ndarray]:
+        integrated_on.add(threading.current_thread().name)
+        return schedule(self, *args, **kwargs)
+
+    monkeypatch.setattr(Plant, "run_schedule", noted)
+    sink = Blocks()
+    rec = offline.run(load_scenario(SCENARIO), sink=sink, progress=False)
+    assert threading.current_thread().name not in integrated_on
+    assert sink.threads == {threading.current_thread().name}
+    # 6000 ticks in chunks of 1000: the first at 0, then every 1001st sample (1 ms)
+    assert sink.starts == [k * 1_000_000_000 for k in range(6)]
+    assert len(rec["time"]) == 6001
+
+
+def test_a_failing_chunk_stops_the_pipeline_where_the_serial_loop_stops(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Chunk 3 fails: chunks 1 and 2 reach the sink, chunk 4 is never integrated, and the
+    solver's error reaches the caller."""
+    monkeypatch.setattr(offline, "CHUNK_TICKS", 1000)
+    calls: list[float] = []
+    schedule = Plant.run_schedule
+
+    def failing(self: Plant, times: np.ndarray, *args: np.ndarray,
+                **kwargs: bool) -> dict[str, np.ndarray]:
+        calls.append(float(times[0]))
+        if len(calls) == 3:
+            raise SolverError("injected", float(times[0]), self.state)
+        return schedule(self, times, *args, **kwargs)
+
+    monkeypatch.setattr(Plant, "run_schedule", failing)
+    sink = Blocks()
+    with pytest.raises(SolverError, match="injected"):
+        offline.run(load_scenario(SCENARIO), sink=sink, progress=False)
+    assert calls == [0.0, 1.0, 2.0]
+    assert sink.starts == [0, 1_000_000_000]
