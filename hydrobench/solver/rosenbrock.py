@@ -177,28 +177,6 @@ def lu_factor(a, piv) -> bool:
 
 
 @kernel
-def lu_solve(a, piv, b) -> None:
-    """Solve a x = b in place for the LU factors of :func:`lu_factor`."""
-    n = a.shape[0]
-    for k in range(n):
-        m = piv[k]
-        if m != k:
-            tmp = b[k]
-            b[k] = b[m]
-            b[m] = tmp
-    for i in range(n):
-        s = b[i]
-        for j in range(i):
-            s -= a[i, j] * b[j]
-        b[i] = s
-    for i in range(n - 1, -1, -1):
-        s = b[i]
-        for j in range(i + 1, n):
-            s -= a[i, j] * b[j]
-        b[i] = s / a[i, i]
-
-
-@kernel
 def _factor_w(jac, gh: float, w, piv, active) -> bool:
     """Factorise M = I - g h J over the active dynamic states (W = M / (g h)) into ``w``
     (m x m, m = active.size).
@@ -213,29 +191,6 @@ def _factor_w(jac, gh: float, w, piv, active) -> bool:
             w[a, b] = -gh * jac[active[a], active[b]]
         w[a, a] += 1.0
     return lu_factor(w, piv)
-
-
-@kernel
-def _stage(w, piv, jac, gh: float, rhs, u, active, z) -> None:
-    """u = W^-1 rhs = g h M^-1 rhs; the integrals' rows by their Jacobian rows.
-
-    ``w`` holds the m x m factors of :func:`_factor_w`, ``z`` (N_DYN) is scratch for the
-    active states' block; an inactive state's row of
-    M is the identity row, so its u is g h rhs.
-    """
-    m = active.size
-    for i in range(L.N_DYN):
-        u[i] = gh * rhs[i]
-    for a in range(m):
-        z[a] = u[active[a]]
-    lu_solve(w, piv, z)
-    for a in range(m):
-        u[active[a]] = z[a]
-    for i in range(L.N_DYN, L.N_STATE):
-        s = rhs[i]
-        for a in range(m):
-            s += jac[i, active[a]] * u[active[a]]
-        u[i] = gh * s
 
 
 @kernel
@@ -260,11 +215,14 @@ def rodas3_step(y, h: float, u_in: float, p, edges, scales, work, jac, w, piv, o
     ``out`` are scratch arrays (:func:`_workspace`); ``active`` the m indices of
     :func:`active_states`. ``out`` does not hold y_new's outputs on return.
     Returns False when the iteration matrix is singular.
+
+    Stage s solves W u_s = rhs_s into work[s] (u1..u4 of the module docstring) with the
+    LU factors of M = I - g h J (:func:`_factor_w`): u = g h M^-1 rhs over the active
+    states (an inactive state's row of M is the identity row: its u is g h rhs), the
+    integrals' rows by their Jacobian rows. The four solves are written out in this
+    one loop rather than called: a compiled call per stage cost more than its 5 x 5
+    triangular solves.
     """
-    u1 = work[0]
-    u2 = work[1]
-    u3 = work[2]
-    u4 = work[3]
     f0 = work[4]
     f = work[5]
     ys = work[6]
@@ -274,24 +232,56 @@ def rodas3_step(y, h: float, u_in: float, p, edges, scales, work, jac, w, piv, o
     if not _factor_w(jac, gh, w, piv, active):
         return False
     inv_h = 1.0 / h
-    _stage(w, piv, jac, gh, f0, u1, active, z)
+    m = active.size
+    for s in range(4):
+        if s == 0:
+            for i in range(L.N_STATE):
+                f[i] = f0[i]
+        elif s == 1:
+            for i in range(L.N_STATE):
+                f[i] = f0[i] + 4.0 * inv_h * work[0, i]
+        elif s == 2:
+            for i in range(L.N_STATE):
+                ys[i] = y[i] + 2.0 * work[0, i]
+            bench_rhs(ys, u_in, p, edges, f, out)
+            for i in range(L.N_STATE):
+                f[i] += inv_h * (work[0, i] - work[1, i])
+        else:
+            for i in range(L.N_STATE):
+                ys[i] = y[i] + 2.0 * work[0, i] + work[2, i]
+            bench_rhs(ys, u_in, p, edges, f, out)
+            for i in range(L.N_STATE):
+                f[i] += inv_h * (work[0, i] - work[1, i] - 8.0 / 3.0 * work[2, i])
+        for i in range(L.N_DYN):
+            work[s, i] = gh * f[i]
+        for a in range(m):
+            z[a] = work[s, active[a]]
+        # z = M^-1 z: the row swaps of lu_factor, then L (unit) and U substitution
+        for k in range(m):
+            q = piv[k]
+            if q != k:
+                tmp = z[k]
+                z[k] = z[q]
+                z[q] = tmp
+        for i in range(m):
+            acc = z[i]
+            for j in range(i):
+                acc -= w[i, j] * z[j]
+            z[i] = acc
+        for i in range(m - 1, -1, -1):
+            acc = z[i]
+            for j in range(i + 1, m):
+                acc -= w[i, j] * z[j]
+            z[i] = acc / w[i, i]
+        for a in range(m):
+            work[s, active[a]] = z[a]
+        for i in range(L.N_DYN, L.N_STATE):
+            acc = f[i]
+            for a in range(m):
+                acc += jac[i, active[a]] * work[s, active[a]]
+            work[s, i] = gh * acc
     for i in range(L.N_STATE):
-        f[i] = f0[i] + 4.0 * inv_h * u1[i]
-    _stage(w, piv, jac, gh, f, u2, active, z)
-    for i in range(L.N_STATE):
-        ys[i] = y[i] + 2.0 * u1[i]
-    bench_rhs(ys, u_in, p, edges, f, out)
-    for i in range(L.N_STATE):
-        f[i] += inv_h * (u1[i] - u2[i])
-    _stage(w, piv, jac, gh, f, u3, active, z)
-    for i in range(L.N_STATE):
-        ys[i] = y[i] + 2.0 * u1[i] + u3[i]
-    bench_rhs(ys, u_in, p, edges, f, out)
-    for i in range(L.N_STATE):
-        f[i] += inv_h * (u1[i] - u2[i] - 8.0 / 3.0 * u3[i])
-    _stage(w, piv, jac, gh, f, u4, active, z)
-    for i in range(L.N_STATE):
-        y_new[i] = ys[i] + u4[i]
+        y_new[i] = ys[i] + work[3, i]
     return True
 
 
