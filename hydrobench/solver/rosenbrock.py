@@ -19,7 +19,20 @@ adaptive mode controls the local error by the embedded solution.
 
 The Jacobian is taken by forward differences over the N_DYN states that feed
 back; the running integrals (flows, work) get their rows too, so that linear
-invariants such as the fluid balance are kept to rounding error.
+invariants such as the fluid balance are kept to rounding error. The plain cylinder
+bench (the shipped default: ideal supply, Stribeck friction, first-order spool, no
+line components) takes it in closed form instead (:mod:`hydrobench.model.bench_jacobian`;
+differences still where the equations switch branch): one right-hand side and the
+derivatives instead of six right-hand sides a step. That is the exact Jacobian where
+the differences had an error of about 1e-7 relative, so results move by rounding-sized
+amounts: against the difference Jacobian (session 5), open_loop_step moves by at most
+5e-8 of full range fixed-step (velocity; pressures 4e-9 of 100 bar, position 1e-11 of
+the stroke) and 6e-7 adaptive, position_servo by at most 1e-8 either way; the errors
+against the Radau reference of test_accuracy are unchanged in their first three digits.
+
+A fixed-step schedule (:func:`integrate_schedule`) allocates its scratch arrays once
+(:func:`_workspace`) for all its ticks; the iteration matrix is factorised as a compact
+m x m array of the m active states.
 """
 
 from __future__ import annotations
@@ -31,6 +44,7 @@ import numpy as np
 from hydrobench.model import layout as L
 from hydrobench.model._jit import kernel
 from hydrobench.model.bench import bench_rhs, project
+from hydrobench.model.bench_jacobian import core_jacobian
 
 GAMMA = 0.5
 
@@ -112,13 +126,16 @@ def active_states(p):
 
 
 @kernel
-def jacobian(y, u_in: float, p, edges, f0, jac, scales, active) -> None:
+def jacobian(y, u_in: float, p, edges, f0, jac, scales, active, f1, out) -> None:
     """Forward-difference Jacobian df/dy over the active dynamic columns (``active``, of
     :func:`active_states`); f0 = f(y) on return. Inactive columns are not touched: they
-    are zero and no stage reads them."""
-    out = np.empty(L.N_OUT)
-    f1 = np.empty(L.N_STATE)
+    are zero and no stage reads them. ``f1`` (N_STATE) and ``out`` (N_OUT) are scratch.
+
+    The plain cylinder bench takes its Jacobian in closed form instead
+    (:func:`hydrobench.model.bench_jacobian.core_jacobian`) wherever that applies."""
     bench_rhs(y, u_in, p, edges, f0, out)
+    if core_jacobian(y, u_in, p, edges, jac):
+        return
     for j in active:
         keep = y[j]
         delta = 1e-7 * max(abs(keep), scales[j])
@@ -160,30 +177,9 @@ def lu_factor(a, piv) -> bool:
 
 
 @kernel
-def lu_solve(a, piv, b) -> None:
-    """Solve a x = b in place for the LU factors of :func:`lu_factor`."""
-    n = a.shape[0]
-    for k in range(n):
-        m = piv[k]
-        if m != k:
-            tmp = b[k]
-            b[k] = b[m]
-            b[m] = tmp
-    for i in range(n):
-        s = b[i]
-        for j in range(i):
-            s -= a[i, j] * b[j]
-        b[i] = s
-    for i in range(n - 1, -1, -1):
-        s = b[i]
-        for j in range(i + 1, n):
-            s -= a[i, j] * b[j]
-        b[i] = s / a[i, i]
-
-
-@kernel
 def _factor_w(jac, gh: float, w, piv, active) -> bool:
-    """Factorise M = I - g h J over the active dynamic states (W = M / (g h)).
+    """Factorise M = I - g h J over the active dynamic states (W = M / (g h)) into ``w``
+    (m x m, m = active.size).
 
     An inactive state's row and column of M are those of the identity (its rate and
     its Jacobian column are zero), so leaving them out changes no other entry of the
@@ -194,29 +190,7 @@ def _factor_w(jac, gh: float, w, piv, active) -> bool:
         for b in range(m):
             w[a, b] = -gh * jac[active[a], active[b]]
         w[a, a] += 1.0
-    return lu_factor(w[:m, :m], piv[:m])
-
-
-@kernel
-def _stage(w, piv, jac, gh: float, rhs, u, active, z) -> None:
-    """u = W^-1 rhs = g h M^-1 rhs; the integrals' rows by their Jacobian rows.
-
-    ``z`` (N_DYN) is scratch for the active states' block; an inactive state's row of
-    M is the identity row, so its u is g h rhs.
-    """
-    m = active.size
-    for i in range(L.N_DYN):
-        u[i] = gh * rhs[i]
-    for a in range(m):
-        z[a] = u[active[a]]
-    lu_solve(w[:m, :m], piv[:m], z[:m])
-    for a in range(m):
-        u[active[a]] = z[a]
-    for i in range(L.N_DYN, L.N_STATE):
-        s = rhs[i]
-        for a in range(m):
-            s += jac[i, active[a]] * u[active[a]]
-        u[i] = gh * s
+    return lu_factor(w, piv)
 
 
 @kernel
@@ -237,41 +211,76 @@ def rodas3_step(y, h: float, u_in: float, p, edges, scales, work, jac, w, piv, o
                 y_new, active) -> bool:
     """One RODAS3 step of length h from y into y_new; work[3] = error estimate u4.
 
-    ``work`` (8, N_STATE), ``jac`` (N_STATE, N_DYN), ``w`` (N_DYN, N_DYN), ``piv``
-    and ``out`` are scratch arrays; ``active`` the indices of :func:`active_states`.
+    ``work`` (9, N_STATE), ``jac`` (N_STATE, N_DYN), ``w`` (m, m), ``piv`` (m) and
+    ``out`` are scratch arrays (:func:`_workspace`); ``active`` the m indices of
+    :func:`active_states`. ``out`` does not hold y_new's outputs on return.
     Returns False when the iteration matrix is singular.
+
+    Stage s solves W u_s = rhs_s into work[s] (u1..u4 of the module docstring) with the
+    LU factors of M = I - g h J (:func:`_factor_w`): u = g h M^-1 rhs over the active
+    states (an inactive state's row of M is the identity row: its u is g h rhs), the
+    integrals' rows by their Jacobian rows. The four solves are written out in this
+    one loop rather than called per stage, which took some 15 % longer a tick.
     """
-    u1 = work[0]
-    u2 = work[1]
-    u3 = work[2]
-    u4 = work[3]
     f0 = work[4]
     f = work[5]
     ys = work[6]
     z = work[7]
-    jacobian(y, u_in, p, edges, f0, jac, scales, active)
+    jacobian(y, u_in, p, edges, f0, jac, scales, active, work[8], out)
     gh = GAMMA * h
     if not _factor_w(jac, gh, w, piv, active):
         return False
     inv_h = 1.0 / h
-    _stage(w, piv, jac, gh, f0, u1, active, z)
+    m = active.size
+    for s in range(4):
+        if s == 0:
+            for i in range(L.N_STATE):
+                f[i] = f0[i]
+        elif s == 1:
+            for i in range(L.N_STATE):
+                f[i] = f0[i] + 4.0 * inv_h * work[0, i]
+        elif s == 2:
+            for i in range(L.N_STATE):
+                ys[i] = y[i] + 2.0 * work[0, i]
+            bench_rhs(ys, u_in, p, edges, f, out)
+            for i in range(L.N_STATE):
+                f[i] += inv_h * (work[0, i] - work[1, i])
+        else:
+            for i in range(L.N_STATE):
+                ys[i] = y[i] + 2.0 * work[0, i] + work[2, i]
+            bench_rhs(ys, u_in, p, edges, f, out)
+            for i in range(L.N_STATE):
+                f[i] += inv_h * (work[0, i] - work[1, i] - 8.0 / 3.0 * work[2, i])
+        for i in range(L.N_DYN):
+            work[s, i] = gh * f[i]
+        for a in range(m):
+            z[a] = work[s, active[a]]
+        # z = M^-1 z: the row swaps of lu_factor, then L (unit) and U substitution
+        for k in range(m):
+            q = piv[k]
+            if q != k:
+                tmp = z[k]
+                z[k] = z[q]
+                z[q] = tmp
+        for i in range(m):
+            acc = z[i]
+            for j in range(i):
+                acc -= w[i, j] * z[j]
+            z[i] = acc
+        for i in range(m - 1, -1, -1):
+            acc = z[i]
+            for j in range(i + 1, m):
+                acc -= w[i, j] * z[j]
+            z[i] = acc / w[i, i]
+        for a in range(m):
+            work[s, active[a]] = z[a]
+        for i in range(L.N_DYN, L.N_STATE):
+            acc = f[i]
+            for a in range(m):
+                acc += jac[i, active[a]] * work[s, active[a]]
+            work[s, i] = gh * acc
     for i in range(L.N_STATE):
-        f[i] = f0[i] + 4.0 * inv_h * u1[i]
-    _stage(w, piv, jac, gh, f, u2, active, z)
-    for i in range(L.N_STATE):
-        ys[i] = y[i] + 2.0 * u1[i]
-    bench_rhs(ys, u_in, p, edges, f, out)
-    for i in range(L.N_STATE):
-        f[i] += inv_h * (u1[i] - u2[i])
-    _stage(w, piv, jac, gh, f, u3, active, z)
-    for i in range(L.N_STATE):
-        ys[i] = y[i] + 2.0 * u1[i] + u3[i]
-    bench_rhs(ys, u_in, p, edges, f, out)
-    for i in range(L.N_STATE):
-        f[i] += inv_h * (u1[i] - u2[i] - 8.0 / 3.0 * u3[i])
-    _stage(w, piv, jac, gh, f, u4, active, z)
-    for i in range(L.N_STATE):
-        y_new[i] = ys[i] + u4[i]
+        y_new[i] = ys[i] + work[3, i]
     return True
 
 
@@ -282,15 +291,24 @@ def advance_fixed(y, t: float, t_end: float, h_max: float, u_in: float, p, edges
     ``y`` is updated in place, ``out`` holds the outputs at t_end. Returns
     (status, time reached, steps taken).
     """
-    f = np.empty(L.N_STATE)
+    scales, work, active, jac, w, piv = _workspace(p)
+    return _fixed_interval(y, t, t_end, h_max, u_in, p, edges, out, scales, work, active,
+                           jac, w, piv)
+
+
+@kernel
+def _fixed_interval(y, t: float, t_end: float, h_max: float, u_in: float, p, edges, out,
+                    scales, work, active, jac, w, piv):
+    """:func:`advance_fixed` in the scratch arrays of :func:`_workspace` (rows 9 and 10
+    of ``work`` too), which a schedule allocates once for all its intervals."""
+    f = work[10]
     span = t_end - t
     if span <= 0.0:
         bench_rhs(y, u_in, p, edges, f, out)
         return OK, t, 0
     n = max(1, int(math.ceil(span / h_max - 1e-9)))
     h = span / n
-    scales, work, active, jac, w, piv = _workspace(p)
-    y_new = np.empty(L.N_STATE)
+    y_new = work[9]
     for step in range(n):
         if not rodas3_step(y, h, u_in, p, edges, scales, work, jac, w, piv, out, y_new,
                            active):
@@ -308,10 +326,12 @@ def advance_fixed(y, t: float, t_end: float, h_max: float, u_in: float, p, edges
 @kernel
 def _workspace(p):
     """(difference scales, stage work rows, active states, Jacobian, iteration matrix,
-    pivots) of the RODAS3 steps of the bench ``p``."""
-    return (difference_scales(), np.empty((8, L.N_STATE)), active_states(p),
-            np.empty((L.N_STATE, L.N_DYN)), np.empty((L.N_DYN, L.N_DYN)),
-            np.empty(L.N_DYN, dtype=np.int64))
+    pivots) of the RODAS3 steps of the bench ``p``: the matrix and the pivots sized to
+    the m active states, so that the factorisation works on a compact array."""
+    active = active_states(p)
+    m = active.size
+    return (difference_scales(), np.empty((11, L.N_STATE)), active,
+            np.empty((L.N_STATE, L.N_DYN)), np.empty((m, m)), np.empty(m, dtype=np.int64))
 
 
 @kernel
@@ -485,11 +505,12 @@ def integrate_schedule(y, times, commands, loads, record, h_max: float, adaptive
                 return status, i, steps, rejected, row, h_next
             i = j
         return OK, -1, steps, rejected, row, h_next
+    scales, work, active, jac, w, piv = _workspace(p)
     for i in range(n - 1):
         if loaded:
             p[L.LOAD_TIME] = loads[i]
-        status, _, taken = advance_fixed(y, times[i], times[i + 1], h_max, commands[i], p,
-                                         edges, out)
+        status, _, taken = _fixed_interval(y, times[i], times[i + 1], h_max, commands[i], p,
+                                           edges, out, scales, work, active, jac, w, piv)
         steps += taken
         if status != OK:
             return status, i, steps, rejected, row, h_max
