@@ -41,6 +41,7 @@ sys.path.insert(0, str(REPO))
 PING = """
 import sys, time
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
@@ -68,10 +69,13 @@ def on_message(msg):
         done.set_result(True)
 sub = node.create_subscription(Float64, back, on_message, qos, raw=True)
 executor.add_node(node)
-if role == 'pong':
+if role == 'pong':  # until terminated (rclpy's SIGTERM handler shuts the context down)
     print('ready', flush=True)
-    while not done.done() and rclpy.ok():
-        executor.spin_until_future_complete(done, timeout_sec=0.2)
+    try:
+        while not done.done() and rclpy.ok():
+            executor.spin_until_future_complete(done, timeout_sec=0.2)
+    except ExternalShutdownException:
+        pass
 else:
     while pub.get_subscription_count() < 1 or sub.get_publisher_count() < 1:
         time.sleep(0.005)
