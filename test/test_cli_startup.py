@@ -104,6 +104,16 @@ def test_a_placed_component_loads_its_spec_without_the_integrators() -> None:
     assert not {m for m in loaded if m.startswith('scipy.integrate')}
 
 
+def test_loading_a_scenario_imports_no_compiler() -> None:
+    """`hydrobench run` loads the scenario to plan the graph before it starts the nodes:
+    that load needs neither numba nor scipy."""
+    scenario = Path(__file__).parents[1] / 'config' / 'scenarios' / 'position_servo.yaml'
+    loaded = _loaded_after('from hydrobench.config.scenario import load_scenario\n'
+                           f'assert load_scenario({str(scenario)!r}).closed_loop')
+    assert 'hydrobench.config.bench' in loaded
+    assert 'numba' not in loaded and not {m for m in loaded if m.startswith('scipy')}
+
+
 _DEFINITIONS = ('import json, sys\nfrom hydrobench.io.topics import TOPICS\n'
                 'from hydrobench.io.typestore import is_known, msgdef\n'
                 'assert all(is_known(t.msgtype) for t in TOPICS.values())\n'

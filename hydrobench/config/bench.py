@@ -24,7 +24,6 @@ from hydrobench.config.schema import (
 )
 from hydrobench.config.units import describe_value
 from hydrobench.model import layout as L
-from hydrobench.model.valve import CENTRES
 
 COMPONENT_KINDS = tuple(PLACEABLE)
 """The chapter-2 components a bench file can place (see :func:`component_values`)."""
@@ -195,7 +194,7 @@ VALVE = Section({
     "overlap": Field("voltage", 0, unit="V", min=-10, max=10,
                      doc="lap of every edge in volts of spool travel (Eq. 2.111-2.112)",
                      source="zero-lapped, as the slides' 3-point K table assumes"),
-    "centre": Field("choice", "closed", choices=CENTRES,
+    "centre": Field("choice", "closed", choices=L.CENTRES,
                     doc="neutral position: closed, float (A, B to tank), open (P, A, B, T "
                         "joined) or tandem (P to tank), hydrobench.model.valve",
                     source="closed centre, the course valve (slides)"),

@@ -26,7 +26,6 @@ import hydrobench.circuits
 from hydrobench.config.errors import ConfigError, Issue
 from hydrobench.config.loader import load_yaml
 from hydrobench.config.units import KINDS, UnitError, describe_value, from_si, to_si
-from hydrobench.model.components.flow_control_2way import COMPENSATOR_SPEC
 from hydrobench.model.components.spec import EDGE_COMMON, EDGE_KEYS, Param
 
 __all__ = ["COMPONENTS_DIR", "EXTRA_KINDS", "SHIPPED", "Param",  # noqa: F822 (SHIPPED: PEP 562)
@@ -235,17 +234,21 @@ each shipped file's spec lives, so that only the circuit a caller names is impor
 package itself, imported above, is only a docstring)."""
 
 
-_SHIPPED_IN_MODEL: dict[str, dict[str, Mapping[str, Param]]] = {
-    "valve_compensator": {"valve": COMPENSATOR_SPEC},
+_SHIPPED_IN_MODEL: dict[str, tuple[str, str, str]] = {
+    "valve_compensator": ("flow_control_2way", "COMPENSATOR_SPEC", "valve"),
 }
-"""Shipped files of parts placed inside another component (no test circuit of their own)."""
+"""Shipped files of parts placed inside another component (no test circuit of their own):
+file name -> (module of hydrobench.model.components, its spec's name, the file's section),
+imported on first use (the module's kernels import numba)."""
 
 
 def shipped_spec(name: str) -> dict[str, Mapping[str, Param]]:
     """{section: spec} of the shipped file ``name`` (a key of :data:`SHIPPED`); imports
     only that file's test circuit, not the others and their kernels."""
     if name in _SHIPPED_IN_MODEL:
-        return _SHIPPED_IN_MODEL[name]
+        module_name, attribute, section = _SHIPPED_IN_MODEL[name]
+        module = import_module(f"hydrobench.model.components.{module_name}")
+        return {section: getattr(module, attribute)}
     module_name, attribute, variant = _SHIPPED_AT[name]
     module = import_module(f"{hydrobench.circuits.__name__}.{module_name}")
     spec = getattr(module, attribute)

@@ -165,3 +165,8 @@ STATE_NAMES = (
     "line_b_opening", "comp_a_opening", "comp_b_opening", "pilot_a", "pilot_b", "int_qp",
     "int_qt", "int_leak", "int_comp_a", "int_comp_b", "int_comp_s", "int_pump", "int_prv", "work",
 )
+
+
+CENTRES = ("closed", "float", "open", "tandem")
+"""The 4/3 valve's centre types (model.valve's edges for each; here so that the config layer
+can name them without importing the kernels)."""

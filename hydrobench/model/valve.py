@@ -61,6 +61,7 @@ import math
 
 import numpy as np
 
+from hydrobench.model import layout as L
 from hydrobench.model._jit import kernel
 from hydrobench.model.orifice import turbulent_flow
 
@@ -154,7 +155,7 @@ def edge_table(k_zero: float, k_full: float, opens_positive: bool, lap: float = 
     return [*samples.tolist(), lap]
 
 
-CENTRES = ("closed", "float", "open", "tandem")
+CENTRES = L.CENTRES
 """The 4/3 valve's centre types."""
 
 
