@@ -12,7 +12,9 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
+import struct
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
 
 _MAGIC = b"hydrobench-entry-1\n"
@@ -26,6 +28,12 @@ def cache_root() -> Path:
     """``$HYDROBENCH_CACHE_DIR``, else ``$XDG_CACHE_HOME/hydrobench`` (``~/.cache/hydrobench``)."""
     return Path(os.environ.get("HYDROBENCH_CACHE_DIR") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "hydrobench"))
+
+
+def make_key(parts: Iterable[bytes]) -> bytes:
+    """One key of ``parts``, each length-prefixed, so that no two lists of parts give the
+    same bytes."""
+    return b"".join(struct.pack("<Q", len(part)) + part for part in parts)
 
 
 def entry_path(kind: str, key: bytes) -> Path:

@@ -20,7 +20,7 @@ from hydrobench.control.stimuli import Stimulus, event_times
 from hydrobench.model import layout as L
 from hydrobench.model._jit import JIT_ENABLED, source_hash
 from hydrobench.model.bench import bench_rhs
-from hydrobench.model.cache import load_entry, store_entry
+from hydrobench.model.cache import load_entry, make_key, store_entry
 from hydrobench.model.errors import HydrobenchError
 from hydrobench.model.params import pack
 from hydrobench.model.valve import SPOOL_LIMIT_V
@@ -72,7 +72,7 @@ def _code_version() -> bytes:
 
     parts = (source_hash().encode(), Path(__file__).read_bytes(), np.__version__.encode(),
              scipy.__version__.encode(), b"jit" if JIT_ENABLED else b"python")
-    return b"".join(struct.pack("<Q", len(part)) + part for part in parts)
+    return make_key(parts)
 
 
 class Plant:
@@ -144,7 +144,7 @@ class Plant:
         """
         parts = (_code_version(), self.params.tobytes(), self.integrator.edges.tobytes(),
                  self.state.tobytes(), struct.pack("<d", float(command)))
-        key = b"".join(struct.pack("<Q", len(part)) + part for part in parts)
+        key = make_key(parts)
         kept = load_entry(REST_CACHE, key)
         if kept is not None and len(kept) == self.state.nbytes:
             self.integrator.state[:] = np.frombuffer(kept, dtype=np.float64)
