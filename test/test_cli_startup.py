@@ -159,3 +159,25 @@ def test_one_missing_definition_brings_every_bench_type(tmp_path) -> None:
     assert json.loads(kept.read_text(encoding='utf-8')) == {
         t.msgtype: [TYPESTORE.generate_msgdef(t.msgtype, ros_version=2)[0],
                     TYPESTORE.hash_rihs01(t.msgtype)] for t in TOPICS.values()}
+
+
+def test_the_model_imports_without_numba_until_a_kernel_runs() -> None:
+    """Importing the model, the solver and a test circuit makes no numba dispatcher; the
+    first call of a kernel from Python does, for every kernel, and rebinds the modules'
+    names, so a compiled caller (turbulent_flow calls smooth_step) calls compiled code."""
+    loaded = _loaded_after('import hydrobench.model.bench, hydrobench.solver.rosenbrock, '
+                           'hydrobench.circuits.relief_valve')
+    assert 'numba' not in loaded
+    probe = ('import sys, math\n'
+             'from hydrobench.model import orifice\n'
+             'from hydrobench.model.orifice import turbulent_flow\n'
+             'assert "numba" not in sys.modules\n'
+             'q = turbulent_flow(2e-7, 4e4, 1e5)\n'
+             'from numba.core.registry import CPUDispatcher\n'
+             'assert isinstance(orifice.turbulent_flow, CPUDispatcher)\n'
+             'assert isinstance(orifice.smooth_step, CPUDispatcher)\n'
+             'print(repr(q))')
+    out = subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True,
+                         check=True).stdout
+    # Eq. 2.14 at xi = (4e4 + 1e5) / 2e5 = 0.7: -1 + 2 * 0.49 * 1.6 = 0.568; times sqrt(4e4)
+    assert float(out) == pytest.approx(2e-7 * 0.568 * 200.0, rel=1e-12)

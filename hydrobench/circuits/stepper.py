@@ -30,7 +30,7 @@ from functools import cache
 
 import numpy as np
 
-from hydrobench.model._jit import JIT_ENABLED
+from hydrobench.model._jit import JIT_ENABLED, activate, compiled
 from hydrobench.model.errors import HydrobenchError
 
 REALTIME_STEP = 2e-4
@@ -56,6 +56,7 @@ def _compiled(func: Callable) -> Callable:
     """Compile the loop once for the function-typed signature (or leave it as Python)."""
     if not JIT_ENABLED:
         return func
+    activate()  # numba's cache directory and the kernels' dispatchers
     import numba
     from numba import types
 
@@ -145,8 +146,8 @@ def integrate(rhs: Callable, project: Callable, y0: np.ndarray, p: np.ndarray, t
     def vector(a: np.ndarray) -> np.ndarray:
         return np.ascontiguousarray(a, dtype=np.float64)
 
-    times, states, status = _loop()(rhs, project, vector(y0), vector(p), vector(tt),
-                                    np.ascontiguousarray(np.atleast_2d(uu), dtype=np.float64),
+    times, states, status = _loop()(compiled(rhs), compiled(project), vector(y0), vector(p),
+                                    vector(tt), vector(np.atleast_2d(uu)),
                                     float(t0), float(t_end), float(step), vector(scales),
                                     int(every), int(n_out))
     if status != OK:

@@ -239,7 +239,7 @@ _SHIPPED_IN_MODEL: dict[str, tuple[str, str, str]] = {
 }
 """Shipped files of parts placed inside another component (no test circuit of their own):
 file name -> (module of hydrobench.model.components, its spec's name, the file's section),
-imported on first use (the module's kernels import numba)."""
+imported on first use (reading a scenario needs only the spec)."""
 
 
 def shipped_spec(name: str) -> dict[str, Mapping[str, Param]]:
