@@ -13,7 +13,7 @@ ifeq ($(origin ROS_DOMAIN_ID),undefined)
 ROS_DOMAIN_ID := $(shell echo $$(( $$$$ % 80 + 20 )))
 endif
 
-.PHONY: venv demo test lint bench figures architecture bag-identity clean
+.PHONY: venv compile demo test lint bench figures architecture bag-identity clean
 
 venv: $(STAMP)
 
@@ -37,12 +37,18 @@ $(STAMP): requirements.txt requirements-dev.txt setup.py
 		$(BIN)/python -m pip install -e . --config-settings editable_mode=compat)
 	@touch $@
 
-demo: $(STAMP)
+# The solver compiled ahead of time (hydrobench compile): once per source version, so that
+# every later run starts without numba; a machine without a C compiler runs without it.
+compile: $(STAMP)
+	@printf 'compiling the solver ahead of time (hydrobench compile; about half a minute, once) ... '
+	@$(BIN)/hydrobench compile || echo "not built: runs compile the model with numba at start-up instead"
+
+demo: compile
 	@echo "running open_loop_step (config/scenarios/open_loop_step.yaml; the first run compiles the model, about a minute) ..."
 	@$(BIN)/hydrobench simulate config/scenarios/open_loop_step.yaml \
 		-o bags/open_loop_step --plot bags/open_loop_step.png --overwrite
 
-test: $(STAMP)
+test: compile
 	@echo "running the tests (pytest -q test) ..."
 	@ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=$(ROS_DOMAIN_ID) \
 		$(BIN)/python -m pytest -q test

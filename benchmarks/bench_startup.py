@@ -2,21 +2,20 @@
 whole-process ``hydrobench simulate`` of open_loop_step (6 s simulated, bag written).
 
 Baselines, run in the same benchmark: the bare interpreter of the same venv
-(``python -c pass``) and ``python -c "import numpy"``; for where simulate's time goes, the
-whole-process imports of the libraries it cannot do without (numba for the kernels,
-scipy.optimize for the plant's rest state, which a simulate now imports only when the rest
-state is not in its cache). Every command runs ``--repeat`` times, the commands interleaved
-round by round after one warm-up round (which fills the kernel, message-definition and
-rest-state caches); the best (shortest) wall time of each is reported, since other
-load only ever adds time. The commands run with Python's bytecode cache, as an installed
-package does, kept in a private ``PYTHONPYCACHEPREFIX`` (so even under
-``PYTHONDONTWRITEBYTECODE=1`` hydrobench's own modules are not compiled anew each start);
-``--as-is`` keeps the caller's environment instead. Targets (issue 13): --help <= 0.15 s,
-simulate <= 0.4 s.
+(``python -c pass``) and ``python -c "import numpy"``; for where simulate's time would go
+without the ahead-of-time compiled solver (``hydrobench compile``, built here first if it
+is missing), the whole-process imports of numba and scipy.optimize, and the same simulate
+with ``HYDROBENCH_AOT=0`` (numba's JIT kernels from its cache). Every command runs
+``--repeat`` times, the commands interleaved round by round after one warm-up round (which
+fills the kernel, message-definition and rest-state caches); the best (shortest) wall time
+of each is reported, since other load only ever adds time. The commands run with Python's
+bytecode cache, as an installed package does, kept in a private ``PYTHONPYCACHEPREFIX`` (so
+even under ``PYTHONDONTWRITEBYTECODE=1`` hydrobench's own modules are not compiled anew each
+start); ``--as-is`` keeps the caller's environment instead. Targets (issue 13): --help
+<= 0.15 s, simulate <= 0.4 s.
 
-``--phases`` also splits a simulate process into its phases (imports, numba's one-off
-target set-up that every first kernel call pays, even from the cache, and the run itself
-with its bag), each the best over the rounds.
+``--phases`` also splits a simulate process into its phases (imports, loading the solver
+library, and the run itself with its bag), each the best over the rounds.
 
 Run: python benchmarks/bench_startup.py [--repeat 7] [--as-is] [--phases]
 """
@@ -58,25 +57,24 @@ marks = [('python', start)]
 def mark(name):
     marks.append((name, time.perf_counter()))
 import numpy; mark('numpy')
-import numba; mark('numba')
 from hydrobench.simulation.runs import simulate
 import hydrobench.io.bag_writer, hydrobench.io.samples; mark('hydrobench')
-from numba.core.registry import cpu_target
-cpu_target.target_context.refresh(); mark('target')
+from hydrobench.solver import aot
+assert aot.using_library(), 'no solver library: run hydrobench compile'
+mark('library')
 simulate(sys.argv[1], bag=sys.argv[2], overwrite=True); mark('simulate')
 simulate(sys.argv[1]); mark('again')
+assert 'numba' not in sys.modules
 print(repr([(n, t - start) for n, t in marks]))
 '''
 """A simulate process split by phase (run with ``python -c PHASES scenario bag``)."""
 PHASE_NAMES = {
     'python': 'interpreter start (python -c pass)',
     'numpy': 'import numpy',
-    'numba': 'import numba',
-    'hydrobench': 'import hydrobench (simulate, bag writer)',
-    'target': "numba's target set-up (first kernel call, even from the cache; it imports "
-              "scipy.linalg for numba's BLAS check)",
-    'simulate': 'simulate(): kernels from the cache, settle, run, bag',
-    'again': '(after: the same simulate() again, kernels loaded, no bag)',
+    'hydrobench': 'import hydrobench (simulate, bag writer; no numba)',
+    'library': 'load the ahead-of-time solver library',
+    'simulate': 'simulate(): scenario, plant at rest (cached), run, bag',
+    'again': '(after: the same simulate() again, no bag)',
 }
 
 
@@ -117,7 +115,12 @@ def main() -> int:
             ('hydrobench simulate open_loop_step', [
                 *exe, 'simulate', 'config/scenarios/open_loop_step.yaml', '-o',
                 str(Path(tmp) / 'bag'), '--overwrite', '--quiet'], 0.4),
+            ('the same simulate with numba (HYDROBENCH_AOT=0)', [
+                'env', 'HYDROBENCH_AOT=0', *exe, 'simulate',
+                'config/scenarios/open_loop_step.yaml', '-o', str(Path(tmp) / 'jit'),
+                '--overwrite', '--quiet'], None),
         ]
+        subprocess.run([*exe, 'compile', '--quiet'], check=True, cwd=REPO)
         env = dict(os.environ)
         if not args.as_is:
             env.pop('PYTHONDONTWRITEBYTECODE', None)

@@ -31,6 +31,7 @@ _API = {
     "compare": ("hydrobench.analysis.compare", "compare_runs"),
     "Comparison": "hydrobench.analysis.compare",
     "fit": "hydrobench.analysis.fit",
+    "compile_solver": ("hydrobench.solver.aot", "build"),
     "HydrobenchError": "hydrobench.model.errors",
     "ConfigError": "hydrobench.config.errors",
 }
@@ -43,6 +44,7 @@ __all__ = [
     "Run",
     "Scenario",
     "compare",
+    "compile_solver",
     "fit",
     "load_scenario",
     "read_measurement",
@@ -58,6 +60,7 @@ if TYPE_CHECKING:
     from hydrobench.io.measurements import MeasuredRun, read_measurement
     from hydrobench.model.errors import HydrobenchError
     from hydrobench.simulation.runs import Run, simulate
+    from hydrobench.solver.aot import build as compile_solver
 
 
 def __getattr__(name: str) -> Any:

@@ -50,6 +50,7 @@ VERB_GROUPS = {
     "hil": ("hil",),
     "fmu": ("export-fmu",),
     "fit": ("fit", "calibrate"),
+    "solver": ("compile",),
 }
 """The verbs each module of ``hydrobench.cli`` registers, in the order of ``--help``: a
 verb's run imports only its own module (test_cli_startup checks the table)."""

@@ -1,7 +1,9 @@
 """The bench integrator as a small stateful object: call :meth:`advance` once per tick.
 
 The plant node, ``hydrobench simulate`` and the analysis tools all drive the
-model through this class, so they integrate identically.
+model through this class, so they integrate identically. Its kernels come from
+:func:`hydrobench.solver.aot.kernels`: the ahead-of-time compiled library when it is
+built, else the same functions compiled by numba on first use.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import numpy as np
 from hydrobench.model import layout as L
 from hydrobench.model.errors import HydrobenchError
 from hydrobench.solver import rosenbrock as ros
+from hydrobench.solver.aot import kernels
 
 FIXED = "fixed"
 ADAPTIVE = "adaptive"
@@ -67,14 +70,15 @@ class Integrator:
         self.rtol = float(rtol)
         self.max_step = float(max_step)
         self.stats = SolverStats()
+        self._kernels = kernels()
         self._h_next = self.step
         self._schedule_h = 0.0
         self.evaluate(0.0)
 
     def evaluate(self, command: float) -> None:
         """Refresh :attr:`outputs` for the current state without advancing."""
-        ros.advance_fixed(self.state, self.time, self.time, self.step, command, self.params,
-                          self.edges, self.outputs)
+        self._kernels.advance_fixed(self.state, self.time, self.time, self.step, command,
+                                    self.params, self.edges, self.outputs)
 
     def advance(self, t_end: float, command: float) -> None:
         """Integrate to ``t_end`` s holding the valve command ``command`` V (zero-order hold).
@@ -83,12 +87,12 @@ class Integrator:
         the state is then left as it was at the failure.
         """
         if self.method == FIXED:
-            status, reached, steps = ros.advance_fixed(
+            status, reached, steps = self._kernels.advance_fixed(
                 self.state, self.time, t_end, self.step, command, self.params, self.edges,
                 self.outputs)
             rejected = 0
         else:
-            status, reached, h_next, steps, rejected = ros.advance_adaptive(
+            status, reached, h_next, steps, rejected = self._kernels.advance_adaptive(
                 self.state, self.time, t_end, self._h_next, self.step, command, self.params,
                 self.edges, self.rtol, self.outputs)
             self._h_next = h_next if h_next > 0.0 else self.step
@@ -119,7 +123,7 @@ class Integrator:
         states = np.empty((rows, L.N_STATE))
         outputs = np.empty((rows, L.N_OUT))
         h_max = self.max_step if self.method == ADAPTIVE else self.step
-        status, failed, steps, rejected, _, h_next = ros.integrate_schedule(
+        status, failed, steps, rejected, _, h_next = self._kernels.integrate_schedule(
             self.state, times, commands, loads, record, h_max, self.method == ADAPTIVE,
             self.rtol, self.params, self.edges, states, outputs,
             self._schedule_h if resume and self._schedule_h > 0.0 else h_max)
