@@ -129,9 +129,11 @@ def _chunked_run(monkeypatch: pytest.MonkeyPatch, scenario_path: Path, chunk: in
 
 
 STREAM_CASES = {
-    # 6000 ticks: a boundary on the -2 V step's tick (2923), a boundary on every 1000th
-    "boundary on the command change": ("open_loop_step.yaml", 2923),
-    "run a multiple of the chunk": ("open_loop_step.yaml", 1000),
+    # 6000 ticks in chunks of c/8, c/4, c/2, then c ticks (c = CHUNK_TICKS): with c = 8 * 2923
+    # the first boundary is on the -2 V step's tick (2923); with c = 16000 chunks of 2000 and
+    # 4000 ticks, the run ending on a whole chunk
+    "boundary on the command change": ("open_loop_step.yaml", 8 * 2923),
+    "run ending on a whole chunk": ("open_loop_step.yaml", 16000),
 }
 
 
@@ -202,7 +204,9 @@ def test_streamed_run_holds_a_chunk_and_reads_its_arrays_back(
     monkeypatch.setattr(Plant, "run_schedule", counted)
     streamed = _chunked_run(monkeypatch, SCENARIOS / "open_loop_step.yaml", 1500,
                             tmp_path / "run", keep=False)
-    assert len(spans) == 4 and max(spans) <= 1501
+    # chunks of 1500 // 8 = 187 ticks, doubling to 1500: 187, 374, 748, 1496, 1500, 1500 and
+    # the 195 left of 6000 (each call's times include both ends)
+    assert spans == [188, 375, 749, 1497, 1501, 1501, 196]
     assert streamed.recording._columns is None  # nothing but the times held
     whole = _chunked_run(monkeypatch, SCENARIOS / "open_loop_step.yaml", 10**9)
     assert set(streamed.signals) == set(whole.signals) - {"friction", "power", "work"}

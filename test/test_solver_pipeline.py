@@ -48,8 +48,9 @@ def test_chunks_integrate_off_the_caller_thread_and_arrive_in_order(
     rec = offline.run(load_scenario(SCENARIO), sink=sink, progress=False)
     assert threading.current_thread().name not in integrated_on
     assert sink.threads == {threading.current_thread().name}
-    # 6000 ticks in chunks of 1000: the first at 0, then every 1001st sample (1 ms)
-    assert sink.starts == [k * 1_000_000_000 for k in range(6)]
+    # 6000 ticks in chunks of 125, 250, 500, then 1000 ticks (CHUNK_TICKS // 8, doubling)
+    starts_ms = [0, 125, 375, 875, 1875, 2875, 3875, 4875, 5875]
+    assert sink.starts == [t * 1_000_000 for t in starts_ms]
     assert len(rec["time"]) == 6001
 
 
@@ -72,5 +73,5 @@ def test_a_failing_chunk_stops_the_pipeline_where_the_serial_loop_stops(
     sink = Blocks()
     with pytest.raises(SolverError, match="injected"):
         offline.run(load_scenario(SCENARIO), sink=sink, progress=False)
-    assert calls == [0.0, 1.0, 2.0]
-    assert sink.starts == [0, 1_000_000_000]
+    assert calls == [0.0, 0.125, 0.375]  # chunks of 125 and 250 ticks before the third
+    assert sink.starts == [0, 125_000_000]

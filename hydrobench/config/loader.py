@@ -54,14 +54,20 @@ def _node_paths(node: yaml.Node, path: str, paths: dict[int, str]) -> None:
             _node_paths(item, f"{path}[{index}]", paths)
 
 
-class _StrictLoader(yaml.SafeLoader):
-    """SafeLoader that rejects duplicate mapping keys instead of keeping the last one."""
+_SAFE_LOADER: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+"""PyYAML's safe loader on libyaml's parser where PyYAML was built with it (a scenario's
+files parse in about 2 ms instead of 10), else the pure-Python one."""
 
-    def compose_document(self) -> yaml.Node:
+
+class _StrictLoader(_SAFE_LOADER):  # type: ignore[misc]
+    """Safe loader that rejects duplicate mapping keys instead of keeping the last one."""
+
+    def get_single_node(self) -> yaml.Node | None:
         """Compose as usual, then remember each node's dotted key for error messages."""
-        node = super().compose_document()
+        node = super().get_single_node()
         self._paths: dict[int, str] = {}
-        _node_paths(node, "", self._paths)
+        if node is not None:
+            _node_paths(node, "", self._paths)
         return node
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:

@@ -12,6 +12,7 @@ import difflib
 import math
 import re
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 from hydrobench.model.errors import HydrobenchError
@@ -127,8 +128,10 @@ _NUMBER_RE = re.compile(
 _CHAR_MAP = {"³": "^3", "²": "^2", "·": "*", "⋅": "*", "µ": "u", "μ": "u", "°": "deg"}
 
 
+@lru_cache(maxsize=1024)
 def _normalize(unit: str) -> str:
-    """Canonical spelling of a unit: 'cm³/rev' and 'cm3/rev' become 'cm^3/rev', 'N·s/m' 'N*s/m'."""
+    """Canonical spelling of a unit: 'cm³/rev' and 'cm3/rev' become 'cm^3/rev', 'N·s/m' 'N*s/m'
+    (kept per spelling: loading the schemas normalises a few dozen units hundreds of times)."""
     text = unit.strip()
     for char, replacement in _CHAR_MAP.items():
         text = text.replace(char, replacement)

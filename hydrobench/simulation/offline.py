@@ -104,6 +104,15 @@ class StreamedRecording(Recording):
         return np.asarray(self.columns[name])
 
 
+def _sorted_union(*arrays: np.ndarray) -> np.ndarray:
+    """The sorted distinct values of ``arrays`` (np.union1d's result, without the
+    numpy.ma import, 20 ms, that np.unique makes on its first call)."""
+    values = np.sort(np.concatenate(arrays))
+    if len(values) == 0:
+        return values
+    return values[np.concatenate(([True], values[1:] != values[:-1]))]
+
+
 def open_loop_schedule(scenario: Scenario, first_tick: int = 0, last_tick: int | None = None
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(times s, commands, recorded flags) of an open-loop run from tick ``first_tick`` to
@@ -124,8 +133,7 @@ def open_loop_schedule(scenario: Scenario, first_tick: int = 0, last_tick: int |
                           dtype=np.int64)
         return events[(events % period_ns != 0) & (events > grid[0]) & (events < grid[-1])]
 
-    times_ns = np.union1d(np.union1d(grid, off_grid(scenario.stimulus)),
-                          off_grid(scenario.load))
+    times_ns = _sorted_union(grid, off_grid(scenario.stimulus), off_grid(scenario.load))
     record = (times_ns % (period_ns * decimation) == 0) | (times_ns == ticks * period_ns)
     times = times_ns / NS
     commands = np.fromiter(map(scenario.stimulus.value, times.tolist()), np.float64,
@@ -153,8 +161,21 @@ Schedule = tuple[np.ndarray, np.ndarray, np.ndarray]
 """(times s, commands, recorded flags) of a stretch of an open-loop run."""
 
 
+def _chunk_bounds(ticks: int) -> Iterator[tuple[int, int]]:
+    """(first, last) tick of each chunk of a run of ``ticks`` ticks: the first chunk
+    ``CHUNK_TICKS // 8``, each next one twice as long up to ``CHUNK_TICKS``, so that the
+    writing of the first chunks overlaps the integration of the next even in a short run."""
+    first, size = 0, max(1, CHUNK_TICKS // 8)
+    while True:
+        last = min(first + size, ticks)
+        yield first, last
+        if last >= ticks:
+            return
+        first, size = last, min(2 * size, CHUNK_TICKS)
+
+
 def _schedule_chunks(scenario: Scenario, adaptive: bool) -> Iterator[Schedule]:
-    """The open-loop schedule in consecutive pieces of about ``CHUNK_TICKS`` ticks, each
+    """The open-loop schedule in consecutive pieces of up to ``CHUNK_TICKS`` ticks, each
     starting where the one before ended (that instant is in both, recorded in one).
 
     Each piece integrates as its stretch of the whole schedule does. Fixed step, a piece
@@ -167,8 +188,7 @@ def _schedule_chunks(scenario: Scenario, adaptive: bool) -> Iterator[Schedule]:
     """
     ticks = round(scenario.duration * scenario.rate)
     carry: Schedule | None = None
-    for first in range(0, max(ticks, 1), CHUNK_TICKS):
-        last = min(first + CHUNK_TICKS, ticks)
+    for first, last in _chunk_bounds(ticks):
         piece = open_loop_schedule(scenario, first, last)
         if carry is not None:
             piece = tuple(np.concatenate((old, new[1:]))  # type: ignore[assignment]
@@ -191,7 +211,7 @@ def _schedule_chunks(scenario: Scenario, adaptive: bool) -> Iterator[Schedule]:
 
 def _run_open_loop(scenario: Scenario, plant: Plant, sink: SampleSink | BlockSink | None,
                    keep: bool = True, progress: bool | None = None) -> Recording:
-    """The open-loop run in compiled calls of about ``CHUNK_TICKS`` ticks, each chunk handed
+    """The open-loop run in compiled calls of up to ``CHUNK_TICKS`` ticks, each chunk handed
     to ``sink`` as soon as it is integrated; the samples are bit for bit those of one
     whole-run call. With ``keep`` False only the sample times stay in the returned
     recording, so memory is bounded by the chunk.

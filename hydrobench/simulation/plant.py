@@ -7,6 +7,7 @@ class, so they run the same model with the same integrator. No ROS here.
 from __future__ import annotations
 
 import bisect
+import importlib.util
 import struct
 from dataclasses import dataclass, fields
 from functools import cache
@@ -64,14 +65,26 @@ REST_CACHE = "rest"
 """The cache (folder below model.cache.cache_root) of settled states, see Plant.settle."""
 
 
+def _release_file(package: str) -> bytes:
+    """The bytes of an installed ``package``'s version.py (its release), without importing
+    it; empty if it is not installed."""
+    spec = importlib.util.find_spec(package)
+    if spec is None or not spec.origin:
+        return b""
+    try:
+        return Path(spec.origin).with_name("version.py").read_bytes()
+    except OSError:
+        return b""
+
+
 @cache
 def _code_version() -> bytes:
     """What a settled state depends on besides its inputs: the kernels' and the solvers'
-    sources, this file (the root problem), numpy's and scipy's versions, the JIT switch."""
-    import scipy  # the bare package (numba imports it anyway), not scipy.optimize
-
+    sources, this file (the root problem), numpy's and scipy's releases, the JIT switch.
+    scipy's release is read from its version file: importing scipy takes 15 ms that a
+    run with a cached rest state does not otherwise spend."""
     parts = (source_hash().encode(), Path(__file__).read_bytes(), np.__version__.encode(),
-             scipy.__version__.encode(), b"jit" if JIT_ENABLED else b"python")
+             _release_file("scipy"), b"jit" if JIT_ENABLED else b"python")
     return make_key(parts)
 
 
