@@ -7,6 +7,7 @@ import os
 import shutil
 import subprocess
 import sys
+import sysconfig
 import threading
 import time
 from pathlib import Path
@@ -20,8 +21,10 @@ from hydrobench.solver import aot
 REPO = Path(__file__).resolve().parents[1]
 SCENARIOS = REPO / 'config' / 'scenarios'
 
-pytestmark = pytest.mark.skipif(shutil.which('cc') is None and shutil.which('gcc') is None,
-                                reason='the ahead-of-time build needs a C compiler')
+pytestmark = pytest.mark.skipif(
+    shutil.which('cc') is None and shutil.which('gcc') is None
+    or not (Path(sysconfig.get_paths()['include']) / 'Python.h').is_file(),
+    reason="the ahead-of-time build needs a C compiler and Python's headers")
 
 
 @pytest.fixture(scope='module')
