@@ -115,3 +115,28 @@ def test_old_entries_are_pruned(cache: Path, monkeypatch: pytest.MonkeyPatch) ->
         store_entry('many', f'key {k}'.encode(), b'x')
     left = len(list((cache / 'many').glob('*.bin')))
     assert 5 <= left < 100
+
+
+def test_old_compiled_code_folders_go_only_when_stale_and_beyond_the_newest(
+        cache: Path) -> None:
+    """prune_folders keeps the current folder, the 2 newest others, and any other used
+    within the last week; older ones beyond those go."""
+    import os
+    import time
+
+    from hydrobench.model.cache import STALE_S, prune_folders
+
+    now = time.time()
+    ages_days = {'numba-current': 30, 'numba-a': 20, 'numba-b': 21, 'numba-c': 3,
+                 'numba-d': 40, 'numba-e': 50, 'aot-x': 90}
+    for name, days in ages_days.items():
+        (cache / name).mkdir(parents=True)
+        os.utime(cache / name, (now - days * 86400, now - days * 86400))
+    assert STALE_S == 7 * 86400
+    prune_folders('numba-', cache / 'numba-current', keep=2)
+    left = sorted(p.name for p in cache.iterdir())
+    # newest two besides the current: c (3 days) and a (20); b, d, e are older and stale
+    assert left == ['aot-x', 'numba-a', 'numba-c', 'numba-current']
+    prune_folders('numba-', cache / 'numba-current', keep=0, stale_s=25 * 86400)
+    assert sorted(p.name for p in cache.iterdir()) == ['aot-x', 'numba-a', 'numba-c',
+                                                       'numba-current']

@@ -16,7 +16,8 @@ numba checks a cached kernel against its own source file only, not against the
 kernels it calls in other files, so an edited component could leave stale machine
 code in its callers' caches. The cache therefore lives in a directory named after a
 hash of every source file of the core (``~/.cache/hydrobench/numba-<hash>``, or
-below ``HYDROBENCH_CACHE_DIR``): any edit starts a fresh cache.
+below ``HYDROBENCH_CACHE_DIR``): any edit starts a fresh cache, and the caches of the
+older versions beyond the three newest go once unused for a week (``prune_folders``).
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from functools import cache
 from pathlib import Path
 from typing import Any, TypeVar
 
-from hydrobench.model.cache import cache_root
+from hydrobench.model.cache import cache_root, prune_folders
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -111,7 +112,10 @@ def activate() -> None:
         import numba
         from numba.core.typing.typeof import typeof_impl
 
-        numba.config.CACHE_DIR = str(cache_dir())
+        folder = cache_dir()
+        if not folder.is_dir():  # a new source version: old versions' code may go
+            prune_folders("numba-", folder)
+        numba.config.CACHE_DIR = str(folder)
 
         @typeof_impl.register(Deferred)
         def _typeof_deferred(value: Deferred, context: Any) -> Any:

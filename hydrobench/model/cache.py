@@ -12,8 +12,10 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
+import shutil
 import struct
 import tempfile
+import time
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -89,3 +91,23 @@ def prune(kind: str, keep: int) -> None:
     for _, entry in found[keep:]:
         with contextlib.suppress(OSError):
             entry.unlink()
+
+
+STALE_S = 7 * 86400.0
+"""A compiled-code folder of another source version unused this long (s) may be removed."""
+
+
+def prune_folders(prefix: str, current: Path, keep: int = 3, stale_s: float = STALE_S) -> None:
+    """Remove the folders ``prefix*`` of the cache (compiled code of older source versions)
+    beyond the ``keep`` most recently modified besides ``current``, and only those not
+    modified for ``stale_s`` s (another checkout may still use one); silent on errors."""
+    try:
+        found = [(folder.stat().st_mtime, folder) for folder in cache_root().glob(prefix + "*")
+                 if folder.is_dir() and folder != current]
+    except OSError:
+        return
+    found.sort(key=lambda item: item[0], reverse=True)
+    now = time.time()
+    for modified, folder in found[keep:]:
+        if now - modified > stale_s:
+            shutil.rmtree(folder, ignore_errors=True)

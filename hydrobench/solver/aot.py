@@ -34,13 +34,11 @@ from types import ModuleType
 from typing import Any
 
 from hydrobench.model._jit import JIT_ENABLED, activate, source_hash
-from hydrobench.model.cache import cache_root
+from hydrobench.model.cache import cache_root, prune_folders
 from hydrobench.model.errors import HydrobenchError
 
 MODULE_NAME = "hb_solver"
 _CHECKSUM = "hb_solver.sha256"
-_KEEP = 3
-"""Libraries of older sources kept in the cache besides the current one."""
 
 _F8, _ARRAY, _MATRIX, _FLAGS, _BOOL = "f8", "f8[::1]", "f8[:, ::1]", "b1[::1]", "b1"
 ENTRY_POINTS: dict[str, tuple[str, ...]] = {
@@ -141,17 +139,17 @@ class BuildResult:
     seconds: float
 
 
-class _KernelFlags:
-    """numba.pycc's compile flags with the kernels' semantics: numpy's error model
-    (a division by zero gives inf, as in the JIT kernels) and the GIL released."""
+def _kernel_flags(*args: Any, **kwargs: Any) -> Any:
+    """numba.pycc's compile flags with the kernels' semantics (``_jit._OPTIONS``): numpy's
+    error model (a division by zero gives inf, as in the JIT kernels) and the GIL released.
+    pycc has no option for either, so :func:`_compile_into` lends it this in place of
+    numba's ``Flags`` class for the build."""
+    from numba.core.compiler import Flags
 
-    def __new__(cls, *args: Any, **kwargs: Any) -> Any:
-        from numba.core.compiler import Flags
-
-        flags = Flags(*args, **kwargs)
-        flags.error_model = "numpy"
-        flags.release_gil = True
-        return flags
+    flags = Flags(*args, **kwargs)
+    flags.error_model = "numpy"
+    flags.release_gil = True
+    return flags
 
 
 def _compile_into(folder: Path) -> Path:
@@ -175,20 +173,12 @@ def _compile_into(folder: Path) -> Path:
         returns = dispatcher.overloads[argument_types].signature.return_type
         library.export(name, returns(*argument_types))(dispatcher.py_func)
     standard_flags = pycc_compiler.Flags
-    pycc_compiler.Flags = _KernelFlags
+    pycc_compiler.Flags = _kernel_flags
     try:
         library.compile()
     finally:
         pycc_compiler.Flags = standard_flags
     return folder / Path(library.output_file).name
-
-
-def _prune(keep: Path) -> None:
-    """Remove all but the newest :data:`_KEEP` libraries of other sources."""
-    others = sorted((d for d in cache_root().glob("aot-*") if d.is_dir() and d != keep),
-                    key=lambda d: d.stat().st_mtime, reverse=True)
-    for old in others[_KEEP:]:
-        shutil.rmtree(old, ignore_errors=True)
 
 
 def build(*, force: bool = False) -> BuildResult:
@@ -222,5 +212,5 @@ def build(*, force: bool = False) -> BuildResult:
         except OSError:
             if _load(target) is None:  # not a concurrent build that won the race
                 raise
-    _prune(target.parent)
+    prune_folders("aot-", target.parent)
     return BuildResult(target, built=True, seconds=time.perf_counter() - start)
