@@ -105,3 +105,16 @@ def test_every_thread_becomes_fifo_including_later_ones() -> None:
     assert found['second'] == found['first'] + 1  # ... and the one started after
     assert set(found['policy'].values()) == {found['fifo']}
     assert set(found['prio'].values()) == {7}
+
+
+def test_a_window_emptied_after_a_long_latency_forgets_it() -> None:
+    stats = LatencyStats()
+    stats.add(3_500_000)  # 3.5 ms, the window's largest: its bin must be emptied too
+    stats.add(10_000)
+    assert stats.window()[3] == 3500.0
+    for us in (10, 11, 12, 13):
+        stats.add(us * 1000)
+    assert stats.window() == (4, 11.0, 13.0, 13.0)  # inverted CDF: p50 of 10-13 is 11
+    n, p50, p99, top = stats.total()
+    assert (n, p50, top) == (6, 11.0, 3500.0)
+    assert p99 == 3500.0

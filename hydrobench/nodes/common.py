@@ -343,9 +343,9 @@ class LatencyStats:
     """Latencies in ns, counted in histograms: the whole run and a window the caller empties.
 
     Bins are 1 us wide up to FINE_US, then 1 ms wide up to 1 s, then one overflow bin, so
-    percentiles cost a cumulative sum over ~5000 bins (no sort, no allocation per sample):
-    ``window()`` and ``total()`` take tens of us, not the milliseconds of a percentile over
-    raw samples, which made the tick after them late.
+    percentiles cost a cumulative sum over the bins up to the largest sample's (no sort, no
+    allocation per sample): ``window()`` and ``total()`` take tens of us, not the
+    milliseconds of a percentile over raw samples, which made the tick after them late.
     """
 
     FINE_US = 4096
@@ -367,11 +367,7 @@ class LatencyStats:
 
     def add(self, ns: int) -> None:
         """Record one latency (ns); a negative one counts as 0."""
-        us = ns // 1000
-        if us < self.FINE_US:
-            index = us if us > 0 else 0
-        else:
-            index = min(self.FINE_US + (us - self.FINE_US) // 1000, self._last)
+        index = self._index(ns)
         self._total[index] += 1
         self._window[index] += 1
         self.count += 1
@@ -381,9 +377,20 @@ class LatencyStats:
         if ns > self.window_max_ns:
             self.window_max_ns = ns
 
-    def _percentiles(self, hist: np.ndarray, count: int) -> tuple[float, float]:
-        """p50 and p99 (us): the lower edge of the bin holding that share of the samples."""
-        cum = np.cumsum(hist)
+    def _index(self, ns: int) -> int:
+        """The bin of a latency of ``ns``."""
+        us = ns // 1000
+        if us < self.FINE_US:
+            return us if us > 0 else 0
+        return min(self.FINE_US + (us - self.FINE_US) // 1000, self._last)
+
+    def _percentiles(self, hist: np.ndarray, count: int, top_ns: int) -> tuple[float, float]:
+        """p50 and p99 (us): the lower edge of the bin holding that share of the samples.
+
+        Only the bins up to the largest sample's (``top_ns``) are summed: a few hundred in
+        a run whose ticks are on time, not all ~5000.
+        """
+        cum = np.cumsum(hist[:self._index(top_ns) + 1])
         p50, p99 = np.searchsorted(cum, (0.5 * count, 0.99 * count))
         return float(self._edges_us[p50]), float(self._edges_us[p99])
 
@@ -392,18 +399,18 @@ class LatencyStats:
         n = self.window_count
         if n == 0:
             return 0, float('nan'), float('nan'), float('nan')
-        p50, p99 = self._percentiles(self._window, n)
-        top = self.window_max_ns / 1e3
-        self._window[:] = 0
+        top_ns = self.window_max_ns
+        p50, p99 = self._percentiles(self._window, n, top_ns)
+        self._window[:self._index(top_ns) + 1] = 0
         self.window_count = 0
         self.window_max_ns = 0
-        return n, p50, p99, top
+        return n, p50, p99, top_ns / 1e3
 
     def total(self) -> tuple[int, float, float, float]:
         """Samples, p50, p99 and max (us) of the whole run."""
         if self.count == 0:
             return 0, float('nan'), float('nan'), float('nan')
-        p50, p99 = self._percentiles(self._total, self.count)
+        p50, p99 = self._percentiles(self._total, self.count, self.max_ns)
         return self.count, p50, p99, self.max_ns / 1e3
 
 

@@ -37,6 +37,7 @@ from std_msgs.msg import Float64, Float64MultiArray, UInt64
 from hydrobench.io import topics as T
 from hydrobench.nodes import bulk as B
 from hydrobench.nodes import common as C
+from hydrobench.nodes.dds_profile import frequent_heartbeats
 from hydrobench.nodes.foxglove_view import declare_live_view
 from hydrobench.nodes.plant_diagnostics import PlantDiagnostics
 
@@ -247,7 +248,8 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
         self._start()
 
     def _go_realtime(self) -> None:
-        """Real time, first tick: every thread (the executor's timer thread is new) to FIFO."""
+        """Real time, in the tick thread before its first deadline: every thread (the
+        executor's timer thread is new) to FIFO. Done inside tick 0, it made tick 1 late."""
         threads = self.realtime.apply()
         if self.realtime.error:
             self.get_logger().warning(
@@ -439,6 +441,8 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
         whole period leaves out the deadlines it missed (as an rcl timer does) and
         ``_tick`` publishes those ticks late. Ends when the run is over or stopped.
         """
+        if self.realtime is not None:
+            self._go_realtime()
         period = self.period_ns
         ros_minus_monotonic = self.get_clock().now().nanoseconds - time.monotonic_ns()
         deadline = time.monotonic_ns() + period
@@ -473,8 +477,6 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
         late = actual - expected
         if self.t0_ns is None:
             self.t0_ns = expected
-            if self.realtime is not None:
-                self._go_realtime()
         k = (expected - self.t0_ns + self.period_ns // 2) // self.period_ns
         if 0 <= self.final_tick < k:
             k = self.final_tick
@@ -672,8 +674,9 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``plant`` executable."""
-    return C.run('plant', lambda own: PlantNode(own.scenario), argv)
+    """Entry point of the ``plant`` executable (writers with frequent heartbeats)."""
+    with frequent_heartbeats():
+        return C.run('plant', lambda own: PlantNode(own.scenario), argv)
 
 
 if __name__ == '__main__':

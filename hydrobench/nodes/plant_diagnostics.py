@@ -20,7 +20,11 @@ class PlantDiagnostics:
 
         Done right after a tick's own work, the diagnostics use the slack before the next
         tick instead of landing, at an arbitrary phase, just before one and making it late.
+        Catching threads started since for SCHED_FIFO stays here, in the executor: in the
+        tick it cost 0.1-0.4 ms (listing /proc/self/task), a third of the diagnostics.
         """
+        if self.realtime is not None and self.started:
+            self.realtime.apply()
         if self.tick_thread is not None and not self.finished:
             self.diagnostics_due = True
         else:
@@ -28,8 +32,6 @@ class PlantDiagnostics:
 
     def _publish_diagnostics(self) -> None:
         """One DiagnosticArray: timing, commands, watchdog, solver and CPU of the plant."""
-        if self.realtime is not None and self.started:
-            self.realtime.apply()
         wall, cpu = time.monotonic(), time.process_time()
         cpu_share = (cpu - self.cpu_mark[1]) / max(wall - self.cpu_mark[0], 1e-9)
         self.cpu_mark = (wall, cpu)
