@@ -118,3 +118,39 @@ def test_a_window_emptied_after_a_long_latency_forgets_it() -> None:
     n, p50, p99, top = stats.total()
     assert (n, p50, top) == (6, 11.0, 3500.0)
     assert p99 == 3500.0
+
+
+LEAD = """
+import json, os, threading
+from hydrobench.nodes.common import RealtimeScheduling
+out = {}
+for priority in (7, 99):
+    rt = RealtimeScheduling(priority)
+    stop, got = threading.Event(), {}
+    def tick_thread():
+        rt.apply()
+        got['lead'] = rt.lead()
+        got['tid'] = threading.get_native_id()
+        stop.wait()
+    t = threading.Thread(target=tick_thread); t.start()
+    while 'tid' not in got and t.is_alive(): t.join(0.01)
+    rt.apply()  # a later pass leaves the leading thread where it is
+    prio = {int(x): os.sched_getparam(int(x)).sched_priority for x in os.listdir('/proc/self/task')}
+    out[priority] = {'lead': got.get('lead'), 'error': rt.error,
+                     'tick': prio.pop(got.get('tid'), None), 'others': sorted(set(prio.values()))}
+    stop.set(); t.join()
+print(json.dumps(out))
+"""
+
+
+def test_the_tick_thread_leads_the_others_by_one_priority() -> None:
+    run = subprocess.run([sys.executable, '-c', LEAD], capture_output=True, text=True,
+                         timeout=60, env={**os.environ, 'PYTHONPATH': os.pathsep.join(
+                             [str(REPO), os.environ.get('PYTHONPATH', '')])})
+    assert run.returncode == 0, run.stderr
+    found = json.loads(run.stdout)
+    if not fifo_permitted():
+        assert found['7']['error'] and found['7']['lead'] == 0  # fails soft: no exception
+        return
+    assert found['7'] == {'lead': 8, 'error': '', 'tick': 8, 'others': [7]}
+    assert found['99'] == {'lead': 99, 'error': '', 'tick': 99, 'others': [99]}

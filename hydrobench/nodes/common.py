@@ -338,6 +338,24 @@ class RealtimeScheduling:
             self.done.add(tid)
         return len(self.done)
 
+    def lead(self) -> int:
+        """Put the calling thread one priority above the others (at most 99); its priority.
+
+        For the thread that ticks: a DDS or executor thread of the process (or another
+        process's at the same priority) keeps a core until it blocks, and the tick that
+        wakes meanwhile waits for it. Call after ``apply``; a refusal is kept in ``error``.
+        """
+        if self.error:
+            return 0
+        priority = min(self.priority + 1, 99)
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except (PermissionError, OSError) as exc:
+            self.error = str(exc)
+            return 0
+        self.done.add(threading.get_native_id())
+        return priority
+
 
 class LatencyStats:
     """Latencies in ns, counted in histograms: the whole run and a window the caller empties.

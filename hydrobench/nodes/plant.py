@@ -7,7 +7,17 @@ model sub-steps inside, holding the latest valve command (zero-order hold).
 * Real time: a tick thread sleeps to each tick's deadline on the monotonic clock and runs
   the tick itself, so a tick costs one wake-up, not the executor's timer thread waking the
   spinning thread; the lateness of every tick (wake-up less deadline) is measured.
-  Stamps are the tick's scheduled ROS time.
+  Stamps are the tick's scheduled ROS time. What keeps ticks on time, each measured
+  (benchmarks/bench_realtime.py, per-tick traces of wake-up, GIL wait and tick work):
+  the process's Fast DDS writers heartbeat every 20 ms (nodes/dds_profile.py; with the
+  default 3 s, an acknowledgement of ~680 joint states at once stalled a publish 1-2.7 ms
+  every 682 ticks: those were the late ticks); with ``realtime_priority`` every thread is
+  SCHED_FIFO, set up before the first deadline, and the tick thread one priority above
+  the rest (DDS threads at the same priority kept it from a core); the diagnostics run in
+  a tick's slack. Not needed, as measured: a shorter GIL switch interval (a woken tick
+  waits for the GIL under 0.17 ms at p99.9, bounded by the executor's short callbacks,
+  not by the 5 ms interval; 0.2 ms changed nothing) and more garbage-collector settings
+  (``spinning`` freezes the start-up's objects; no collection ran in 20 s runs).
 * Lockstep: the plant owns /clock. Tick k publishes /clock = t_k, in closed loop the tick's
   setpoint (the signal node sends its values ahead on SIGNAL_AHEAD), then the state at t_k;
   it waits (bounded, wall time) for the k-th command received, then advances. The setpoint
@@ -251,13 +261,15 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
         """Real time, in the tick thread before its first deadline: every thread (the
         executor's timer thread is new) to FIFO. Done inside tick 0, it made tick 1 late."""
         threads = self.realtime.apply()
+        lead = self.realtime.lead()
         if self.realtime.error:
             self.get_logger().warning(
                 f'realtime_priority {self.realtime.priority} not granted '
                 f'({self.realtime.error}): normal scheduling, ticks may be late (grant '
                 'CAP_SYS_NICE or an rtprio limit, or set realtime_priority:=0)')
         else:
-            self.get_logger().info(f'SCHED_FIFO {self.realtime.priority} on {threads} threads')
+            self.get_logger().info(f'SCHED_FIFO {self.realtime.priority} on {threads} threads, '
+                                   f'{lead} for the tick thread')
 
     def _start(self) -> None:
         self.started = True
