@@ -15,8 +15,9 @@ each tick's deadline (no ROS, no model): its lateness is what the OS gives any 1
 thread, so the plant's figures read as ratios against it.
 
 Targets: no tick later than one period, p99 < 300 us, CPU < 30 %. Not a test: run it as
-``python benchmarks/bench_realtime.py --duration 60`` (DDS stays on localhost). The plant
-asks for SCHED_FIFO 50 as it does by default (``--priority 0``: normal scheduling).
+``python benchmarks/bench_realtime.py --duration 60`` (DDS stays on localhost) on a quiet
+machine (it prints the load average before and after). The plant asks for SCHED_FIFO 50
+as it does by default, its tick thread 51 (``--priority 0``: normal scheduling).
 
 ``--foxglove``: the plant runs twice, without the live view and then serving it
 (``foxglove_port``) to a Foxglove protocol client that subscribes every channel before
@@ -37,6 +38,9 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+
+LOAD_QUIET = 1.3
+"""A 1-minute load average above this (2 cores) says other work ran: repeat the run."""
 
 SCENARIO = """\
 description: real-time benchmark, valve held by the echo controller
@@ -277,17 +281,25 @@ def main() -> int:
     if args.client:
         return client(args.client, args.duration, args.json)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    load_before = os.getloadavg()[0]
     figures = run(args.duration, args.rate, args.priority)
     view = run(args.duration, args.rate, args.priority, foxglove=True) if args.foxglove else None
-    bare = baseline(args.duration, args.rate, args.priority)
-    print(f'SCHED_FIFO {args.priority}' if args.priority else 'normal scheduling')
+    # the bare loop at the plant's tick thread's priority: the same scheduling
+    bare = baseline(args.duration, args.rate, min(args.priority + 1, 99) if args.priority else 0)
+    load_after = os.getloadavg()[0]
+    print(f'SCHED_FIFO {args.priority}' if args.priority else 'normal scheduling',
+          f'(the plant\'s tick thread {args.priority + 1})' if args.priority else '',
+          f'- load average (1 min) {load_before:.2f} before, {load_after:.2f} after'
+          + (': not a quiet machine, repeat' if max(load_before, load_after) > LOAD_QUIET
+             else ''))
     print(table(figures, bare, view))
     print('plant tick lateness max of each 1 s window, us:',
           ' '.join(f"{v:.0f}" for v in figures['lateness_window_max_us']))
     if view is not None:
         print('with the live view and a client:',
               ' '.join(f"{v:.0f}" for v in view['lateness_window_max_us']))
-    result = {'plant': figures, 'bare_loop': bare, 'priority': args.priority}
+    result = {'plant': figures, 'bare_loop': bare, 'priority': args.priority,
+              'load_average': [load_before, load_after]}
     if view is not None:
         result['plant_live_view'] = view
     print(json.dumps(result))
