@@ -87,6 +87,24 @@ else:
 """
 
 LOG_STAMP = re.compile(r'^\[\w+\] \[(\d+)\.(\d+)\] \[(\w+)\]: (.*)$')
+EXIT = re.compile(r'exit: [\d.]+ s CPU, ([\d.]+) s since the process began')
+
+
+def _phases(log_dir: Path) -> dict[str, dict[str, float]]:
+    """Per node process: when it began and when its node was built (its first log line),
+    wall times (s since the epoch); nodes in one process (composed) share the log."""
+    found: dict[str, dict[str, float]] = {}
+    for log in sorted(log_dir.glob('*.log')):
+        for line in log.read_text().splitlines():
+            match = LOG_STAMP.match(line)
+            if not match:
+                continue
+            stamp = int(match[1]) + int(match[2]) / 10 ** len(match[2])
+            node = found.setdefault(match[3], {})
+            node.setdefault('built', stamp)
+            if (done := EXIT.match(match[4])) is not None:
+                node['began'] = stamp - float(done[1])
+    return found
 
 
 def ping_pong(n: int, env: dict[str, str]) -> float:
@@ -124,6 +142,9 @@ def _events(log_dir: Path) -> dict[str, float]:
     return found
 
 
+NODES = ('plant', 'signal', 'controller', 'recorder')
+
+
 def graph_run(scenario: Path, mode: str, env: dict[str, str],
               composed: bool = False) -> dict[str, float]:
     """One ``hydrobench run``: start-up, ticking speed and shutdown figures."""
@@ -140,8 +161,20 @@ def graph_run(scenario: Path, mode: str, env: dict[str, str],
         subprocess.run(cmd, env=env, check=True, capture_output=True, timeout=180, cwd=REPO)
         end = time.time()
         events = _events(logs)
+        phases = _phases(logs)
     tick0, last, closed = (events['graph connected: tick 0'], events['scenario done'],
                            events['closed '])
+    began = [p['began'] for p in phases.values() if 'began' in p]
+    built = {name: p['built'] for name, p in phases.items() if name in NODES}
+    split = {
+        # the launcher: imports, loading the scenario, planning, starting the processes
+        'launch_s': min(began) - start if began else float('nan'),
+        # each node process: interpreter, imports, rclpy, the node (the plant: its model)
+        **{f'built_{name}_s': t - (min(began) if began else start)
+           for name, t in sorted(built.items())},
+        # the last node built -> tick 0: DDS discovery and matching, the plant's check
+        'connect_s': tick0 - max(built.values()),
+    }
     return {
         'scenario': loaded.name, 'mode': mode + (' composed' if composed else ''),
         'simulated_s': loaded.duration,
@@ -151,6 +184,7 @@ def graph_run(scenario: Path, mode: str, env: dict[str, str],
         'tick_ms': 1e3 * (last - tick0) / round(loaded.duration * loaded.rate),
         'last_tick_to_closed_bag_s': closed - last,
         'last_tick_to_exit_s': end - last,
+        'start_phases_s': split,
     }
 
 
@@ -207,6 +241,12 @@ def main() -> int:
               f"{r['last_tick_to_exit_s']:>8.2f} s {r['wall_s']:>5.1f}s")
     print('targets: start->tick 0 <= 1 s, lockstep >= 5x real time, last tick -> closed bag '
           '<= 0.5 s')
+    print('start -> tick 0 in phases (s): launch = the launcher until the first node process '
+          'began; built_<node> = from then to the node built; connect = the last node built '
+          '-> tick 0')
+    for r in runs:
+        print(f"  {r['scenario'] + ' ' + r['mode']:<33} "
+              + ' '.join(f'{k[:-2]} {v:.2f}' for k, v in r['start_phases_s'].items()))
     for h in hil:
         print(f"hil position_servo.yaml, --jobs {h['jobs']}: {h['wall_s']:.1f} s for "
               f"{h['simulated_s']:g} s simulated ({h['wall_over_simulated']:.2f}x; target "

@@ -658,15 +658,22 @@ def make_faults(text: str, seed: int) -> Any:
         raise NodeConfigError(f'parameter faults: {exc}') from None
 
 
-def make_plant(scenario: Any, bench_file: str) -> Any:
-    """The scenario's plant (as the offline run builds it), or an open-loop bench plant."""
+def bench_config(scenario: Any, bench_file: str) -> dict[str, Any]:
+    """The SI bench of the scenario, or of the bench file when there is no scenario."""
+    if scenario is not None:
+        return scenario.bench
+    from hydrobench.config.bench import BENCH
+    from hydrobench.config.loader import load
+
+    return load(bench_file, BENCH)
+
+
+def make_plant(scenario: Any, bench: dict[str, Any]) -> Any:
+    """The scenario's plant (as the offline run builds it), or an open-loop plant of
+    ``bench`` (``bench_config``)."""
     from hydrobench.simulation.offline import make_plant
     from hydrobench.simulation.plant import Plant
 
     if scenario is not None:
         return make_plant(scenario)
-    from hydrobench.config.bench import BENCH
-    from hydrobench.config.loader import load
-
-    return Plant(load(bench_file, BENCH))
-
+    return Plant(bench)

@@ -110,7 +110,8 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
         if duration < 0:
             raise C.NodeConfigError('parameter duration: must be >= 0')
 
-        self.plant = C.make_plant(scenario, bench_file)
+        bench = C.bench_config(scenario, bench_file)
+        actuator = bench['actuator']
         self.faults = C.make_faults(
             C.declare(self, 'faults', '', 'faults to inject: a JSON list of SI fault mappings '
                       '(hydrobench.simulation.faults.Fault fields), e.g. [{"kind": "sensor_noise", '
@@ -132,8 +133,8 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
 
         depth = C.LOCKSTEP_DEPTH if self.lockstep else None
         qos = C.bench_qos(1000)  # a reader may fall 1 s behind without losing a sample
-        self.sensors = C.SampleMessages(self, self.plant.actuator, qos)
-        self.view = declare_live_view(self, self.plant.actuator, self.lockstep)
+        self.sensors = C.SampleMessages(self, actuator, qos)
+        self.view = declare_live_view(self, actuator, self.lockstep)
         self.clock_pub = self.create_publisher(ClockMsg, T.CLOCK_TOPIC.name, qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS.name, 10)
         self.command_sub = self.create_subscription(
@@ -164,6 +165,9 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
                 UInt64, C.RECORDER_PROGRESS, self._on_progress, C.progress_qos(),
                 event_callbacks=SubscriptionEventCallbacks(
                     liveliness=self._on_recorder_liveliness))
+
+        # The model last: DDS discovers and matches the entities above meanwhile.
+        self.plant = C.make_plant(scenario, bench)
 
         # Command state (all times monotonic ns).
         self.good_command = self.plant.command
