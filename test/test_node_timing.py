@@ -88,13 +88,18 @@ print(json.dumps({'before': before, 'first': first, 'second': second, 'error': r
 """
 
 
-def test_every_thread_becomes_fifo_including_later_ones() -> None:
-    # in a child process: the test runner itself must not become real-time
-    run = subprocess.run([sys.executable, '-c', THREADS], capture_output=True, text=True,
+def _in_child(script: str) -> dict:
+    """Run ``script`` in a child process (the test runner itself must not become
+    real-time); the JSON it prints."""
+    run = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
                          timeout=60, env={**os.environ, 'PYTHONPATH': os.pathsep.join(
                              [str(REPO), os.environ.get('PYTHONPATH', '')])})
     assert run.returncode == 0, run.stderr
-    found = json.loads(run.stdout)
+    return json.loads(run.stdout)
+
+
+def test_every_thread_becomes_fifo_including_later_ones() -> None:
+    found = _in_child(THREADS)
     if not fifo_permitted():
         assert found['error'] and found['first'] == 0
         assert set(found['policy'].values()) == {os.SCHED_OTHER}
@@ -144,11 +149,7 @@ print(json.dumps(out))
 
 
 def test_the_tick_thread_leads_the_others_by_one_priority() -> None:
-    run = subprocess.run([sys.executable, '-c', LEAD], capture_output=True, text=True,
-                         timeout=60, env={**os.environ, 'PYTHONPATH': os.pathsep.join(
-                             [str(REPO), os.environ.get('PYTHONPATH', '')])})
-    assert run.returncode == 0, run.stderr
-    found = json.loads(run.stdout)
+    found = _in_child(LEAD)
     if not fifo_permitted():
         assert found['7']['error'] and found['7']['lead'] == 0  # fails soft: no exception
         return
