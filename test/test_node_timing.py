@@ -88,13 +88,18 @@ print(json.dumps({'before': before, 'first': first, 'second': second, 'error': r
 """
 
 
-def test_every_thread_becomes_fifo_including_later_ones() -> None:
-    # in a child process: the test runner itself must not become real-time
-    run = subprocess.run([sys.executable, '-c', THREADS], capture_output=True, text=True,
+def _in_child(script: str) -> dict:
+    """Run ``script`` in a child process (the test runner itself must not become
+    real-time); the JSON it prints."""
+    run = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
                          timeout=60, env={**os.environ, 'PYTHONPATH': os.pathsep.join(
                              [str(REPO), os.environ.get('PYTHONPATH', '')])})
     assert run.returncode == 0, run.stderr
-    found = json.loads(run.stdout)
+    return json.loads(run.stdout)
+
+
+def test_every_thread_becomes_fifo_including_later_ones() -> None:
+    found = _in_child(THREADS)
     if not fifo_permitted():
         assert found['error'] and found['first'] == 0
         assert set(found['policy'].values()) == {os.SCHED_OTHER}
@@ -105,3 +110,48 @@ def test_every_thread_becomes_fifo_including_later_ones() -> None:
     assert found['second'] == found['first'] + 1  # ... and the one started after
     assert set(found['policy'].values()) == {found['fifo']}
     assert set(found['prio'].values()) == {7}
+
+
+def test_a_window_emptied_after_a_long_latency_forgets_it() -> None:
+    stats = LatencyStats()
+    stats.add(3_500_000)  # 3.5 ms, the window's largest: its bin must be emptied too
+    stats.add(10_000)
+    assert stats.window()[3] == 3500.0
+    for us in (10, 11, 12, 13):
+        stats.add(us * 1000)
+    assert stats.window() == (4, 11.0, 13.0, 13.0)  # inverted CDF: p50 of 10-13 is 11
+    n, p50, p99, top = stats.total()
+    assert (n, p50, top) == (6, 11.0, 3500.0)
+    assert p99 == 3500.0
+
+
+LEAD = """
+import json, os, threading
+from hydrobench.nodes.common import RealtimeScheduling
+out = {}
+for priority in (7, 99):
+    rt = RealtimeScheduling(priority)
+    stop, got = threading.Event(), {}
+    def tick_thread():
+        rt.apply()
+        got['lead'] = rt.lead()
+        got['tid'] = threading.get_native_id()
+        stop.wait()
+    t = threading.Thread(target=tick_thread); t.start()
+    while 'tid' not in got and t.is_alive(): t.join(0.01)
+    rt.apply()  # a later pass leaves the leading thread where it is
+    prio = {int(x): os.sched_getparam(int(x)).sched_priority for x in os.listdir('/proc/self/task')}
+    out[priority] = {'lead': got.get('lead'), 'error': rt.error,
+                     'tick': prio.pop(got.get('tid'), None), 'others': sorted(set(prio.values()))}
+    stop.set(); t.join()
+print(json.dumps(out))
+"""
+
+
+def test_the_tick_thread_leads_the_others_by_one_priority() -> None:
+    found = _in_child(LEAD)
+    if not fifo_permitted():
+        assert found['7']['error'] and found['7']['lead'] == 0  # fails soft: no exception
+        return
+    assert found['7'] == {'lead': 8, 'error': '', 'tick': 8, 'others': [7]}
+    assert found['99'] == {'lead': 99, 'error': '', 'tick': 99, 'others': [99]}

@@ -338,14 +338,32 @@ class RealtimeScheduling:
             self.done.add(tid)
         return len(self.done)
 
+    def lead(self) -> int:
+        """Put the calling thread one priority above the others (at most 99); its priority.
+
+        For the thread that ticks: a DDS or executor thread of the process (or another
+        process's at the same priority) keeps a core until it blocks, and the tick that
+        wakes meanwhile waits for it. Call after ``apply``; a refusal is kept in ``error``.
+        """
+        if self.error:
+            return 0
+        priority = min(self.priority + 1, 99)
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except (PermissionError, OSError) as exc:
+            self.error = str(exc)
+            return 0
+        self.done.add(threading.get_native_id())
+        return priority
+
 
 class LatencyStats:
     """Latencies in ns, counted in histograms: the whole run and a window the caller empties.
 
     Bins are 1 us wide up to FINE_US, then 1 ms wide up to 1 s, then one overflow bin, so
-    percentiles cost a cumulative sum over ~5000 bins (no sort, no allocation per sample):
-    ``window()`` and ``total()`` take tens of us, not the milliseconds of a percentile over
-    raw samples, which made the tick after them late.
+    percentiles cost a cumulative sum over the bins up to the largest sample's (no sort, no
+    allocation per sample): ``window()`` and ``total()`` take tens of us, not the
+    milliseconds of a percentile over raw samples, which made the tick after them late.
     """
 
     FINE_US = 4096
@@ -367,11 +385,7 @@ class LatencyStats:
 
     def add(self, ns: int) -> None:
         """Record one latency (ns); a negative one counts as 0."""
-        us = ns // 1000
-        if us < self.FINE_US:
-            index = us if us > 0 else 0
-        else:
-            index = min(self.FINE_US + (us - self.FINE_US) // 1000, self._last)
+        index = self._index(ns)
         self._total[index] += 1
         self._window[index] += 1
         self.count += 1
@@ -381,9 +395,20 @@ class LatencyStats:
         if ns > self.window_max_ns:
             self.window_max_ns = ns
 
-    def _percentiles(self, hist: np.ndarray, count: int) -> tuple[float, float]:
-        """p50 and p99 (us): the lower edge of the bin holding that share of the samples."""
-        cum = np.cumsum(hist)
+    def _index(self, ns: int) -> int:
+        """The bin of a latency of ``ns``."""
+        us = ns // 1000
+        if us < self.FINE_US:
+            return us if us > 0 else 0
+        return min(self.FINE_US + (us - self.FINE_US) // 1000, self._last)
+
+    def _percentiles(self, hist: np.ndarray, count: int, top_ns: int) -> tuple[float, float]:
+        """p50 and p99 (us): the lower edge of the bin holding that share of the samples.
+
+        Only the bins up to the largest sample's (``top_ns``) are summed: a few hundred in
+        a run whose ticks are on time, not all ~5000.
+        """
+        cum = np.cumsum(hist[:self._index(top_ns) + 1])
         p50, p99 = np.searchsorted(cum, (0.5 * count, 0.99 * count))
         return float(self._edges_us[p50]), float(self._edges_us[p99])
 
@@ -392,18 +417,18 @@ class LatencyStats:
         n = self.window_count
         if n == 0:
             return 0, float('nan'), float('nan'), float('nan')
-        p50, p99 = self._percentiles(self._window, n)
-        top = self.window_max_ns / 1e3
-        self._window[:] = 0
+        top_ns = self.window_max_ns
+        p50, p99 = self._percentiles(self._window, n, top_ns)
+        self._window[:self._index(top_ns) + 1] = 0
         self.window_count = 0
         self.window_max_ns = 0
-        return n, p50, p99, top
+        return n, p50, p99, top_ns / 1e3
 
     def total(self) -> tuple[int, float, float, float]:
         """Samples, p50, p99 and max (us) of the whole run."""
         if self.count == 0:
             return 0, float('nan'), float('nan'), float('nan')
-        p50, p99 = self._percentiles(self._total, self.count)
+        p50, p99 = self._percentiles(self._total, self.count, self.max_ns)
         return self.count, p50, p99, self.max_ns / 1e3
 
 
@@ -633,15 +658,22 @@ def make_faults(text: str, seed: int) -> Any:
         raise NodeConfigError(f'parameter faults: {exc}') from None
 
 
-def make_plant(scenario: Any, bench_file: str) -> Any:
-    """The scenario's plant (as the offline run builds it), or an open-loop bench plant."""
+def bench_config(scenario: Any, bench_file: str) -> dict[str, Any]:
+    """The SI bench of the scenario, or of the bench file when there is no scenario."""
+    if scenario is not None:
+        return scenario.bench
+    from hydrobench.config.bench import BENCH
+    from hydrobench.config.loader import load
+
+    return load(bench_file, BENCH)
+
+
+def make_plant(scenario: Any, bench: dict[str, Any]) -> Any:
+    """The scenario's plant (as the offline run builds it), or an open-loop plant of
+    ``bench`` (``bench_config``)."""
     from hydrobench.simulation.offline import make_plant
     from hydrobench.simulation.plant import Plant
 
     if scenario is not None:
         return make_plant(scenario)
-    from hydrobench.config.bench import BENCH
-    from hydrobench.config.loader import load
-
-    return Plant(load(bench_file, BENCH))
-
+    return Plant(bench)

@@ -7,7 +7,17 @@ model sub-steps inside, holding the latest valve command (zero-order hold).
 * Real time: a tick thread sleeps to each tick's deadline on the monotonic clock and runs
   the tick itself, so a tick costs one wake-up, not the executor's timer thread waking the
   spinning thread; the lateness of every tick (wake-up less deadline) is measured.
-  Stamps are the tick's scheduled ROS time.
+  Stamps are the tick's scheduled ROS time. What keeps ticks on time, each measured
+  (benchmarks/bench_realtime.py, per-tick traces of wake-up, GIL wait and tick work):
+  the process's Fast DDS writers heartbeat every 20 ms (nodes/dds_profile.py; with the
+  default 3 s, an acknowledgement of ~680 joint states at once stalled a publish 1-2.7 ms
+  every 682 ticks: those were the late ticks); with ``realtime_priority`` every thread is
+  SCHED_FIFO, set up before the first deadline, and the tick thread one priority above
+  the rest (DDS threads at the same priority kept it from a core); the diagnostics run in
+  a tick's slack. Not needed, as measured: a shorter GIL switch interval (a woken tick
+  waits for the GIL under 0.17 ms at p99.9, bounded by the executor's short callbacks,
+  not by the 5 ms interval; 0.2 ms changed nothing) and more garbage-collector settings
+  (``spinning`` freezes the start-up's objects; no collection ran in 20 s runs).
 * Lockstep: the plant owns /clock. Tick k publishes /clock = t_k, in closed loop the tick's
   setpoint (the signal node sends its values ahead on SIGNAL_AHEAD), then the state at t_k;
   it waits (bounded, wall time) for the k-th command received, then advances. The setpoint
@@ -37,6 +47,7 @@ from std_msgs.msg import Float64, Float64MultiArray, UInt64
 from hydrobench.io import topics as T
 from hydrobench.nodes import bulk as B
 from hydrobench.nodes import common as C
+from hydrobench.nodes.dds_profile import frequent_heartbeats
 from hydrobench.nodes.foxglove_view import declare_live_view
 from hydrobench.nodes.plant_diagnostics import PlantDiagnostics
 
@@ -99,7 +110,8 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
         if duration < 0:
             raise C.NodeConfigError('parameter duration: must be >= 0')
 
-        self.plant = C.make_plant(scenario, bench_file)
+        bench = C.bench_config(scenario, bench_file)
+        actuator = bench['actuator']
         self.faults = C.make_faults(
             C.declare(self, 'faults', '', 'faults to inject: a JSON list of SI fault mappings '
                       '(hydrobench.simulation.faults.Fault fields), e.g. [{"kind": "sensor_noise", '
@@ -121,8 +133,8 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
 
         depth = C.LOCKSTEP_DEPTH if self.lockstep else None
         qos = C.bench_qos(1000)  # a reader may fall 1 s behind without losing a sample
-        self.sensors = C.SampleMessages(self, self.plant.actuator, qos)
-        self.view = declare_live_view(self, self.plant.actuator, self.lockstep)
+        self.sensors = C.SampleMessages(self, actuator, qos)
+        self.view = declare_live_view(self, actuator, self.lockstep)
         self.clock_pub = self.create_publisher(ClockMsg, T.CLOCK_TOPIC.name, qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS.name, 10)
         self.command_sub = self.create_subscription(
@@ -153,6 +165,9 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
                 UInt64, C.RECORDER_PROGRESS, self._on_progress, C.progress_qos(),
                 event_callbacks=SubscriptionEventCallbacks(
                     liveliness=self._on_recorder_liveliness))
+
+        # The model last: DDS discovers and matches the entities above meanwhile.
+        self.plant = C.make_plant(scenario, bench)
 
         # Command state (all times monotonic ns).
         self.good_command = self.plant.command
@@ -247,15 +262,18 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
         self._start()
 
     def _go_realtime(self) -> None:
-        """Real time, first tick: every thread (the executor's timer thread is new) to FIFO."""
+        """Real time, in the tick thread before its first deadline: every thread (the
+        executor's timer thread is new) to FIFO. Done inside tick 0, it made tick 1 late."""
         threads = self.realtime.apply()
+        lead = self.realtime.lead()
         if self.realtime.error:
             self.get_logger().warning(
                 f'realtime_priority {self.realtime.priority} not granted '
                 f'({self.realtime.error}): normal scheduling, ticks may be late (grant '
                 'CAP_SYS_NICE or an rtprio limit, or set realtime_priority:=0)')
         else:
-            self.get_logger().info(f'SCHED_FIFO {self.realtime.priority} on {threads} threads')
+            self.get_logger().info(f'SCHED_FIFO {self.realtime.priority} on {threads} threads, '
+                                   f'{lead} for the tick thread')
 
     def _start(self) -> None:
         self.started = True
@@ -439,6 +457,8 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
         whole period leaves out the deadlines it missed (as an rcl timer does) and
         ``_tick`` publishes those ticks late. Ends when the run is over or stopped.
         """
+        if self.realtime is not None:
+            self._go_realtime()
         period = self.period_ns
         ros_minus_monotonic = self.get_clock().now().nanoseconds - time.monotonic_ns()
         deadline = time.monotonic_ns() + period
@@ -473,8 +493,6 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
         late = actual - expected
         if self.t0_ns is None:
             self.t0_ns = expected
-            if self.realtime is not None:
-                self._go_realtime()
         k = (expected - self.t0_ns + self.period_ns // 2) // self.period_ns
         if 0 <= self.final_tick < k:
             k = self.final_tick
@@ -672,8 +690,9 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``plant`` executable."""
-    return C.run('plant', lambda own: PlantNode(own.scenario), argv)
+    """Entry point of the ``plant`` executable (writers with frequent heartbeats)."""
+    with frequent_heartbeats():
+        return C.run('plant', lambda own: PlantNode(own.scenario), argv)
 
 
 if __name__ == '__main__':
