@@ -32,6 +32,7 @@ from hydrobench.io.bag_dir import prepare_bag_dir
 from hydrobench.model.errors import HydrobenchError
 from hydrobench.nodes import stimulus_param
 from hydrobench.nodes.bulk import bulk_topics
+from hydrobench.nodes.forked import can_fork, fork_node
 
 if TYPE_CHECKING:
     from hydrobench.nodes.workers import GraphWorker
@@ -182,8 +183,12 @@ class Graph:
                  overwrite: bool = False, log_dir: str | os.PathLike[str] | None = None,
                  env: Mapping[str, str] | None = None,
                  overrides: Mapping[str, Mapping[str, Any]] | None = None,
-                 composed: bool = False, worker: GraphWorker | None = None) -> None:
+                 composed: bool = False, worker: GraphWorker | None = None,
+                 fork: bool = False) -> None:
         self.scenario = scenario
+        self.fork = fork
+        """Fork the node processes from this one (nodes/forked.py) where it can: only a
+        launcher process that ran no rclpy itself may (``run_graph`` does)."""
         self.composed = composed or worker is not None
         """Every node in one process (nodes/composed.py), known here as 'plant'."""
         self.worker = worker
@@ -225,10 +230,7 @@ class Graph:
                 self.logs[name] = self.log_dir / f'{name}.log'
                 out = self.logs[name].open('wb')
                 self._files.append(out)
-            self.procs[name] = subprocess.Popen(
-                node_command(name, self.params_file), env=self.env, stdin=subprocess.DEVNULL,
-                stdout=out, stderr=subprocess.STDOUT if out else None, start_new_session=True,
-                preexec_fn=_die_with_parent)
+            self.procs[name] = self._spawn(node_command(name, self.params_file), out)
 
     def _start_composed(self) -> None:
         names = ','.join(n for n in NODE_ORDER if n in self.nodes)
@@ -245,11 +247,17 @@ class Graph:
             self._files.append(out)
         elif self.worker is not None:
             raise GraphError('a graph worker needs a log directory')
-        cmd = [sys.executable, '-m', 'hydrobench.nodes.composed', *args]
-        self.procs['plant'] = subprocess.Popen(
-            cmd, env=self.env, stdin=subprocess.DEVNULL, stdout=out,
-            stderr=subprocess.STDOUT if out else None, start_new_session=True,
-            preexec_fn=_die_with_parent)
+        self.procs['plant'] = self._spawn(
+            [sys.executable, '-m', 'hydrobench.nodes.composed', *args], out)
+
+    def _spawn(self, cmd: list[str], out: IO[bytes] | None) -> Any:
+        """Start ``python -m MODULE ARGS`` as a node process of its own session: forked
+        from this launcher where it can (nodes/forked.py), else a new interpreter."""
+        if self.fork and can_fork():
+            return fork_node(cmd[2], cmd[3:], self.env, out, _die_with_parent)
+        return subprocess.Popen(cmd, env=self.env, stdin=subprocess.DEVNULL, stdout=out,
+                                stderr=subprocess.STDOUT if out else None,
+                                start_new_session=True, preexec_fn=_die_with_parent)
 
     def _failed(self) -> tuple[str, int] | None:
         for name, proc in self.procs.items():
@@ -355,6 +363,7 @@ def run_graph(scenario: Any, output: str | os.PathLike[str], mode: str = LOCKSTE
               **kwargs: Any) -> GraphResult:
     """Run ``scenario`` through the graph into the bag ``output``; Ctrl-C stops it cleanly."""
     timeout = kwargs.pop('timeout', None)
+    kwargs.setdefault('fork', 'rclpy' not in sys.modules)
     graph = Graph(scenario, output, mode, **kwargs)
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
