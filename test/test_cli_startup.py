@@ -181,3 +181,23 @@ def test_the_model_imports_without_numba_until_a_kernel_runs() -> None:
                          check=True).stdout
     # Eq. 2.14 at xi = (4e4 + 1e5) / 2e5 = 0.7: -1 + 2 * 0.49 * 1.6 = 0.568; times sqrt(4e4)
     assert float(out) == pytest.approx(2e-7 * 0.568 * 200.0, rel=1e-12)
+
+
+def test_only_the_command_itself_freezes_the_collector(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """main() as the process's command (argv None) freezes what is left before Python's
+    shutdown; main(argv) called from other code leaves the collector alone."""
+    import gc
+
+    from hydrobench.cli.main import main
+
+    missing = str(tmp_path / 'missing.bag')
+    before = gc.get_freeze_count()
+    assert main(['info', missing]) == 2
+    assert gc.get_freeze_count() == before
+    monkeypatch.setattr(sys, 'argv', ['hydrobench', 'info', missing])
+    try:
+        assert main() == 2
+        assert gc.get_freeze_count() > before
+    finally:
+        gc.unfreeze()

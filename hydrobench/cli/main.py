@@ -8,6 +8,7 @@ traceback; Ctrl-C closes what is being written and exits 130.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import sys
 from collections.abc import Sequence
@@ -92,9 +93,26 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``hydrobench`` command."""
+    """Entry point of the ``hydrobench`` command.
+
+    As the command itself (``argv`` None: the process ends next), the objects left are
+    frozen out of the garbage collector: the collections of Python's shutdown then skip
+    them (40 ms of a 0.4 s ``simulate``). What the modules hold is still freed and
+    finalised as they are cleared; only objects in reference cycles are left to the OS,
+    and every verb closes its files and bags itself before it returns. A caller passing
+    ``argv`` keeps its collector as it was.
+    """
     parser = build_parser(argv)
     args = parser.parse_args(argv)
+    try:
+        return _run(args)
+    finally:
+        if argv is None:
+            gc.freeze()
+
+
+def _run(args: argparse.Namespace) -> int:
+    """The verb's function; project errors, Ctrl-C and a closed pipe as exit codes."""
     try:
         return int(args.func(args))
     except HydrobenchError as exc:
