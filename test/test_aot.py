@@ -56,7 +56,7 @@ import sys
 from hydrobench.simulation.runs import simulate
 from hydrobench.solver import aot
 simulate(sys.argv[1], bag=sys.argv[2], overwrite=True)
-heavy = sorted(m for m in ('numba', 'llvmlite', 'scipy.optimize', 'scipy.linalg')
+heavy = sorted(m for m in ('numba', 'llvmlite', 'scipy', 'numpy.ma')
                if m in sys.modules)
 print(aot.using_library(), ','.join(heavy) or '-')
 '''
@@ -73,7 +73,7 @@ def _simulate(scenario: str, bag: Path, env: dict[str, str]) -> tuple[bool, list
 def test_library_writes_the_bag_of_the_jit_kernels(library: Path, tmp_path: Path,
                                                    scenario: str) -> None:
     """Byte for byte, and a run with the library and a cached rest state imports neither
-    numba nor scipy's root finder."""
+    numba nor scipy (nor numpy.ma, which np.unique would pull in)."""
     env = _private_cache(tmp_path, library)
     used, _ = _simulate(scenario, tmp_path / 'warm' / 'bag', env)  # keeps the rest state
     assert used
