@@ -152,3 +152,14 @@ def test_the_library_releases_the_gil_during_a_call(library: Path) -> None:
     assert end - start > 0.1, 'the schedule is too short to tell'
     inside = [t for t in beats if start + 0.02 < t < end - 0.02]
     assert len(inside) > 10
+
+
+def test_an_unwritable_cache_is_one_error_line(tmp_path: Path) -> None:
+    blocker = tmp_path / 'a_file'
+    blocker.write_text('not a folder')
+    env = {**os.environ, 'HYDROBENCH_CACHE_DIR': str(blocker / 'cache')}
+    done = subprocess.run([sys.executable, '-m', 'hydrobench', 'compile'], capture_output=True,
+                          text=True, env=env, cwd=REPO)
+    assert done.returncode == 2
+    assert done.stderr.startswith('hydrobench: error: cannot write the library into ')
+    assert 'Traceback' not in done.stderr

@@ -182,12 +182,14 @@ def _compile_into(folder: Path) -> Path:
 
 
 def build(*, force: bool = False) -> BuildResult:
-    """Compile the solver ahead of time for this source (about 25 s the first time,
-    less when numba's cache holds the kernels), unless a whole library is already there.
+    """Compile the solver ahead of time for this source (about 40 s the first time, as
+    numba compiles the kernels too; less when numba's cache holds them), unless a whole
+    library is already there.
 
     The library is compiled in a temporary folder and moved into place whole, so a
     process starting meanwhile sees either no library or a complete one. Raises
-    :class:`AheadOfTimeError` when it cannot be built (e.g. no C compiler).
+    :class:`AheadOfTimeError` when it cannot be built (no C compiler, the cache not
+    writable).
     """
     target = library_path()
     if not force and _load(target) is not None:
@@ -196,21 +198,24 @@ def build(*, force: bool = False) -> BuildResult:
         raise AheadOfTimeError("the solver cannot be compiled with HYDROBENCH_NO_JIT set")
     start = time.perf_counter()
     root = cache_root()
-    root.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="aot-build-", dir=root) as scratch:
-        folder = Path(scratch) / "library"
-        folder.mkdir()
-        try:
-            built = _compile_into(folder)
-        except Exception as error:  # numba and distutils raise many kinds
-            raise AheadOfTimeError(f"the ahead-of-time build failed: {error}") from error
-        built = built.rename(folder / target.name)
-        (folder / _CHECKSUM).write_text(_checksum(built) + "\n")
-        shutil.rmtree(target.parent, ignore_errors=True)
-        try:
-            folder.rename(target.parent)
-        except OSError:
-            if _load(target) is None:  # not a concurrent build that won the race
-                raise
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(prefix="aot-build-", dir=root) as scratch:
+            folder = Path(scratch) / "library"
+            folder.mkdir()
+            try:
+                built = _compile_into(folder)
+            except Exception as error:  # numba and distutils raise many kinds
+                raise AheadOfTimeError(f"the ahead-of-time build failed: {error}") from error
+            built = built.rename(folder / target.name)
+            (folder / _CHECKSUM).write_text(_checksum(built) + "\n")
+            shutil.rmtree(target.parent, ignore_errors=True)
+            try:
+                folder.rename(target.parent)
+            except OSError:
+                if _load(target) is None:  # not a concurrent build that won the race
+                    raise
+    except OSError as error:
+        raise AheadOfTimeError(f"cannot write the library into {root}: {error}") from error
     prune_folders("aot-", target.parent)
     return BuildResult(target, built=True, seconds=time.perf_counter() - start)
