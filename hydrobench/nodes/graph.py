@@ -254,7 +254,10 @@ class Graph:
         """Start ``python -m MODULE ARGS`` as a node process of its own session: forked
         from this launcher where it can (nodes/forked.py), else a new interpreter."""
         if self.fork and can_fork():
-            return fork_node(cmd[2], cmd[3:], self.env, out, _die_with_parent)
+            try:
+                return fork_node(cmd[2], cmd[3:], self.env, out, _die_with_parent)
+            except OSError:  # no fork now (process limits): a new interpreter, as below
+                pass
         return subprocess.Popen(cmd, env=self.env, stdin=subprocess.DEVNULL, stdout=out,
                                 stderr=subprocess.STDOUT if out else None,
                                 start_new_session=True, preexec_fn=_die_with_parent)
