@@ -40,7 +40,7 @@ $(STAMP): requirements.txt requirements-dev.txt setup.py
 # The solver compiled ahead of time (hydrobench compile): once per source version, so that
 # every later run starts without numba; a machine without a C compiler runs without it.
 compile: $(STAMP)
-	@printf 'compiling the solver ahead of time (hydrobench compile; about half a minute, once) ... '
+	@printf 'compiling the solver ahead of time (hydrobench compile; about 40 s once per source version) ... '
 	@$(BIN)/hydrobench compile || echo "not built: runs compile the model with numba at start-up instead"
 
 demo: compile
