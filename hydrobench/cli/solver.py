@@ -25,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         'compile', help='compile the solver ahead of time (fast start-up)',
         description='Compile the solver with numba ahead of time into the cache '
                     '(~/.cache/hydrobench/aot-*), so that simulate, run and the plant node '
-                    'start without importing numba. Needs a C compiler; takes about half a '
+                    'start without importing numba. Needs a C compiler; takes under a '
                     'minute once per source version. Without it everything still runs, '
                     'compiled by numba at start-up instead.')
     comp.add_argument('--force', action='store_true',
