@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import importlib.util
 import os
 import shutil
 import struct
@@ -30,6 +31,19 @@ def cache_root() -> Path:
     """``$HYDROBENCH_CACHE_DIR``, else ``$XDG_CACHE_HOME/hydrobench`` (``~/.cache/hydrobench``)."""
     return Path(os.environ.get("HYDROBENCH_CACHE_DIR") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "hydrobench"))
+
+
+def release_file(package: str, name: str = "version.py") -> bytes:
+    """The bytes of the file ``name`` beside an installed ``package``'s ``__init__`` (its
+    release, e.g. scipy's version.py or numba's _version.py), read without importing the
+    package; empty if it is not installed or has no such file. Part of cache keys."""
+    spec = importlib.util.find_spec(package)
+    if spec is None or not spec.origin:
+        return b""
+    try:
+        return Path(spec.origin).with_name(name).read_bytes()
+    except OSError:
+        return b""
 
 
 def make_key(parts: Iterable[bytes]) -> bytes:

@@ -7,7 +7,6 @@ class, so they run the same model with the same integrator. No ROS here.
 from __future__ import annotations
 
 import bisect
-import importlib.util
 import struct
 from dataclasses import dataclass, fields
 from functools import cache
@@ -21,7 +20,7 @@ from hydrobench.control.stimuli import Stimulus, event_times
 from hydrobench.model import layout as L
 from hydrobench.model._jit import JIT_ENABLED, source_hash
 from hydrobench.model.bench import bench_rhs
-from hydrobench.model.cache import load_entry, make_key, store_entry
+from hydrobench.model.cache import load_entry, make_key, release_file, store_entry
 from hydrobench.model.errors import HydrobenchError
 from hydrobench.model.params import pack
 from hydrobench.model.valve import SPOOL_LIMIT_V
@@ -65,18 +64,6 @@ REST_CACHE = "rest"
 """The cache (folder below model.cache.cache_root) of settled states, see Plant.settle."""
 
 
-def _release_file(package: str) -> bytes:
-    """The bytes of an installed ``package``'s version.py (its release), without importing
-    it; empty if it is not installed."""
-    spec = importlib.util.find_spec(package)
-    if spec is None or not spec.origin:
-        return b""
-    try:
-        return Path(spec.origin).with_name("version.py").read_bytes()
-    except OSError:
-        return b""
-
-
 @cache
 def _code_version() -> bytes:
     """What a settled state depends on besides its inputs: the kernels' and the solvers'
@@ -84,7 +71,7 @@ def _code_version() -> bytes:
     scipy's release is read from its version file: importing scipy takes 15 ms that a
     run with a cached rest state does not otherwise spend."""
     parts = (source_hash().encode(), Path(__file__).read_bytes(), np.__version__.encode(),
-             _release_file("scipy"), b"jit" if JIT_ENABLED else b"python")
+             release_file("scipy"), b"jit" if JIT_ENABLED else b"python")
     return make_key(parts)
 
 

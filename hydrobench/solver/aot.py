@@ -34,7 +34,7 @@ from types import ModuleType
 from typing import Any
 
 from hydrobench.model._jit import JIT_ENABLED, activate, source_hash
-from hydrobench.model.cache import cache_root, prune_folders
+from hydrobench.model.cache import cache_root, prune_folders, release_file
 from hydrobench.model.errors import HydrobenchError
 
 MODULE_NAME = "hb_solver"
@@ -60,14 +60,9 @@ def _library_key() -> str:
     releases, the interpreter and the machine (read without importing numba)."""
     import numpy as np
 
-    numba_spec = importlib.util.find_spec("numba")
-    numba_release = b""
-    if numba_spec is not None and numba_spec.origin:
-        version_file = Path(numba_spec.origin).with_name("_version.py")
-        if version_file.is_file():
-            numba_release = version_file.read_bytes()
     digest = hashlib.sha256()
-    for part in (source_hash().encode(), np.__version__.encode(), numba_release,
+    for part in (source_hash().encode(), np.__version__.encode(),
+                 release_file("numba", "_version.py"),
                  sys.version.encode(), platform.machine().encode()):
         digest.update(hashlib.sha256(part).digest())
     return digest.hexdigest()[:16]
