@@ -133,3 +133,47 @@ def test_joint_state_values_read_from_cdr_as_rclpy_writes_them(
     for field, values in enumerate((position, velocity, effort)):
         assert cdr_joint_first(raw, field) == (values[0] if values else None)
     assert cdr_joint_first(b'\x00\x01\x00\x00', 0) is None  # truncated: no value
+
+
+def test_a_packed_block_is_its_records_added_one_by_one() -> None:
+    from hydrobench.nodes.common import CDR_LE, FLOAT64_CDR, FLUID_PRESSURE_CDR
+
+    float_cdr = FLOAT64_CDR.pack(CDR_LE, 0.25)
+    pressure_cdr = FLUID_PRESSURE_CDR.pack(CDR_LE, 3, 7, 1, b'', 1.5e6, 0.0)
+    block = B.record_block([(0, FLOAT64_CDR), (5, FLUID_PRESSURE_CDR)]).pack(
+        0, FLOAT64_CDR.size, CDR_LE, 0.25,
+        5, FLUID_PRESSURE_CDR.size, CDR_LE, 3, 7, 1, b'', 1.5e6, 0.0)
+    one_by_one, packed = B.BulkBuffer(), B.BulkBuffer()
+    one_by_one.add(B.JOINT_SLOT, b'joint')
+    one_by_one.add(0, float_cdr)
+    one_by_one.add(5, pressure_cdr)
+    packed.add(B.JOINT_SLOT, b'joint')
+    packed.add_block(2, block)
+    assert packed.take() == one_by_one.take()
+
+
+@pytest.mark.ros
+def test_the_plants_bulk_bytes_do_not_depend_on_other_readers(ros_env: dict[str, str]) -> None:
+    """The sensor topics packed at once (nobody else reads them) are the bytes packed one
+    message at a time (someone subscribes them one by one)."""
+    rclpy = pytest.importorskip('rclpy')
+    from hydrobench.nodes.common import SampleMessages, bench_qos
+    from hydrobench.simulation.plant import SAMPLE_FIELDS, Sample
+
+    rclpy.init(args=['plant'])
+    try:
+        node = rclpy.create_node('bulk_test')
+        sensors = SampleMessages(node, 'cylinder', bench_qos(10))
+        sample = Sample(**{name: 1e5 + 17.25 * k for k, name in enumerate(SAMPLE_FIELDS)})
+        taken = []
+        for others in (False, True):
+            sensors.active_floats = sensors.floats[:1] if others else []
+            sensors.active = {pub for pub, _ in sensors.active_floats}
+            sensors._publish_bulk(sample, 12, 345, b'joint bytes')
+            taken.append(sensors.bulk.take())
+        assert taken[0] == taken[1]
+        records = next(B.unpack(taken[0]))
+        assert [slot for slot, _ in records] == [B.JOINT_SLOT, *range(B.JOINT_SLOT)]
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()

@@ -11,13 +11,14 @@ def test_gain_change_is_bumpless_and_checked(ros_env: dict[str, str]) -> None:
     rclpy = pytest.importorskip('rclpy')
     from rclpy.parameter import Parameter
 
+    from hydrobench.nodes.common import cdr_float64
     from hydrobench.nodes.controller import ControllerNode
 
     rclpy.init(args=['controller', '--ros-args', '-p', 'kp:=200', '-p', 'ki:=50.0'])
     try:
         node = ControllerNode()
         sent = []
-        node.pub.publish = lambda msg: sent.append(msg.data)
+        node.pub.publish = lambda raw: sent.append(cdr_float64(raw))  # CDR, as sent
         for _ in range(5):
             node._update(0.2, 0.19)
         result = node.set_parameters([Parameter('kp', value=400.0),
@@ -47,6 +48,7 @@ def test_derivative_changes_run_the_control_library_bumplessly(ros_env: dict[str
     from rclpy.parameter import Parameter
 
     from hydrobench.control.pid import PID, PIDGains
+    from hydrobench.nodes.common import cdr_float64
     from hydrobench.nodes.controller import ControllerNode
 
     old = PIDGains(kp=200.0, ki=50.0, kd=2.0, derivative_filter=0.005)
@@ -56,7 +58,7 @@ def test_derivative_changes_run_the_control_library_bumplessly(ros_env: dict[str
     try:
         node = ControllerNode()
         sent: list[float] = []
-        node.pub.publish = lambda msg: sent.append(msg.data)
+        node.pub.publish = lambda raw: sent.append(cdr_float64(raw))  # CDR, as sent
         reference = PID(old, 1e-3)
         expected = []
         measurements = [0.19 + 2e-5 * i for i in range(40)]  # 20 mm/s towards 0.2 m

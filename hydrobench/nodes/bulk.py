@@ -60,20 +60,31 @@ class BulkBuffer:
         self.parts: list[bytes] = []
         self.ticks = 0
         self._tick: list[bytes] = []
+        self._records = 0
 
     def add(self, slot: int, cdr: bytes) -> None:
         """One message of the current tick."""
         self._tick.append(_RECORD.pack(slot, len(cdr)))
         self._tick.append(cdr)
-        if len(self._tick) >= 2 * 60_000:  # the uint16 count of a group
+        self._records += 1
+        if self._records >= 60_000:  # the uint16 count of a group
             self.end_tick()
+
+    def add_block(self, count: int, block: bytes) -> None:
+        """``count`` messages of the current tick already packed as records (``record_block``
+        lays them out): one join instead of a record each."""
+        if self._records + count > 60_000:
+            self.end_tick()
+        self._tick.append(block)
+        self._records += count
 
     def end_tick(self) -> bool:
         """Close the current tick; True once BULK_TICKS ticks are held."""
         if self._tick:
-            self.parts.append(_COUNT.pack(len(self._tick) // 2))
+            self.parts.append(_COUNT.pack(self._records))
             self.parts.extend(self._tick)
             self._tick = []
+            self._records = 0
             self.ticks += 1
         return self.ticks >= BULK_TICKS
 
@@ -87,6 +98,13 @@ class BulkBuffer:
         self.parts = []
         self.ticks = 0
         return _HEADER.pack(_CDR_LE, 0, 0, 4 + len(data)) + _MASK.pack(self.mask) + data
+
+
+def record_block(layouts: list[tuple[int, struct.Struct]]) -> struct.Struct:
+    """One struct packing a record of each (slot, CDR layout) in turn: its slot, its length
+    and its fields (the layouts little endian: ``<`` and no alignment between them)."""
+    fmt = ''.join(f'{_RECORD.format[1:]}{layout.format.lstrip("<")}' for _, layout in layouts)
+    return struct.Struct('<' + fmt)
 
 
 def mask(raw: bytes) -> int:

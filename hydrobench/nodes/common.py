@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import operator
 import os
 import signal
 import struct
@@ -216,6 +217,18 @@ class SampleMessages:
         self.bulk_pub = node.create_publisher(UInt8MultiArray, B.BULK_TOPIC, qos)
         self.bulk = B.BulkBuffer()
         self.joint_slot = B.JOINT_SLOT
+        # a tick's floats and pressures as bulk records in one pack: the arguments are a
+        # template whose value fields are set by strided slices (see _publish_bulk)
+        layouts = [*((slot, FLOAT64_CDR) for slot in range(len(self.floats))),
+                   *((len(self.floats) + i, FLUID_PRESSURE_CDR)
+                     for i in range(len(self.pressures)))]
+        self._sensor_block = B.record_block(layouts)
+        self._sensor_args: list[Any] = []
+        for slot, layout in layouts:
+            self._sensor_args += (slot, layout.size, CDR_LE, 0.0) if layout is FLOAT64_CDR \
+                else (slot, layout.size, CDR_LE, 0, 0, 1, b'', 0.0, 0.0)
+        self._float_values = operator.attrgetter(*(f for _, f in self.floats))
+        self._pressure_values = operator.attrgetter(*(f for _, f in self.pressures))
         self.refresh()
 
     @property
@@ -268,15 +281,22 @@ class SampleMessages:
     def _publish_bulk(self, sample: Any, sec: int, nsec: int, joint: bytes) -> None:
         bulk = self.bulk
         bulk.add(self.joint_slot, joint)
-        cdrs = [FLOAT64_CDR.pack(CDR_LE, getattr(sample, field)) for _, field in self.floats]
-        cdrs += [FLUID_PRESSURE_CDR.pack(CDR_LE, sec, nsec, 1, b'', getattr(sample, field), 0.0)
-                 for _, field in self.pressures]
-        for slot, cdr in enumerate(cdrs):
-            bulk.add(slot, cdr)
         if self.active_floats or self.active_pressures:  # someone else reads them one by one
+            cdrs = [FLOAT64_CDR.pack(CDR_LE, getattr(sample, field)) for _, field in self.floats]
+            cdrs += [FLUID_PRESSURE_CDR.pack(CDR_LE, sec, nsec, 1, b'', getattr(sample, field),
+                                             0.0) for _, field in self.pressures]
+            for slot, cdr in enumerate(cdrs):
+                bulk.add(slot, cdr)
             for (pub, _), cdr in zip((*self.floats, *self.pressures), cdrs, strict=True):
                 if pub in self.active:
                     pub.publish(cdr)
+        else:  # the same bytes, packed at once
+            args, floats = self._sensor_args, 4 * len(self.floats)
+            args[3:floats:4] = self._float_values(sample)
+            args[floats + 3::9] = (sec,) * len(self.pressures)
+            args[floats + 4::9] = (nsec,) * len(self.pressures)
+            args[floats + 7::9] = self._pressure_values(sample)
+            bulk.add_block(len(self.floats) + len(self.pressures), self._sensor_block.pack(*args))
         if bulk.end_tick():
             self.send_bulk()
 

@@ -82,7 +82,6 @@ class ControllerNode(C.BenchNode):
         depth = C.LOCKSTEP_DEPTH if self.lockstep else None
         self.pub = self.create_publisher(Float64, T.VALVE_COMMAND.name,
                                          C.bench_qos(1000 if depth else None))
-        self.msg = Float64()
         self.sub_qos = C.bench_qos(depth)
         self.setpoint_sub = self.create_subscription(
             Float64, T.SETPOINT.name, self._on_setpoint, self.sub_qos, raw=True)
@@ -111,8 +110,8 @@ class ControllerNode(C.BenchNode):
 
     def _update(self, setpoint: float, measured: float) -> None:
         self.setpoint, self.measured = setpoint, measured
-        self.msg.data = self.pid.update(setpoint, measured)
-        self.pub.publish(self.msg)
+        # published as CDR, as the plant's topics: serialising a Float64 object cost more
+        self.pub.publish(C.FLOAT64_CDR.pack(C.CDR_LE, self.pid.update(setpoint, measured)))
         self.updates += 1
 
     def _on_parameters(self, params: list[Parameter]) -> SetParametersResult:

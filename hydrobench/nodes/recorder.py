@@ -44,6 +44,8 @@ TICK_FLOATS = frozenset((T.VALVE_COMMAND.name, T.SETPOINT.name))
 WRITE_BATCH = 1024
 """Messages buffered before they go to the bag writer in one call (and at every flush)."""
 _TOPIC = operator.itemgetter(0)
+_PAIRED, _STAMPED = '_on_paired', '_on_stamped'
+"""Kinds of a bulk slot: the callback its topic has (``_callback_for``)."""
 MAX_REFERENCES = 100_000
 """Joint-state stamps kept for pairing; older ones are dropped once every topic used them."""
 
@@ -159,13 +161,14 @@ class RecorderNode(C.BenchNode):
         # in lockstep the plant forwards setpoint and command too (nobody else sends them)
         carried = B.bulk_topics(actuator)[:None if self.lockstep else B.JOINT_SLOT + 1] \
             if bulk else []
-        self.slots: dict[int, Callable[[bytes], None]] = {}
+        self.slot_kinds: dict[int, tuple[str, str, str]] = {}
+        """Slot of the bulk feed -> (kind of callback, topic, type): see _on_bulk."""
         self.slot_names: dict[int, str] = {}
         self.bulk_present: set[str] = set()
         for name, msgtype in self.types.items():
             callback = self._callback_for(name, msgtype)
             if name in carried:
-                self.slots[carried.index(name)] = callback
+                self.slot_kinds[carried.index(name)] = (callback.func.__name__, name, msgtype)
                 self.slot_names[carried.index(name)] = name
                 continue
             self.subs[name] = self.create_subscription(
@@ -259,17 +262,53 @@ class RecorderNode(C.BenchNode):
             self.progress_pub.publish(self.progress)
 
     def _on_bulk(self, raw: bytes) -> None:
-        """Ticks of the plant's bulk feed: each message to its topic's callback, in order."""
-        slots = self.slots
+        """Ticks of the plant's bulk feed: each message as its own topic's callback would
+        take it, inlined (a tick is a dozen messages: one call each cost the recorder more
+        than the plant's tick), and the ticks complete released once per group.
+
+        Releasing after the group, not after the message that completes a tick, writes the
+        same bytes: every topic of the feed is active, so none of its messages is older than
+        the oldest staged tick (see ``_write_tick``).
+        """
+        self.last_message = time.monotonic()
+        kinds, counts, pending = self.slot_kinds, self.counts, self.pending
+        decimation, final_tick = self.decimation, self.final_tick
         for records in B.unpack(raw):
             if self.t0_ns is None:  # the topics a tick is complete with (see _on_reference)
                 carried = B.mask(raw)
                 self.bulk_present = {name for s, name in self.slot_names.items()
                                      if carried >> s & 1}
             for slot, cdr in records:
-                callback = slots.get(slot)
-                if callback is not None:
-                    callback(cdr)
+                entry = kinds.get(slot)
+                if entry is None:
+                    continue
+                kind, name, msgtype = entry
+                if kind != _PAIRED and kind != _STAMPED:  # the reference, any other topic
+                    getattr(self, kind)(name, msgtype, cdr)
+                    continue
+                index = counts[name]
+                if kind == _PAIRED:
+                    queue = pending[name]
+                    if queue or index >= self.ref_count:
+                        queue.append(cdr)
+                        continue
+                    if index >= self.ref_base:
+                        t_ns = self.refs[index - self.ref_base]
+                    else:
+                        t_ns = self.get_clock().now().nanoseconds
+                else:
+                    t_ns = C.cdr_stamp_ns(cdr)
+                counts[name] = index + 1
+                if index % decimation == 0 or index == final_tick:
+                    if not self.lockstep or index < self.released:
+                        self._write(name, msgtype, t_ns, cdr)
+                    else:
+                        self.staged.setdefault(index, []).append((name, msgtype, t_ns, cdr))
+            if self.lockstep and self.active is not None:
+                ready = min(counts[t] for t in self.active)
+                while self.released < ready:
+                    self._release(self.released)
+            self._check_done()
 
     def _on_reference(self, name: str, msgtype: str, raw: bytes) -> None:
         self.last_message = time.monotonic()
