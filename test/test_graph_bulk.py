@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import struct
+import time
 from pathlib import Path
 
 import numpy as np
@@ -136,7 +137,7 @@ def test_joint_state_values_read_from_cdr_as_rclpy_writes_them(
 
 
 def test_a_packed_block_is_its_records_added_one_by_one() -> None:
-    from hydrobench.nodes.common import CDR_LE, FLOAT64_CDR, FLUID_PRESSURE_CDR
+    from hydrobench.nodes.sensors import CDR_LE, FLOAT64_CDR, FLUID_PRESSURE_CDR
 
     float_cdr = FLOAT64_CDR.pack(CDR_LE, 0.25)
     pressure_cdr = FLUID_PRESSURE_CDR.pack(CDR_LE, 3, 7, 1, b'', 1.5e6, 0.0)
@@ -157,7 +158,8 @@ def test_the_plants_bulk_bytes_do_not_depend_on_other_readers(ros_env: dict[str,
     """The sensor topics packed at once (nobody else reads them) are the bytes packed one
     message at a time (someone subscribes them one by one)."""
     rclpy = pytest.importorskip('rclpy')
-    from hydrobench.nodes.common import SampleMessages, bench_qos
+    from hydrobench.nodes.common import bench_qos
+    from hydrobench.nodes.sensors import SampleMessages
     from hydrobench.simulation.plant import SAMPLE_FIELDS, Sample
 
     rclpy.init(args=['plant'])
@@ -174,6 +176,40 @@ def test_the_plants_bulk_bytes_do_not_depend_on_other_readers(ros_env: dict[str,
         assert taken[0] == taken[1]
         records = next(B.unpack(taken[0]))
         assert [slot for slot, _ in records] == [B.JOINT_SLOT, *range(B.JOINT_SLOT)]
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+
+@pytest.mark.ros
+def test_clock_goes_out_only_while_subscribed_and_every_tick_from_tick_0(
+        ros_env: dict[str, str]) -> None:
+    rclpy = pytest.importorskip('rclpy')
+    from rosgraph_msgs.msg import Clock
+
+    from hydrobench.nodes.common import bench_qos
+    from hydrobench.nodes.sensors import CLOCK_REFRESH_EVERY, ClockPublisher
+
+    rclpy.init(args=['plant'])
+    try:
+        node = rclpy.create_node('clock_test')
+        alone = ClockPublisher(node, bench_qos(100))
+        sent = []
+        publish = alone.pub.publish
+        alone.pub.publish = lambda raw: (sent.append(raw), publish(raw))
+        for k in range(3 * CLOCK_REFRESH_EVERY):
+            alone.publish(k * 1_000_000)
+        assert sent == []  # nobody subscribes: nothing is published
+        got = []
+        node.create_subscription(Clock, '/clock', got.append, bench_qos(100))
+        watched = ClockPublisher(node, bench_qos(100))
+        ticks = 2 * CLOCK_REFRESH_EVERY + 3
+        for k in range(ticks):
+            watched.publish(k * 1_000_000)
+        deadline = time.monotonic() + 5.0
+        while len(got) < ticks and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        assert [m.clock.nanosec for m in got] == [k * 1_000_000 for k in range(ticks)]
         node.destroy_node()
     finally:
         rclpy.try_shutdown()

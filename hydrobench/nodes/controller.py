@@ -25,6 +25,7 @@ from hydrobench.control.pid import PID, PIDGains
 from hydrobench.io import samples as S
 from hydrobench.io import topics as T
 from hydrobench.nodes import common as C
+from hydrobench.nodes import sensors as M
 
 GAIN_FIELDS = tuple(f.name for f in dataclasses.fields(PIDGains))
 FIXED = ('scenario', 'clock_mode', 'rate', 'measurement', 'actuator', 'expect_subscribers')
@@ -111,7 +112,7 @@ class ControllerNode(C.BenchNode):
     def _update(self, setpoint: float, measured: float) -> None:
         self.setpoint, self.measured = setpoint, measured
         # published as CDR, as the plant's topics: serialising a Float64 object cost more
-        self.pub.publish(C.FLOAT64_CDR.pack(C.CDR_LE, self.pid.update(setpoint, measured)))
+        self.pub.publish(M.FLOAT64_CDR.pack(M.CDR_LE, self.pid.update(setpoint, measured)))
         self.updates += 1
 
     def _on_parameters(self, params: list[Parameter]) -> SetParametersResult:

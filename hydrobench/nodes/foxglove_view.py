@@ -39,6 +39,7 @@ from typing import Any
 from hydrobench.io import samples as S
 from hydrobench.io import topics as T
 from hydrobench.nodes import common as C
+from hydrobench.nodes import sensors as M
 
 DEFAULT_PORT = 8765
 DEFAULT_HOST = '127.0.0.1'
@@ -129,7 +130,7 @@ class LiveView:
         self.pressures = [channel(topic, T.FLUID_PRESSURE) for topic, _ in S.PRESSURE_FIELDS]
         self.joint = channel(S.joint_topic(actuator), T.JOINT_STATE)
         self.joint_name = S.JOINT_NAMES[actuator].encode() + b'\x00'
-        self.joint_struct = C.joint_state_cdr(S.JOINT_NAMES[actuator])
+        self.joint_struct = M.joint_state_cdr(S.JOINT_NAMES[actuator])
         self.command_channel = channel(T.VALVE_COMMAND.name, T.FLOAT64)
         self.diag_channel = channel(T.DIAGNOSTICS.name, T.DIAGNOSTIC_ARRAY)
         self.clock = channel(T.CLOCK_TOPIC.name, T.CLOCK) if lockstep else None
@@ -156,19 +157,19 @@ class LiveView:
     def tick(self, values: Sequence[float], t_ns: int) -> None:
         """Log one tick's state stamped ``t_ns`` (lockstep: /clock and the server's time)."""
         if self.lockstep:
-            self.clock.log(C.clock_cdr(t_ns), log_time=t_ns)
+            self.clock.log(M.clock_cdr(t_ns), log_time=t_ns)
             self.server.broadcast_time(t_ns)
         nf = len(self.floats)
         for chan, value in zip(self.floats, values[:nf], strict=True):
-            chan.log(C.FLOAT64_CDR.pack(C.CDR_LE, value), log_time=t_ns)
+            chan.log(M.FLOAT64_CDR.pack(M.CDR_LE, value), log_time=t_ns)
         sec, nsec = divmod(t_ns, C.NS)
         for chan, value in zip(self.pressures, values[nf:nf + len(self.pressures)],
                                strict=True):
-            chan.log(C.FLUID_PRESSURE_CDR.pack(C.CDR_LE, sec, nsec, 1, b'', value, 0.0),
+            chan.log(M.FLUID_PRESSURE_CDR.pack(M.CDR_LE, sec, nsec, 1, b'', value, 0.0),
                      log_time=t_ns)
         position, velocity, effort = values[-3:]
         self.joint.log(self.joint_struct.pack(
-            C.CDR_LE, sec, nsec, 1, b'', 1, len(self.joint_name), self.joint_name,
+            M.CDR_LE, sec, nsec, 1, b'', 1, len(self.joint_name), self.joint_name,
             1, position, 1, velocity, 1, effort), log_time=t_ns)
 
     def command(self, raw: bytes, t_ns: int) -> None:

@@ -41,12 +41,12 @@ import time
 from collections.abc import Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, Float64MultiArray, UInt64
 
 from hydrobench.io import topics as T
 from hydrobench.nodes import bulk as B
 from hydrobench.nodes import common as C
+from hydrobench.nodes import sensors as M
 from hydrobench.nodes.dds_profile import frequent_heartbeats
 from hydrobench.nodes.foxglove_view import declare_live_view
 from hydrobench.nodes.plant_diagnostics import PlantDiagnostics
@@ -133,9 +133,9 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
 
         depth = C.LOCKSTEP_DEPTH if self.lockstep else None
         qos = C.bench_qos(1000)  # a reader may fall 1 s behind without losing a sample
-        self.sensors = C.SampleMessages(self, actuator, qos)
+        self.sensors = M.SampleMessages(self, actuator, qos)
         self.view = declare_live_view(self, actuator, self.lockstep)
-        self.clock_pub = self.create_publisher(ClockMsg, T.CLOCK_TOPIC.name, qos)
+        self.clock_pub = M.ClockPublisher(self, qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS.name, 10)
         self.command_sub = self.create_subscription(
             Float64, T.VALVE_COMMAND.name, self._on_command, C.bench_qos(depth or 1000),
@@ -422,9 +422,9 @@ class PlantNode(PlantDiagnostics, C.BenchNode):
         # once for its setpoint and state (the state triggers it)
         if self.lockstep:
             t_ns = k * self.period_ns
-            self.clock_pub.publish(C.clock_cdr(t_ns))
+            self.clock_pub.publish(t_ns)
             if self.setpoint_pub is not None:
-                setpoint = C.FLOAT64_CDR.pack(C.CDR_LE, self._setpoint(k))
+                setpoint = M.FLOAT64_CDR.pack(M.CDR_LE, self._setpoint(k))
                 self.setpoint_pub.publish(setpoint)
                 if self.sensors.bulk_active:
                     self.sensors.bulk.add(B.SETPOINT_SLOT, setpoint)

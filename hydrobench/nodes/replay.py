@@ -322,7 +322,7 @@ class Replayer:
         return ok
 
     def _clock_cdr(self, t_ns: int) -> bytes:
-        from hydrobench.nodes.common import clock_cdr
+        from hydrobench.nodes.sensors import clock_cdr
 
         self.stats.clock_messages += 1
         return clock_cdr(t_ns)
