@@ -93,3 +93,29 @@ def test_no_fork_with_another_thread_or_when_switched_off(
         release.set()
         other.join()
     assert can_fork() == alone
+
+
+WARM_UP = '''
+import inspect, sys
+import hydrobench.nodes.recorder as recorder
+assert 'hydrobench.io.bag_writer' not in sys.modules  # a plain import stays light
+from std_msgs.msg import Float64
+assert Float64._TYPE_SUPPORT is None
+from hydrobench.nodes.forked import warm_up
+warm_up(recorder.BUILD_IMPORTS)
+assert 'hydrobench.io.bag_writer' in sys.modules
+cold = [f'{name}.{value.__name__}' for name, module in list(sys.modules.items())
+        if module is not None and ('.msg._' in name or '.srv._' in name)
+        for value in vars(module).values()
+        if isinstance(value, type) and getattr(value, '_TYPE_SUPPORT', 0) is None]
+assert not cold, cold
+assert inspect.getabsfile(recorder) in inspect.modulesbyfile  # the logger's lookup is done
+'''
+
+
+def test_warm_up_does_once_what_each_forked_build_would_do() -> None:
+    """Before forking, the launcher loads every imported message's type support, the
+    recorder's bag writer and the module-file map of rclpy's logger."""
+    done = subprocess.run([sys.executable, '-c', WARM_UP], capture_output=True, text=True,
+                          timeout=60, cwd=REPO)
+    assert done.returncode == 0, done.stderr

@@ -7,13 +7,18 @@ launcher imports the planned nodes' modules once and forks each node process fro
 (:func:`fork_node`): the child starts with every module loaded, then does what its own
 process would do (new session, SIGTERM when the launcher dies, its log file, the node's
 environment, ``main(argv)``) and leaves with ``os._exit``, never returning into the
-launcher's code. rclpy is initialised only in the children, so no DDS thread exists when
-the launcher forks; a launcher with other threads (hil's judging) or off Linux starts the
-nodes as new interpreters instead (:func:`can_fork`, ``HYDROBENCH_FORK=0`` too).
+launcher's code. Before its first fork the launcher also does once what each child's
+build would otherwise repeat (:func:`warm_up`): the message and service type supports are
+loaded and rclpy's logger finds every module's file mapped.
+
+rclpy is initialised only in the children, so no DDS thread exists when the launcher
+forks; a launcher with other threads (hil's judging) or off Linux starts the nodes as new
+interpreters instead (:func:`can_fork`, ``HYDROBENCH_FORK=0`` too).
 """
 
 from __future__ import annotations
 
+import inspect
 import os
 import signal
 import subprocess
@@ -77,12 +82,44 @@ class ForkedProcess:
         self.send_signal(signal.SIGKILL)
 
 
+_scanned: set[str] = set()
+"""Modules whose message classes ``warm_up`` has loaded."""
+
+
+def warm_up(modules: Sequence[str] = ()) -> None:
+    """Import ``modules``, then load the type support of every ROS message and service class
+    imported so far and map every module to its file (what ``inspect.getmodule`` caches):
+    a child's build then finds them done, instead of each of four children spending
+    0.1-0.15 s on them at once. rclpy's logger calls ``inspect.getframeinfo`` at its first
+    message, which maps every loaded module's file (0.06-0.09 s with numpy in). Modules
+    seen by an earlier call are skipped.
+    """
+    for module in modules:
+        import_module(module)
+    from rclpy.type_support import check_for_type_support
+
+    for name, module in list(sys.modules.items()):
+        if name in _scanned or module is None:
+            continue
+        _scanned.add(name)
+        if not any(f'.{kind}._' in name for kind in ('msg', 'srv')):
+            continue
+        for value in list(vars(module).values()):
+            if isinstance(value, type) and getattr(value, '_TYPE_SUPPORT', 0) is None:
+                try:
+                    check_for_type_support(value)
+                except Exception:  # noqa: BLE001 - a child would meet (and report) it itself
+                    continue
+    inspect.getmodule(sys._getframe())
+
+
 def fork_node(module: str, argv: Sequence[str], env: Mapping[str, str], out: IO[bytes] | None,
               in_child: Callable[[], None]) -> ForkedProcess:
     """Run ``module.main(argv)`` in a child forked from this process, as its own session,
     with stdin from /dev/null, stdout and stderr into ``out`` (else this process's), the
     environment ``env``, and ``in_child()`` called first."""
     entry = import_module(module)
+    warm_up(getattr(entry, 'BUILD_IMPORTS', ()))
     sys.stdout.flush()
     sys.stderr.flush()
     pid = os.fork()

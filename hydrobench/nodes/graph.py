@@ -39,8 +39,9 @@ if TYPE_CHECKING:
 
 LOCKSTEP = 'lockstep'
 REALTIME = 'realtime'
-NODE_ORDER = ('recorder', 'controller', 'signal', 'plant')
-"""Start order: listeners first (the handshake does not need it, it only saves time)."""
+NODE_ORDER = ('plant', 'recorder', 'controller', 'signal')
+"""Start order: the plant first, whose build (its model) takes longest; the handshake
+needs no order."""
 STOP_ORDER = ('plant', 'signal', 'controller', 'recorder')
 
 

@@ -38,6 +38,9 @@ from hydrobench.io import topics as T
 from hydrobench.nodes import bulk as B
 from hydrobench.nodes import common as C
 
+BUILD_IMPORTS = ('hydrobench.io.bag_writer',)
+"""Modules a recorder's build imports: a launcher that forks it imports them before
+(nodes/forked.py); importing this module does not (rosbags is 0.1 s)."""
 STAMPED = (T.FLUID_PRESSURE, T.JOINT_STATE, T.DIAGNOSTIC_ARRAY)
 PLANT_FLOATS = frozenset(topic for topic, _ in S.FLOAT_FIELDS)
 TICK_FLOATS = frozenset((T.VALVE_COMMAND.name, T.SETPOINT.name))
