@@ -468,18 +468,18 @@ def spinning(nodes: Sequence[BenchNode], stop_node: BenchNode) -> Any:
     """
     from rclpy.experimental import EventsExecutor
 
+    def on_signal(signum: int, frame: object) -> None:
+        del frame
+        stop_node.request_stop(0, signal.Signals(signum).name)
+
+    # first: a SIGINT during the set-up below is then a stop, not a KeyboardInterrupt
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
     executor = EventsExecutor()
     for node in nodes:
         executor.add_node(node)
     gc.collect()
     gc.freeze()
-
-    def on_signal(signum: int, frame: object) -> None:
-        del frame
-        stop_node.request_stop(0, signal.Signals(signum).name)
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
     return executor
 
 

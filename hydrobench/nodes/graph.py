@@ -44,6 +44,8 @@ NODE_ORDER = ('plant', 'controller', 'signal', 'recorder')
 whose imports (rosbags) the launcher does just before its fork; the handshake needs no
 order. Measured start -> tick 0 of position_servo, 15 runs each: median 1.34 s, against
 1.59 s listeners first without forked.warm_up."""
+COMPOSED_ORDER = ('recorder', 'controller', 'signal', 'plant')
+"""Build order in one process (--composed): listeners first, the plant last."""
 STOP_ORDER = ('plant', 'signal', 'controller', 'recorder')
 
 
@@ -236,7 +238,7 @@ class Graph:
             self.procs[name] = self._spawn(node_command(name, self.params_file), out)
 
     def _start_composed(self) -> None:
-        names = ','.join(n for n in NODE_ORDER if n in self.nodes)
+        names = ','.join(n for n in COMPOSED_ORDER if n in self.nodes)
         args = [names, '--ros-args', '--params-file', str(self.params_file)]
         out: IO[bytes] | None = None
         if self.log_dir is not None:
