@@ -104,12 +104,13 @@ def plant_node(*params: str) -> Iterator[Any]:
 
 @pytest.fixture
 def clock(monkeypatch: pytest.MonkeyPatch) -> FakeTime:
-    """The plant module's monotonic clock, set by the test."""
+    """The plant node's monotonic clock (its modules' ``time``), set by the test."""
     pytest.importorskip('rclpy')
-    from hydrobench.nodes import plant
+    from hydrobench.nodes import plant, plant_realtime
 
     fake = FakeTime()
     monkeypatch.setattr(plant, 'time', fake)
+    monkeypatch.setattr(plant_realtime, 'time', fake)
     return fake
 
 

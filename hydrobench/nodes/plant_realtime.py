@@ -1,0 +1,119 @@
+"""The plant node's real-time ticking: a tick thread sleeping to each deadline (plant.py).
+
+A mixin of PlantNode (nodes/plant.py), which holds the state used here. A tick costs one
+wake-up of this thread, not the executor's timer thread waking the spinning thread; the
+lateness of every tick (wake-up less deadline) is measured, and every tick applies the
+command that had arrived by its scheduled time.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+from hydrobench.nodes import common as C
+
+CATCH_UP = 20
+"""Real time: missed ticks published late (at most this many); beyond, they are skipped."""
+
+
+class PlantRealtime:
+    """Real-time ticks of the plant (see the module docstring)."""
+
+    def _go_realtime(self) -> None:
+        """Real time, in the tick thread before its first deadline: every thread (the
+        executor's timer thread is new) to FIFO. Done inside tick 0, it made tick 1 late."""
+        threads = self.realtime.apply()
+        lead = self.realtime.lead()
+        if self.realtime.error:
+            self.get_logger().warning(
+                f'realtime_priority {self.realtime.priority} not granted '
+                f'({self.realtime.error}): normal scheduling, ticks may be late (grant '
+                'CAP_SYS_NICE or an rtprio limit, or set realtime_priority:=0)')
+        else:
+            self.get_logger().info(f'SCHED_FIFO {self.realtime.priority} on {threads} threads, '
+                                   f'{lead} for the tick thread')
+
+    def _command_at(self, t_ns: int) -> float:
+        """Real time: the last good command that had arrived by ``t_ns`` (ROS time).
+
+        A tick applies what had arrived by its scheduled time, also when it runs late, so a
+        late tick never takes a command from its future.
+        """
+        arrivals = self.arrivals
+        while arrivals and arrivals[0][0] <= t_ns:
+            self.rt_command = arrivals.popleft()[1]
+        return self.rt_command
+
+    def _tick_loop(self) -> None:
+        """Real time, in the tick thread: sleep to each deadline, run the tick, repeat.
+
+        Deadlines are on the monotonic clock, 1/rate apart; a tick that wakes later than a
+        whole period leaves out the deadlines it missed (as an rcl timer does) and
+        ``_tick`` publishes those ticks late. Ends when the run is over or stopped.
+        """
+        if self.realtime is not None:
+            self._go_realtime()
+        period = self.period_ns
+        ros_minus_monotonic = self.get_clock().now().nanoseconds - time.monotonic_ns()
+        deadline = time.monotonic_ns() + period
+        while not self.finished and self.end_request is None:
+            wait = deadline - time.monotonic_ns()
+            if wait > 0:
+                time.sleep(wait / C.NS)
+            woke = time.monotonic_ns()
+            self._tick(deadline + ros_minus_monotonic, woke + ros_minus_monotonic)
+            deadline += period * (1 + max(0, woke - deadline) // period)
+
+    def _realtime_check(self) -> None:
+        """Real time, in the executor: end the run the tick thread asked to end."""
+        request = self.end_request  # stays set: the tick loop has left for good
+        if isinstance(request, Exception):
+            self._solver_failed(request)
+        elif request is not None:
+            self._complete()
+
+    def _in_tick_thread(self) -> bool:
+        return threading.get_ident() != self.executor_thread
+
+    def _tick(self, expected: int, actual: int) -> None:
+        """Real-time tick due at ROS time ``expected`` ns, woken at ``actual`` ns: publish
+        the state at t_k, then advance to t_k+1.
+
+        Ticks the loop missed (it leaves them out when late) are caught up here, published
+        late with their own stamps, up to CATCH_UP of them; older ones are skipped
+        (integrated over without publishing). Every tick applies the command that had
+        arrived by its scheduled time.
+        """
+        late = actual - expected
+        if self.t0_ns is None:
+            self.t0_ns = expected
+        k = (expected - self.t0_ns + self.period_ns // 2) // self.period_ns
+        if 0 <= self.final_tick < k:
+            k = self.final_tick
+        self.lateness.add(late)
+        if late > self.period_ns:
+            self.ticks_late += 1
+            self.window_late += 1
+        if k < self.k:
+            return
+        if k - self.k > CATCH_UP:
+            self.ticks_skipped += k - CATCH_UP - self.k
+            if not self._advance_to(k - CATCH_UP, self.plant.command):
+                return
+            self.k = k - CATCH_UP
+        self.ticks_caught_up += k - self.k
+        now = time.monotonic_ns()
+        while self.k <= k:
+            j = self.k
+            self._publish_tick(j)
+            if j == self.final_tick:
+                self._complete()
+                return
+            command = self._held_command(now, self._command_at(self.t0_ns + j * self.period_ns))
+            if not self._advance_to(j + 1, command):
+                return
+            self.k = j + 1
+        if self.diagnostics_due:
+            self.diagnostics_due = False
+            self._publish_diagnostics()
