@@ -471,3 +471,36 @@ def test_the_tick_thread_hands_the_end_of_the_run_to_the_executor(
         assert node.finished and node.exit_code == 3
         assert node.solver_error == str(failure)
         assert node.diags[-1].status[0].message == 'solver failed'
+
+
+def test_real_time_commands_are_taken_by_the_tick_with_their_arrival_times(
+        ros_env: dict[str, str]) -> None:
+    """Real time: commands go to the tick thread's reader, not the executor, and a tick
+    applies those DDS had received by its scheduled time, not the ones after."""
+    pytest.importorskip('rclpy')
+    import rclpy
+    from std_msgs.msg import Float64
+
+    from hydrobench.nodes.common import bench_qos
+
+    with plant_node('clock_mode:=realtime') as node:
+        assert node.command_reader is not None
+        assert node.command_sub not in node.subscriptions  # no executor hands them over
+        sender = rclpy.create_node('command_sender')
+        pub = sender.create_publisher(Float64, '/bench/valve/command', bench_qos(1000))
+        deadline = time.monotonic() + 10.0
+        while node.command_sub.get_publisher_count() < 1 or pub.get_subscription_count() < 1:
+            assert time.monotonic() < deadline, 'no match'
+            time.sleep(0.01)
+        pub.publish(Float64(data=2.5))
+        time.sleep(0.1)
+        t_due = time.time_ns()  # tick 0 is due here: after 2.5 arrived, before -1.0 is sent
+        pub.publish(Float64(data=-1.0))
+        time.sleep(0.1)
+        node._tick(t_due, t_due)
+        assert node.applied == [(0, 2.5)]
+        assert node.received == 2  # both taken; -1.0 waits for a tick due after its arrival
+        later = t_due + 15 * node.period_ns  # -1.0 was received within 15 ms of t_due
+        node._tick(later, later)
+        assert node.applied[-1] == (15, -1.0)
+        sender.destroy_node()

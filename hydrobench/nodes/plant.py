@@ -6,7 +6,8 @@ model sub-steps inside, holding the latest valve command (zero-order hold).
 
 * Real time (nodes/plant_realtime.py): a tick thread sleeps to each tick's deadline on
   the monotonic clock and runs the tick itself, so a tick costs one wake-up, not the
-  executor's timer thread waking the spinning thread; the lateness of every tick (wake-up less deadline) is measured.
+  executor's timer thread waking the spinning thread; the lateness of every tick
+  (wake-up less deadline) is measured; the tick thread takes the valve commands too.
   Stamps are the tick's scheduled ROS time. What keeps ticks on time, each measured
   (benchmarks/bench_realtime.py, per-tick traces of wake-up, GIL wait and tick work):
   the process's Fast DDS writers heartbeat every 20 ms (nodes/dds_profile.py; with the
@@ -136,9 +137,12 @@ class PlantNode(PlantDiagnostics, PlantRealtime, C.BenchNode):
         self.view = declare_live_view(self, actuator, self.lockstep)
         self.clock_pub = M.ClockPublisher(self, qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS.name, 10)
-        self.command_sub = self.create_subscription(
-            Float64, T.VALVE_COMMAND.name, self._on_command, C.bench_qos(depth or 1000),
-            raw=True)
+        if self.lockstep:  # commands drive the ticks: taken by the executor
+            self.command_sub = self.create_subscription(
+                Float64, T.VALVE_COMMAND.name, self._on_command, C.bench_qos(depth or 1000),
+                raw=True)
+        else:  # taken by the tick thread at each tick (plant_realtime)
+            self.command_sub = self._command_reader(C.bench_qos(1000))
         self.recorder_progress = 0
         self.blocked = False
         self.blocked_since_ns = 0
@@ -192,6 +196,7 @@ class PlantNode(PlantDiagnostics, PlantRealtime, C.BenchNode):
         self.free_running = False
         self.wait_since_ns = 0
         self.published_at_ns = 0
+        self.published_wall_ns = 0
         self.awaiting_reply = False
         self.solver_error = ''
         self.ticks_late = 0
@@ -280,8 +285,9 @@ class PlantNode(PlantDiagnostics, PlantRealtime, C.BenchNode):
 
     # ---- commands -------------------------------------------------------------------
 
-    def _on_command(self, raw: bytes) -> None:
-        """Filter one command (reject non-finite, clamp to +-10 V); lockstep: drive a tick."""
+    def _on_command(self, raw: bytes, arrived_ns: int | None = None) -> None:
+        """Filter one command (reject non-finite, clamp to +-10 V); lockstep: drive a tick.
+        Real time: ``arrived_ns`` is when DDS received it (ROS time; default: now)."""
         now = time.monotonic_ns()
         value = C.cdr_float64(raw)
         self.received += 1
@@ -289,7 +295,8 @@ class PlantNode(PlantDiagnostics, PlantRealtime, C.BenchNode):
             self.view.command(raw, (self.received - 1) * self.period_ns if self.lockstep
                               else time.time_ns())
         if self.awaiting_reply:
-            self.round_trip.add(now - self.published_at_ns)
+            self.round_trip.add(now - self.published_at_ns if arrived_ns is None
+                                else arrived_ns - self.published_wall_ns)
             self.awaiting_reply = False
         finite = math.isfinite(value)
         if not finite:
@@ -304,7 +311,7 @@ class PlantNode(PlantDiagnostics, PlantRealtime, C.BenchNode):
                 value = COMMAND_LIMIT_V if value > 0 else -COMMAND_LIMIT_V
             self.good_command = value
         if not self.lockstep:
-            self.arrivals.append((time.time_ns(), value))
+            self.arrivals.append((arrived_ns or time.time_ns(), value))
         if finite:  # a rejected command is no sign of a live controller: no watchdog reset
             self.last_command_ns = now
             self.last_command_tick = self.k
@@ -408,6 +415,7 @@ class PlantNode(PlantDiagnostics, PlantRealtime, C.BenchNode):
             return
         self.sensors.publish(sample, t_ns)
         self.published_at_ns = time.monotonic_ns()
+        self.published_wall_ns = time.time_ns()
         self.awaiting_reply = True
         self.window_ticks += 1
         if self.view is not None:

@@ -4,13 +4,26 @@ A mixin of PlantNode (nodes/plant.py), which holds the state used here. A tick c
 wake-up of this thread, not the executor's timer thread waking the spinning thread; the
 lateness of every tick (wake-up less deadline) is measured, and every tick applies the
 command that had arrived by its scheduled time.
+
+The valve commands are taken by the tick thread too, at each tick, from a subscription of
+a second node (``<plant>_commands``) that no executor spins: a command then costs no
+wake-up of the executor's thread and no hand-over of the interpreter lock between the two
+threads just before a deadline. Each keeps the time DDS received it, so a tick still
+applies exactly the commands that had arrived by its scheduled time.
 """
 
 from __future__ import annotations
 
 import threading
 import time
+from typing import Any
 
+from rclpy.exceptions import InvalidHandle
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from std_msgs.msg import Float64
+
+from hydrobench.io import topics as T
 from hydrobench.nodes import common as C
 
 CATCH_UP = 20
@@ -19,6 +32,35 @@ CATCH_UP = 20
 
 class PlantRealtime:
     """Real-time ticks of the plant (see the module docstring)."""
+
+    command_reader: Node | None = None
+
+    def _command_reader(self, qos: QoSProfile) -> Any:
+        """The valve-command subscription the tick thread reads (on a node never spun)."""
+        self.command_reader = Node(f'{self.get_name()}_commands', namespace=self.get_namespace(),
+                                   context=self.context, enable_rosout=False,
+                                   start_parameter_services=False)
+        return self.command_reader.create_subscription(
+            Float64, T.VALVE_COMMAND.name, _unused, qos, raw=True)
+
+    def _take_commands(self) -> None:
+        """Hand every command received since the last tick to ``_on_command``, with the
+        time DDS received it."""
+        sub = self.command_sub
+        try:
+            with sub.handle:
+                while (taken := sub.handle.take_message(sub.msg_type, True)) is not None:
+                    raw, info = taken
+                    self._on_command(raw, info.get('received_timestamp') or None)
+        except InvalidHandle:  # destroyed at the end of the run
+            return
+
+    def destroy_node(self) -> None:
+        """Destroy the command reader's node too."""
+        if self.command_reader is not None:
+            self.command_reader.destroy_node()
+            self.command_reader = None
+        super().destroy_node()  # type: ignore[misc]
 
     def _go_realtime(self) -> None:
         """Real time, in the tick thread before its first deadline: every thread (the
@@ -86,6 +128,8 @@ class PlantRealtime:
         arrived by its scheduled time.
         """
         late = actual - expected
+        if self.command_reader is not None:
+            self._take_commands()
         if self.t0_ns is None:
             self.t0_ns = expected
         k = (expected - self.t0_ns + self.period_ns // 2) // self.period_ns
@@ -117,3 +161,7 @@ class PlantRealtime:
         if self.diagnostics_due:
             self.diagnostics_due = False
             self._publish_diagnostics()
+
+
+def _unused(raw: bytes) -> None:
+    """The command reader's callback: never called, as no executor spins its node."""
