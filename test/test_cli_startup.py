@@ -201,3 +201,38 @@ def test_only_the_command_itself_freezes_the_collector(
         assert gc.get_freeze_count() > before
     finally:
         gc.unfreeze()
+
+
+_TUNING = ('import gc, os, sys\n'
+           'sys.argv = ["hydrobench", *sys.argv[1:]]\n'
+           'import hydrobench.cli.main as cli\n'
+           'tune = cli.tune_one_shot_process\n'
+           'seen = []\n'
+           'def probe(verb):\n'
+           '    seen.append("numpy" in sys.modules)\n'
+           '    tune(verb)\n'
+           'cli.tune_one_shot_process = probe\n'
+           'cli.main()\n'
+           'print(seen, list(gc.get_threshold()), os.environ.get("OPENBLAS_THREAD_TIMEOUT"))\n')
+
+
+def _tuned(args: list[str], env: dict[str, str]) -> str:
+    """What a ``hydrobench ARGS`` process reports of its set-up: [numpy loaded when it was
+    tuned], its collector's thresholds, OPENBLAS_THREAD_TIMEOUT."""
+    return subprocess.run([sys.executable, '-c', _TUNING, *args], capture_output=True,
+                          text=True, env=env).stdout.strip().splitlines()[-1]
+
+
+def test_a_one_shot_verb_tunes_its_process_before_numpy_loads(tmp_path: Path) -> None:
+    """simulate, import, compare and info raise the collector's thresholds and let idle
+    OpenBLAS threads sleep at once, before numpy is imported; a timeout the user set is
+    kept, and other verbs (a graph's nodes, real time) keep Python's collector."""
+    env = {k: v for k, v in os.environ.items() if k != 'OPENBLAS_THREAD_TIMEOUT'}
+    bag = tmp_path / 'bag'
+    assert _tuned(['simulate', str(SCENARIO), '-o', str(bag), '--quiet'], env) == \
+        '[False] [100000, 20, 20] 4'
+    assert (bag / 'bag.mcap').is_file()
+    assert _tuned(['info', str(tmp_path / 'missing')], {**env, 'OPENBLAS_THREAD_TIMEOUT': '9'}
+                  ) == '[False] [100000, 20, 20] 9'
+    assert _tuned(['natural-frequency', str(tmp_path / 'missing')], env) == \
+        '[False] [700, 10, 10] None'

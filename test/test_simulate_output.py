@@ -234,3 +234,65 @@ def test_streamed_closed_loop_is_the_in_memory_run(tmp_path: Path) -> None:
     assert not np.isnan(kept["setpoint"]).any()
     for column, values in streamed.signals.items():
         np.testing.assert_array_equal(values, kept[column], err_msg=column)
+
+
+def test_the_worker_integrates_ahead_while_a_block_is_delivered(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """While the sink is still on the first chunk's block (a streamed run opens its bag
+    there), the worker goes on to integrate the next two chunks."""
+    import threading
+
+    from hydrobench.config.scenario import load_scenario
+    from hydrobench.simulation import offline
+    from hydrobench.simulation.plant import Plant
+
+    monkeypatch.setattr(offline, "CHUNK_TICKS", 1500)  # chunks of 187, 374, 748 ... ticks
+    calls: list[int] = []
+    third = threading.Event()
+    schedule = Plant.run_schedule
+
+    def counted(self: Plant, times: np.ndarray, *args: np.ndarray,
+                **kwargs: bool) -> dict[str, np.ndarray]:
+        out = schedule(self, times, *args, **kwargs)
+        calls.append(len(times))
+        if len(calls) == 3:
+            third.set()
+        return out
+
+    monkeypatch.setattr(Plant, "run_schedule", counted)
+    seen: list[bool] = []
+
+    class SlowSink:
+        def __call__(self, t_ns: int, sample: object, setpoint: float | None) -> None:
+            raise AssertionError("an open-loop run hands blocks")
+
+        def write_block(self, t_ns: np.ndarray, columns: object, setpoints: object) -> None:
+            if not seen:
+                seen.append(third.wait(timeout=60))  # the third chunk done meanwhile
+            else:
+                seen.append(True)
+
+    offline.run(load_scenario(SCENARIOS / "open_loop_step.yaml"), sink=SlowSink(),
+                progress=False, keep=False)
+    assert seen[0] is True
+    assert calls[:3] == [188, 375, 749] and len(seen) == len(calls) == 7
+
+
+def test_a_run_failing_before_its_first_samples_still_leaves_its_bag(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The streamed bag's writer opens at the first samples; a run that fails before any
+    leaves the bag closed and readable, empty, as one opened before the run does."""
+    from hydrobench.simulation.plant import Plant
+    from hydrobench.simulation.runs import simulate
+
+    def broken(self: Plant, *args: object, **kwargs: object) -> None:
+        raise HydrobenchError("the solver gave up")
+
+    monkeypatch.setattr(Plant, "run_schedule", broken)
+    bag = tmp_path / "run"
+    with pytest.raises(HydrobenchError, match="gave up"):
+        simulate(SCENARIOS / "open_loop_step.yaml", bag=bag, keep=False)
+    assert (bag / "metadata.yaml").is_file()
+    with (bag / "run.mcap").open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics.message_count == 0

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import gc
 import json
+import os
 import sys
 from collections.abc import Sequence
 from importlib import import_module
@@ -57,13 +58,20 @@ VERB_GROUPS = {
 verb's run imports only its own module (test_cli_startup checks the table)."""
 
 
+def _verb(argv: Sequence[str] | None) -> str | None:
+    """The verb of ``argv`` (of the command line when None): its first word that is not
+    an option."""
+    words = [a for a in (sys.argv[1:] if argv is None else argv) if not a.startswith("-")]
+    return words[0] if words else None
+
+
 def _groups_for(argv: Sequence[str] | None) -> list[str]:
     """The command groups to register: the verb's own, or all of them (``--help``)."""
-    words = [a for a in (sys.argv[1:] if argv is None else argv) if not a.startswith("-")]
-    if words and words[0] == "simulate":
+    verb = _verb(argv)
+    if verb == "simulate":
         return []
     for group, verbs in VERB_GROUPS.items():
-        if words and words[0] in verbs:
+        if verb in verbs:
             return [group]
     return list(VERB_GROUPS)
 
@@ -92,16 +100,45 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+ONE_SHOT_VERBS = ("simulate", "import", "compare", "info")
+"""Verbs whose process reads or writes its files and ends: no node, no real-time loop."""
+ONE_SHOT_GC_THRESHOLD = (100_000, 20, 20)
+"""The collector's thresholds in such a process (Python's are 700, 10, 10)."""
+BLAS_SPIN_TIMEOUT = "4"
+"""OPENBLAS_THREAD_TIMEOUT there: idle OpenBLAS threads sleep after 2^4 polls, not 2^28."""
+
+
+def tune_one_shot_process(verb: str) -> None:
+    """Set up the process of a one-shot verb (``ONE_SHOT_VERBS``) before numpy loads.
+
+    * The cyclic garbage collector runs a young collection every 100 000 new objects
+      instead of 700: importing numpy, rosbags and the bench's modules made 80 of them
+      in a ``simulate`` (25-40 ms of its 0.4 s) and pandas 150 in a ``compare`` (0.12 s).
+      Such a process makes few cycles and ends soon; everything is still collected.
+    * OpenBLAS's worker threads, once started (numpy's import) or after a call, poll for
+      work about 0.1 s of a core before they sleep, next to this process's own threads
+      on a 2-core machine; ``OPENBLAS_THREAD_TIMEOUT`` makes them sleep at once. Their
+      number, so every result, stays as it was. A value the user set is kept.
+    """
+    if verb not in ONE_SHOT_VERBS:
+        return
+    gc.set_threshold(*ONE_SHOT_GC_THRESHOLD)
+    os.environ.setdefault("OPENBLAS_THREAD_TIMEOUT", BLAS_SPIN_TIMEOUT)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hydrobench`` command.
 
-    As the command itself (``argv`` None: the process ends next), the objects left are
-    frozen out of the garbage collector: the collections of Python's shutdown then skip
-    them (40 ms of a 0.4 s ``simulate``). What the modules hold is still freed and
-    finalised as they are cleared; only objects in reference cycles are left to the OS,
-    and every verb closes its files and bags itself before it returns. A caller passing
-    ``argv`` keeps its collector as it was.
+    As the command itself (``argv`` None: the process ends next), a one-shot verb's
+    process is set up for a short life first (``tune_one_shot_process``), and the objects
+    left at the end are frozen out of the garbage collector: the collections of Python's
+    shutdown then skip them (40 ms of a 0.4 s ``simulate``). What the modules hold is
+    still freed and finalised as they are cleared; only objects in reference cycles are
+    left to the OS, and every verb closes its files and bags itself before it returns. A
+    caller passing ``argv`` keeps its collector and environment as they were.
     """
+    if argv is None:
+        tune_one_shot_process(_verb(None) or "")
     parser = build_parser(argv)
     args = parser.parse_args(argv)
     try:

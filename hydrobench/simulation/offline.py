@@ -13,6 +13,7 @@ from __future__ import annotations
 import sys
 import threading
 from array import array
+from collections import deque
 from collections.abc import Callable, Iterator, Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field, fields
@@ -35,6 +36,9 @@ SINK_BLOCK = 1 << 14
 CHUNK_TICKS = 1 << 13
 """Ticks integrated in one compiled call of an open-loop run (about: see
 ``_schedule_chunks``): with the sink's blocks, what bounds the memory of a streamed run."""
+AHEAD = 2
+"""Chunks handed to the worker beyond the one being delivered to the sink, so that it
+keeps integrating while the sink takes long over a block (the first one opens the bag)."""
 
 
 @dataclass
@@ -217,9 +221,10 @@ def _run_open_loop(scenario: Scenario, plant: Plant, sink: SampleSink | BlockSin
     recording, so memory is bounded by the chunk.
 
     Pipelined: one worker thread integrates the chunks in order (the compiled kernels
-    release the GIL) while this thread builds the next schedule and hands the previous
-    chunk to ``sink``; at most two chunks are in flight. After a chunk fails the worker
-    integrates no further one, so the plant is left where the serial loop would leave it.
+    release the GIL) while this thread builds the next schedules and hands the earlier
+    chunks to ``sink``; at most ``AHEAD`` + 1 chunks are in flight. After a chunk fails the
+    worker integrates no further one, so the plant is left where the serial loop would
+    leave it.
     """
     kept: dict[str, list[np.ndarray]] = {}
     adaptive = plant.integrator.method != FIXED
@@ -247,14 +252,14 @@ def _run_open_loop(scenario: Scenario, plant: Plant, sink: SampleSink | BlockSin
 
     pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="hydrobench-integrate")
     try:
-        pending: tuple[Future[dict[str, np.ndarray] | None], float] | None = None
+        pending: deque[tuple[Future[dict[str, np.ndarray] | None], float]] = deque()
         for k, (times, commands, record) in enumerate(_schedule_chunks(scenario, adaptive)):
-            future = pool.submit(integrate, times, commands, record, k > 0)
-            if pending is not None:
-                finish(*pending)
-            pending = (future, float(times[-1]))
-        if pending is not None:
-            finish(*pending)
+            pending.append((pool.submit(integrate, times, commands, record, k > 0),
+                            float(times[-1])))
+            if len(pending) > AHEAD:
+                finish(*pending.popleft())
+        while pending:
+            finish(*pending.popleft())
     finally:
         failed.set()
         pool.shutdown(wait=True, cancel_futures=True)

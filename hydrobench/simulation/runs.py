@@ -107,6 +107,48 @@ def _bag_writer(out: Path, scenario: Scenario) -> Any:
     return BagWriter(out, custom_data={'hydrobench.scenario': scenario.name})
 
 
+class _StreamedBag:
+    """The sink of a run streamed to a bag: a ``BagSink`` whose bag writer is opened at the
+    first samples, not before the run. Opening it (importing rosbags, registering the
+    topics: 50 ms of a 0.4 s ``simulate``) then overlaps the integration of the next
+    chunks in the run's worker thread. Leaving the ``with`` block writes what is buffered
+    and closes the bag, opened then if no sample came (a failed run leaves its bag, as
+    before); the bytes are those of a writer opened first."""
+
+    def __init__(self, out: Path, scenario: Scenario) -> None:
+        self._out = out
+        self._scenario = scenario
+        self._writer: Any = None
+        self._sink: Any = None
+
+    def _opened(self) -> Any:
+        if self._sink is None:
+            from hydrobench.io.samples import BagSink
+
+            self._writer = _bag_writer(self._out, self._scenario)
+            self._sink = BagSink(self._writer, self._scenario.actuator)
+        return self._sink
+
+    def __enter__(self) -> _StreamedBag:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        sink = self._opened()
+        try:
+            sink.flush()
+        finally:
+            self._writer.close()
+
+    def __call__(self, t_ns: int, sample: Any, setpoint: float | None = None) -> None:
+        """One sample (``BagSink.__call__``)."""
+        self._opened()(t_ns, sample, setpoint)
+
+    def write_block(self, t_ns: np.ndarray, columns: Mapping[str, Any],
+                    setpoints: np.ndarray | None = None) -> None:
+        """A block of samples (``BagSink.write_block``)."""
+        self._opened().write_block(t_ns, columns, setpoints)
+
+
 def simulate(scenario: Scenario | str | os.PathLike[str], *,
              overrides: Mapping[str, Any] | None = None, method: str | None = None,
              input: str | os.PathLike[str] | None = None,  # noqa: A002
@@ -159,12 +201,12 @@ def simulate(scenario: Scenario | str | os.PathLike[str], *,
         return Run(scenario, runner(scenario, method=method, progress=progress))
     out = prepare_bag_dir(bag, overwrite)
     actuator = scenario.actuator
-    from hydrobench.io.samples import BagSink, read_samples
-
     streamed = {'keep': False} if runner is run and not keep else {}
-    with _bag_writer(out, scenario) as writer, BagSink(writer, actuator) as sink:
+    with _StreamedBag(out, scenario) as sink:
         recording = runner(scenario, sink=sink, method=method, progress=progress, **streamed)
     if streamed:
+        from hydrobench.io.samples import read_samples
+
         recording = StreamedRecording(actuator, recording['time'],
                                       lambda: read_samples(out, actuator))
     return Run(scenario, recording, out)
