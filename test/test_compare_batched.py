@@ -4,6 +4,8 @@ transform call, compared in threads, and the mismatch computed in reused buffers
 from __future__ import annotations
 
 import math
+import os
+import threading
 
 import numpy as np
 import pytest
@@ -76,3 +78,34 @@ def test_threads_and_one_transform_call_change_no_metric(monkeypatch: pytest.Mon
     one = {name: C.metrics(fast.time, fast.reference[name], fast.candidate[name],
                            max_lag=0.05) for name in ref}
     assert one == fast.metrics
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason='needs two CPUs')
+def test_transform_groups_run_in_threads_with_the_serial_lags(monkeypatch: pytest.MonkeyPatch
+                                                               ) -> None:
+    """On a long record the groups of pairs transformed together run in threads, sharing
+    the memory budget (so smaller groups); the lags are those of the serial groups."""
+    n = C._THREADED_SAMPLES + 2000
+    shifts = (4.4, -2.2, 9.0, 0.75, -6.5)
+    pairs = _pairs(n, shifts)
+    lo, hi = C._lag_window(n, n, 40)
+    per_pair = 8 * 2 * n + 24 * C._fast_len(max(n - lo, hi + n))
+    monkeypatch.setattr(C, '_BATCH_BYTES', 4 * per_pair)  # 4 pairs a group when serial
+    threads: dict[int, list[int]] = {}
+    many = C._correlate_many
+
+    def traced(a: list[np.ndarray], b: list[np.ndarray], lo: int, hi: int
+               ) -> list[np.ndarray]:
+        threads.setdefault(threading.get_ident(), []).append(len(a))
+        return many(a, b, lo, hi)
+
+    monkeypatch.setattr(C, '_correlate_many', traced)
+    threaded = C._peak_lags(pairs, 40)
+    groups = sorted(k for sizes in threads.values() for k in sizes)
+    assert len(threads) >= 2 and groups == [1, 2, 2]
+    threads.clear()
+    monkeypatch.setattr(C, '_THREADED_SAMPLES', 10 * n)
+    serial = C._peak_lags(pairs, 40)
+    assert sorted(k for sizes in threads.values() for k in sizes) == [2, 3]
+    assert threaded == serial
+    assert threaded == pytest.approx([-s for s in shifts], abs=0.26)

@@ -182,8 +182,9 @@ def _peak_lags(pairs: Sequence[tuple[np.ndarray, np.ndarray]], max_lag: int | No
                ) -> list[float | CompareError]:
     """``_peak_lag`` of each pair (all pairs of the same two lengths), or the CompareError
     it raises. The transforms of several pairs are taken in one call, which pocketfft
-    vectorises across them (the same numbers, in about half the time); the refinements
-    run in threads for long records."""
+    vectorises across them (the same numbers, in about half the time); for long records
+    these groups, and the refinements, run in threads (numpy's transforms release the
+    GIL), the groups then sharing ``_BATCH_BYTES`` between them."""
     found: list[float | CompareError] = [CompareError('')] * len(pairs)
     centred = []
     for i, (a, b) in enumerate(pairs):
@@ -206,13 +207,17 @@ def _peak_lags(pairs: Sequence[tuple[np.ndarray, np.ndarray]], max_lag: int | No
     overlap = np.minimum(na, nb + lags) - np.maximum(0, lags)
     size = _fast_len(max(na - lo, hi + nb))
     group = max(1, _BATCH_BYTES // (8 * (na + nb) + 24 * size))
+    group = max(1, group // _workers(-(-len(centred) // group), na))
     group = -(-len(centred) // -(-len(centred) // group))  # as even as the groups can be
-    whole: list[tuple[int, np.ndarray, np.ndarray, int]] = []
-    for k in range(0, len(centred), group):
-        part = centred[k:k + group]
+    parts = [centred[k:k + group] for k in range(0, len(centred), group)]
+
+    def peaks(part: list[tuple[int, np.ndarray, np.ndarray]]
+              ) -> list[tuple[int, np.ndarray, np.ndarray, int]]:
         corrs = _correlate_many([a for _, a, _ in part], [b for _, _, b in part], lo, hi)
-        whole += [(i, a, b, int(lags[int(np.argmax(corr / overlap))]))
-                  for (i, a, b), corr in zip(part, corrs, strict=True)]
+        return [(i, a, b, int(lags[int(np.argmax(corr / overlap))]))
+                for (i, a, b), corr in zip(part, corrs, strict=True)]
+
+    whole = [item for found_part in _in_threads(peaks, parts, na) for item in found_part]
     refined = _in_threads(lambda item: _refine(item[1], item[2], item[3]), whole, na)
     for (i, _, _, _), lag in zip(whole, refined, strict=True):
         found[i] = lag
@@ -518,16 +523,21 @@ _THREADED_SAMPLES = 100_000
 operations release the GIL); the results are the same, each signal's own computation."""
 
 
-def _in_threads(func: Callable[[Any], Any], items: Sequence[Any], samples: int) -> list[Any]:
-    """``func(item)`` for each item, in order: in up to 4 threads (the CPUs this process
-    may use) for records of ``samples`` from ``_THREADED_SAMPLES``, else one after the
-    other."""
+def _workers(items: int, samples: int) -> int:
+    """Threads ``_in_threads`` runs ``items`` items of records of ``samples`` in: up to 4
+    (the CPUs this process may use) from ``_THREADED_SAMPLES`` samples, else 1."""
     try:
         cpus = len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
         cpus = os.cpu_count() or 1
-    workers = min(4, cpus, len(items))
-    if workers < 2 or samples < _THREADED_SAMPLES:
+    return 1 if samples < _THREADED_SAMPLES else max(1, min(4, cpus, items))
+
+
+def _in_threads(func: Callable[[Any], Any], items: Sequence[Any], samples: int) -> list[Any]:
+    """``func(item)`` for each item, in order: in ``_workers`` threads, one after the other
+    when that is one."""
+    workers = _workers(len(items), samples)
+    if workers < 2:
         return [func(item) for item in items]
     from concurrent.futures import ThreadPoolExecutor
 

@@ -470,7 +470,7 @@ class McapScan:
             return
         start = offs + 31
         plen = _gather(buf, offs + 1, '<u8').astype(np.int64) - 22
-        little = buf[start + 1] == 1
+        little = _gather(buf, start + 1, 'u1') == 1
         joint: dict[str, Any] = {}
         for req in ch.requests:
             assert req.spec is not None
@@ -496,8 +496,9 @@ class McapScan:
                     if value is not None:
                         present[i] = True
                         values[i] = value
-            req.times.append(t_ns[present])
-            req.values.append(values[present])
+            every = bool(present.all())
+            req.times.append(t_ns if every else t_ns[present])
+            req.values.append(values if every else values[present])
 
     def loss_report(self, meta: dict[str, Any] | None, read: int) -> str:
         """What a truncated file lost, in bytes and (with metadata) messages."""
@@ -537,16 +538,16 @@ def _fast_values(msgtype: str, spec: FieldSpec, buf: np.ndarray, start: np.ndarr
     if msgtype in (T.FLOAT64, FLOAT32) and spec.attrs == ('data',) and plain:
         size = 8 if msgtype == T.FLOAT64 else 4
         decided = little & (plen == 4 + size)
-        values[decided] = _gather(buf, start[decided] + 4, '<f8' if size == 8 else '<f4')
+        _put(values, decided, buf, start + 4, '<f8' if size == 8 else '<f4')
         return decided, decided.copy(), values
     if msgtype == T.FLUID_PRESSURE and spec.attrs in (('fluid_pressure',), ('variance',)) \
             and plain:
         flen = np.zeros(n, dtype=np.int64)
         decided = little & (plen >= 16)
-        flen[decided] = _gather(buf, start[decided] + 12, '<u4')
+        _put(flen, decided, buf, start + 12, '<u4')
         off = 4 + (12 + flen + 7) // 8 * 8 + (8 if spec.attrs[0] == 'variance' else 0)
         decided &= off + 8 <= plen
-        values[decided] = _gather(buf, start[decided] + off[decided], '<f8')
+        _put(values, decided, buf, start + off, '<f8')
         return decided, decided.copy(), values
     if msgtype == T.JOINT_STATE and len(spec.attrs) == 1 and spec.attrs[0] in JOINT_ARRAYS \
             and (spec.index is None or spec.index >= 0):
@@ -556,6 +557,16 @@ def _fast_values(msgtype: str, spec: FieldSpec, buf: np.ndarray, start: np.ndarr
             joint['rows'] = _joint_rows(buf, start, plen, little)
         return _joint_values(spec, buf, start, plen, little, values, joint['rows'])
     return decided, decided.copy(), values
+
+
+def _put(out: np.ndarray, where: np.ndarray, buf: np.ndarray, pos: np.ndarray, dtype: str
+         ) -> None:
+    """``out[where] = _gather(buf, pos[where], dtype)``, without the selections when every
+    message is taken (as in a bench's own bags)."""
+    if where.all():
+        out[:] = _gather(buf, pos, dtype)
+    else:
+        out[where] = _gather(buf, pos[where], dtype)
 
 
 JOINT_ARRAYS = ('position', 'velocity', 'effort')
