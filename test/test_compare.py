@@ -314,3 +314,48 @@ def test_mismatch_is_np_interp_over_the_overlap_bit_for_bit() -> None:
         d = (x - x.mean()) - (y - y.mean())
         expected = float(np.mean(d * d)) if inside.sum() >= 2 else np.inf
         assert _mismatch(a, b, lag) == expected, lag
+
+
+def test_a_pair_is_read_as_one_after_the_other_the_file_in_a_thread(
+        tmp_path: Path, sim_bag: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``read_pair`` parses a candidate file in a second thread while the reference bag is
+    read, and gives what two reads one after the other give; the reference's error comes
+    first, the candidate's when only it is wrong."""
+    import threading
+
+    import hydrobench.io.measurements as M
+    from hydrobench.io.measurements import MeasurementError, read_pair
+
+    run = read_measurement(sim_bag)
+    csv = tmp_path / 'run.csv'
+    with csv.open('w') as f:
+        f.write('t [s],U [V],x [mm]\n')
+        for row in zip(run.signals['command'].times.tolist(),
+                       run.signals['command'].values.tolist(),
+                       (run.signals['position'].values * 1e3).tolist(), strict=True):
+            f.write(','.join(repr(x) for x in row) + '\n')
+    mapping = tmp_path / 'run.yaml'
+    mapping.write_text("time: {column: 't [s]', unit: s}\nsignals:\n"
+                       '  command: {column: U, unit: V}\n  position: {column: x, unit: mm}\n')
+    threads: list[str] = []
+    parse = M.read_csv
+
+    def traced(*args: object) -> object:
+        threads.append(threading.current_thread().name)
+        return parse(*args)
+
+    monkeypatch.setattr(M, 'read_csv', traced)
+    ref, cand = read_pair(sim_bag, None, csv, mapping)
+    assert threads == ['hydrobench-read']
+    one = read_measurement(sim_bag)
+    other = read_measurement(csv, mapping, actuator=one.actuator)
+    assert (ref.actuator, cand.actuator) == (one.actuator, other.actuator)
+    for mine, theirs in ((ref, one), (cand, other)):
+        assert set(mine.signals) == set(theirs.signals)
+        for name, s in mine.signals.items():
+            np.testing.assert_array_equal(s.times, theirs.signals[name].times)
+            np.testing.assert_array_equal(s.values, theirs.signals[name].values)
+    with pytest.raises(MeasurementError, match='missing.bag'):
+        read_pair(tmp_path / 'missing.bag', None, tmp_path / 'missing.csv', mapping)
+    with pytest.raises(MeasurementError, match='missing.csv'):
+        read_pair(sim_bag, None, tmp_path / 'missing.csv', mapping)

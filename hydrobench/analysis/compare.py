@@ -561,11 +561,14 @@ def compare_runs(reference: Any, candidate: Any, signals: Sequence[str] | None =
     bags, dated exports) or neither (files, simulated runs); a date against an undated run
     gives no offset. ``dt`` and ``max_lag`` are in s.
     """
-    from hydrobench.io.measurements import read_measurement
+    from hydrobench.io.measurements import read_measurement, read_pair
 
-    if isinstance(reference, (str, os.PathLike)):
+    paths = (str, os.PathLike)
+    if isinstance(reference, paths) and isinstance(candidate, paths):
+        reference, candidate = read_pair(reference, reference_map, candidate, candidate_map)
+    if isinstance(reference, paths):
         reference = read_measurement(reference, reference_map)
-    if isinstance(candidate, (str, os.PathLike)):
+    if isinstance(candidate, paths):
         candidate = read_measurement(candidate, candidate_map, actuator=reference.actuator)
     dated = [run.origin_ns > DATED_NS for run in (reference, candidate)]
     base = (candidate.origin_ns - reference.origin_ns) / 1e9 if dated[0] == dated[1] else 0.0
