@@ -15,7 +15,9 @@ start); ``--as-is`` keeps the caller's environment instead. Targets (issue 13): 
 <= 0.15 s, simulate <= 0.4 s.
 
 ``--phases`` also splits a simulate process into its phases (imports, loading the solver
-library, and the run itself with its bag), each the best over the rounds.
+library, and the run itself with its bag), each the best over the rounds, in a process set
+up as the command sets up its own (``cli.main.tune_one_shot_process``: the collector's
+thresholds, ``OPENBLAS_THREAD_TIMEOUT``); a baseline row imports numpy with that timeout.
 
 Run: python benchmarks/bench_startup.py [--repeat 7] [--as-is] [--phases]
 """
@@ -56,9 +58,10 @@ start = time.perf_counter()
 marks = [('python', start)]
 def mark(name):
     marks.append((name, time.perf_counter()))
+from hydrobench.cli.main import tune_one_shot_process
+tune_one_shot_process('simulate')  # as the command sets up its process
 import numpy; mark('numpy')
-from hydrobench.simulation.runs import simulate
-import hydrobench.io.bag_writer, hydrobench.io.samples; mark('hydrobench')
+from hydrobench.simulation.runs import simulate; mark('hydrobench')
 from hydrobench.solver import aot
 assert aot.using_library(), 'no solver library: run hydrobench compile'
 mark('library')
@@ -71,9 +74,10 @@ print(repr([(n, t - start) for n, t in marks]))
 PHASE_NAMES = {
     'python': 'interpreter start (python -c pass)',
     'numpy': 'import numpy',
-    'hydrobench': 'import hydrobench (simulate, bag writer; no numba)',
+    'hydrobench': 'import hydrobench (simulate; no numba, no rosbags yet)',
     'library': 'load the ahead-of-time solver library',
-    'simulate': 'simulate(): scenario, plant at rest (cached), run, bag',
+    'simulate': 'simulate(): scenario, plant at rest (cached), run, bag (rosbags imported '
+                'and the bag opened while the first chunks integrate)',
     'again': '(after: the same simulate() again, no bag)',
 }
 
@@ -108,6 +112,8 @@ def main() -> int:
         cases = [
             ('python -c pass (baseline)', [py, '-c', 'pass'], None),
             ('python -c "import numpy" (baseline)', [py, '-c', 'import numpy'], None),
+            ('the same, OPENBLAS_THREAD_TIMEOUT=4 as simulate sets it',
+             ['env', 'OPENBLAS_THREAD_TIMEOUT=4', py, '-c', 'import numpy'], None),
             ('python -c "import numba"', [py, '-c', 'import numba'], None),
             ('python -c "import numba, scipy.optimize"',
              [py, '-c', 'import numba, scipy.optimize'], None),

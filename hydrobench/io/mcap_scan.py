@@ -128,6 +128,7 @@ _MAX_JUMPS = 16
 """Jumps in the spacing of a channel's messages read as separate strided runs."""
 _BATCH_CHUNKS = 8
 """Chunks whose values are extracted together (a chunk is about 1 MiB)."""
+_NONE = np.zeros(0, dtype=np.int64)
 
 
 def _runs(pos: np.ndarray, starts: list[int]) -> list[tuple[int, int]]:
@@ -156,10 +157,12 @@ def _bytes_at(buf: np.ndarray, pos: np.ndarray, size: int) -> np.ndarray:
     return out
 
 
-def _gather(buf: np.ndarray, pos: np.ndarray, dtype: str) -> np.ndarray:
-    """Values of ``dtype`` at byte positions ``pos`` of ``buf`` (unaligned reads)."""
+def _gather(buf: np.ndarray, pos: np.ndarray, dtype: str,
+            stride: tuple[int, list[int]] | None = None) -> np.ndarray:
+    """Values of ``dtype`` at byte positions ``pos`` of ``buf`` (unaligned reads);
+    ``stride``: ``_stride(pos, 8)`` when already found (for these positions shifted)."""
     size = np.dtype(dtype).itemsize
-    step, starts = _stride(pos, size)
+    step, starts = _stride(pos, size) if stride is None else stride
     if step:
         return np.concatenate([
             np.ndarray((hi - lo,), dtype=dtype, buffer=buf, offset=int(pos[lo]),
@@ -223,7 +226,7 @@ class McapScan:
         self.counts: dict[int, int] = {}
         self.first_ns: dict[int, int] = {}
         self.last_by_cid: dict[int, int] = {}
-        self._batch: list[tuple[bytes | memoryview, np.ndarray, np.ndarray]] = []
+        self._batch: list[tuple[bytes | memoryview, dict[int, np.ndarray]]] = []
 
     def _open(self) -> Any:
         try:
@@ -348,22 +351,33 @@ class McapScan:
 
     def _chunk_messages(self, records: bytes | memoryview, indexes: dict[int, np.ndarray],
                         topics_only: bool, count: bool, where: int) -> None:
-        """Handle one chunk's records: by its message indexes when they cover it all."""
+        """Handle one chunk's records: by its message indexes when they cover it all.
+
+        Each channel's indexed records are checked where they are (a few strided reads: a
+        channel written tick by tick is evenly spaced) to be messages of that channel; all
+        together, in file order, they must tile the chunk.
+        """
         self.intact = where
         n = len(records)
         arr = np.frombuffer(records, dtype=np.uint8)
         if indexes and all(cid in self.channels for cid in indexes):
-            offs = np.sort(np.concatenate(list(indexes.values())), kind='stable')  # merges runs
-            if len(offs) and offs[0] >= 0 and offs[-1] + 31 <= n:
-                lengths = _gather(arr, offs + 1, '<u8').astype(np.int64)
-                cids = _gather(arr, offs + 9, '<u2')
+            mine = {cid: np.sort(o, kind='stable') for cid, o in indexes.items()}
+            every = np.concatenate(list(mine.values()))
+            order = np.argsort(every, kind='stable')  # merges the channels' runs
+            offs = every[order]
+            strides = {cid: _stride(o, 8) for cid, o in mine.items()}
+            if len(offs) and offs[0] >= 0 and offs[-1] + 31 <= n and all(
+                    (_gather(arr, o, 'u1', strides[cid]) == OP_MESSAGE).all()
+                    and (_gather(arr, o + 9, '<u2', strides[cid]) == cid).all()
+                    for cid, o in mine.items()):
+                lengths = np.concatenate([_gather(arr, o + 1, '<u8', strides[cid])
+                                          for cid, o in mine.items()]).astype(np.int64)[order]
                 tiles = int((9 + lengths).sum()) == n and int(offs[-1] + 9 + lengths[-1]) == n
-                if tiles and (arr[offs] == OP_MESSAGE).all() and (
-                        offs[1:] >= offs[:-1] + 9 + lengths[:-1]).all():
+                if tiles and (offs[1:] >= offs[:-1] + 9 + lengths[:-1]).all():
                     self.messages += len(offs)
                     if topics_only:
                         return
-                    self._batch.append((records, offs, cids))
+                    self._batch.append((records, mine))
                     if len(self._batch) >= _BATCH_CHUNKS:
                         self._flush(count)
                     return
@@ -376,20 +390,16 @@ class McapScan:
         if not self._batch:
             return
         batch, self._batch = self._batch, []
-        records = b''.join([*(r for r, _, _ in batch), b'\0\0'])  # the one copy
-        if len(batch) == 1:
-            _, offs, cids = batch[0]
-        else:
-            bases = np.cumsum([0, *(len(r) for r, _, _ in batch[:-1])])
-            offs = np.concatenate([o + base for (_, o, _), base in zip(batch, bases,
-                                                                        strict=True)])
-            cids = np.concatenate([c for _, _, c in batch])
+        records = b''.join([*(r for r, _ in batch), b'\0\0'])  # the one copy
+        bases = np.cumsum([0, *(len(r) for r, _ in batch[:-1])]).tolist()
         arr = np.frombuffer(records, dtype=np.uint8)
         for cid, ch in self.channels.items():
             if ch.requests or count:
-                mine = offs[cids == cid]
-                if len(mine):
-                    self._extract(ch, arr, mine, count)
+                parts = [o + base for (_, mine), base in zip(batch, bases, strict=True)
+                         if len(o := mine.get(cid, _NONE))]
+                if parts:
+                    self._extract(ch, arr, parts[0] if len(parts) == 1 else
+                                  np.concatenate(parts), count)
 
     def _chunk(self, body: bytes) -> bytes | memoryview:
         """A chunk's records (a view of ``body`` when stored uncompressed: the batch that
@@ -458,7 +468,8 @@ class McapScan:
 
     def _extract(self, ch: _Channel, buf: np.ndarray, offs: np.ndarray, count: bool) -> None:
         """Append the times and requested values of the messages at ``offs``."""
-        t_ns = _gather(buf, offs + 15, '<u8').astype(np.int64)
+        stride = _stride(offs, 8)
+        t_ns = _gather(buf, offs + 15, '<u8', stride).astype(np.int64)
         self.last_ns = int(t_ns.max()) if self.last_ns is None else max(self.last_ns,
                                                                         int(t_ns.max()))
         if count:
@@ -469,8 +480,8 @@ class McapScan:
         if not ch.requests:
             return
         start = offs + 31
-        plen = _gather(buf, offs + 1, '<u8').astype(np.int64) - 22
-        little = _gather(buf, start + 1, 'u1') == 1
+        plen = _gather(buf, offs + 1, '<u8', stride).astype(np.int64) - 22
+        little = _gather(buf, start + 1, 'u1', stride) == 1
         joint: dict[str, Any] = {}
         for req in ch.requests:
             assert req.spec is not None
