@@ -561,14 +561,11 @@ def compare_runs(reference: Any, candidate: Any, signals: Sequence[str] | None =
     bags, dated exports) or neither (files, simulated runs); a date against an undated run
     gives no offset. ``dt`` and ``max_lag`` are in s.
     """
-    from hydrobench.io.measurements import read_measurement, read_pair
+    from hydrobench.io.measurements import read_measurement
 
-    paths = (str, os.PathLike)
-    if isinstance(reference, paths) and isinstance(candidate, paths):
-        reference, candidate = read_pair(reference, reference_map, candidate, candidate_map)
-    if isinstance(reference, paths):
+    if isinstance(reference, (str, os.PathLike)):
         reference = read_measurement(reference, reference_map)
-    if isinstance(candidate, paths):
+    if isinstance(candidate, (str, os.PathLike)):
         candidate = read_measurement(candidate, candidate_map, actuator=reference.actuator)
     dated = [run.origin_ns > DATED_NS for run in (reference, candidate)]
     base = (candidate.origin_ns - reference.origin_ns) / 1e9 if dated[0] == dated[1] else 0.0

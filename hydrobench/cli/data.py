@@ -155,7 +155,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         table,
         write_report,
     )
-    from hydrobench.io.measurements import read_pair
+    from hydrobench.io.measurements import read_measurement
 
     max_nrmse = _fraction(args.max_nrmse)
     dt = _quantity(args.dt, '--dt')
@@ -165,7 +165,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     signals = None
     if args.signals:
         signals = [s.strip() for s in args.signals.split(',') if s.strip()]
-    ref, cand = read_pair(args.reference, args.map_ref, args.candidate, args.map_cand)
+    ref = read_measurement(args.reference, args.map_ref)
+    cand = read_measurement(args.candidate, args.map_cand, actuator=ref.actuator)
     result = compare_runs(ref, cand, signals, align_method=args.align,
                           align_signal=args.align_signal, dt=dt, max_lag=max_lag)
     plots: list[Path] = []

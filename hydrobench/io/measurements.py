@@ -19,9 +19,7 @@ One module per format; this one picks the reader and re-exports the public names
 from __future__ import annotations
 
 import os
-import threading
 from pathlib import Path
-from typing import Any
 
 from hydrobench.io.bag_export import write_bag
 from hydrobench.io.bag_import import read_bag_run
@@ -30,7 +28,7 @@ from hydrobench.io.info import BagInfo, bag_info
 from hydrobench.io.mapping import Mapping, load_mapping
 from hydrobench.io.mat_reader import read_mat
 from hydrobench.io.measurement import MeasuredRun, MeasurementError, Series, detect_format
-from hydrobench.io.table import Table, run_from_table
+from hydrobench.io.table import run_from_table
 from hydrobench.io.template import inspect, mapping_template
 
 __all__ = [
@@ -43,7 +41,6 @@ __all__ = [
     'inspect',
     'mapping_template',
     'read_measurement',
-    'read_pair',
     'write_bag',
 ]
 
@@ -65,11 +62,6 @@ def read_measurement(path: str | os.PathLike[str],
     fmt = detect_format(path, m.format if m is not None else 'auto')
     if fmt == 'bag':
         return read_bag_run(Path(path), m, actuator)
-    return run_from_table(_file_table(path, m, fmt), m, actuator)
-
-
-def _file_table(path: str | os.PathLike[str], m: Mapping | None, fmt: str) -> Table:
-    """The columns of a CSV or .mat file that ``m`` maps (checked to map columns)."""
     if m is None:
         raise MeasurementError(
             f'{path}: a {fmt.upper()} file needs a mapping (--map); '
@@ -80,41 +72,5 @@ def _file_table(path: str | os.PathLike[str], m: Mapping | None, fmt: str) -> Ta
         if sig.topic is not None:
             raise MeasurementError(f'{m.file}: signals.{sig.name} names a topic, but {path} '
                                    f'is a {fmt.upper()} file: use column')
-    return read_csv(Path(path), m) if fmt == 'csv' else read_mat(Path(path))
-
-
-def read_pair(reference: str | os.PathLike[str],
-              reference_map: Mapping | str | os.PathLike[str] | None,
-              candidate: str | os.PathLike[str],
-              candidate_map: Mapping | str | os.PathLike[str] | None
-              ) -> tuple[MeasuredRun, MeasuredRun]:
-    """The two runs of a comparison: ``read_measurement`` of the reference, then of the
-    candidate with the reference's actuator.
-
-    A candidate file (CSV, .mat) is parsed in a second thread while the reference is read:
-    the bag scan's numpy work and pandas' parser release the GIL, so on two cores the
-    file's import of pandas and its parse overlap the bag. The result, and which error is
-    reported (the reference's first), are those of reading one after the other.
-    """
-    found: dict[str, Any] = {}
-
-    def parse() -> None:
-        try:
-            m = _mapping_of(candidate_map)
-            fmt = detect_format(candidate, m.format if m is not None else 'auto')
-            found['file'] = (m, None if fmt == 'bag' else _file_table(candidate, m, fmt))
-        except BaseException as err:  # noqa: BLE001 - raised in the caller's thread below
-            found['error'] = err
-
-    worker = threading.Thread(target=parse, name='hydrobench-read', daemon=True)
-    worker.start()
-    try:
-        ref = read_measurement(reference, reference_map)
-    finally:
-        worker.join()
-    if 'error' in found:
-        raise found['error']
-    m, table = found['file']
-    if table is None:
-        return ref, read_bag_run(Path(candidate), m, ref.actuator)
-    return ref, run_from_table(table, m, ref.actuator)
+    table = read_csv(Path(path), m) if fmt == 'csv' else read_mat(Path(path))
+    return run_from_table(table, m, actuator)
