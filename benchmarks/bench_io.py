@@ -19,7 +19,8 @@ fresh interpreter (wall time, CPU time and peak RSS of that process, from ``os.w
   bag holds it, then written with ``Run.write_bag`` (peak RSS);
 * ``hydrobench import`` of the bench_data CSV (10 min, 7 signals, 1 kHz) and the same import
   writing the messages one by one (baseline); ``hydrobench compare`` of the bag and the CSV
-  (the second of two runs, with a bytecode cache, as an installed package starts).
+  (with a bytecode cache, as an installed package starts: best of two runs after a first,
+  each next to ``python -c "import numpy"``, the baseline of the VM's speed).
 
 In this process too, the integration alone (``--seconds`` of the square wave in one
 compiled call, CPU time per 1 kHz tick, best of three): the fixed-step kernel the plant
@@ -283,7 +284,12 @@ def data_tools(minutes: float) -> dict[str, dict[str, float]]:
             for f in ('bag.mcap', 'metadata.yaml')))}
         command = [*cli, 'compare', str(new), csv, '--map-cand', mapping, '--json']
         _child(command, folder / 'pycache')  # fills the bytecode cache
-        out['compare'] = _child(command, folder / 'pycache')
+        numpy = [sys.executable, '-c', 'import numpy']
+        runs = [(_child(numpy), _child(command, folder / 'pycache')) for _ in range(2)]
+        out['import numpy (VM speed baseline, best of 2)'] = min(
+            (r for r, _ in runs), key=lambda r: r['wall_s'])
+        out['compare (best of 2, next to the baseline)'] = min(
+            (r for _, r in runs), key=lambda r: r['wall_s'])
     return out
 
 
@@ -328,8 +334,11 @@ def _summary(figures: dict[str, object], seconds: float, minutes: float,
                     data['import']['wall_s'], 's',
                     baseline=f'per-message writer {base["cpu_s"]:.2f} s CPU',
                     ratio=base['cpu_s'] / data['import']['cpu_s'], target='<= 3 s')
-        summary.add('io', f'compare {csv_minutes:g}-min bag vs CSV', data['compare']['wall_s'],
-                    's', target='<= 2 s')
+        cmp = data['compare (best of 2, next to the baseline)']
+        numpy = data['import numpy (VM speed baseline, best of 2)']
+        summary.add('io', f'compare {csv_minutes:g}-min bag vs CSV', cmp['wall_s'], 's',
+                    baseline=f'import numpy {numpy["wall_s"]:.3f} s',
+                    ratio=cmp['wall_s'] / numpy['wall_s'], target='<= 2 s')
 
 
 def _print_processes(title: str, runs: dict[str, dict[str, float]], base_key: str) -> None:
