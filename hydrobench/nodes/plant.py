@@ -131,7 +131,6 @@ class PlantNode(PlantDiagnostics, PlantRealtime, C.BenchNode):
         self.final_tick = round(duration * rate) if duration > 0 else -1
         self.lockstep = self.mode == C.LOCKSTEP
 
-        depth = C.LOCKSTEP_DEPTH if self.lockstep else None
         qos = C.bench_qos(1000)  # a reader may fall 1 s behind without losing a sample
         self.sensors = M.SampleMessages(self, actuator, qos)
         self.view = declare_live_view(self, actuator, self.lockstep)
@@ -139,7 +138,7 @@ class PlantNode(PlantDiagnostics, PlantRealtime, C.BenchNode):
         self.diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS.name, 10)
         if self.lockstep:  # commands drive the ticks: taken by the executor
             self.command_sub = self.create_subscription(
-                Float64, T.VALVE_COMMAND.name, self._on_command, C.bench_qos(depth or 1000),
+                Float64, T.VALVE_COMMAND.name, self._on_command, C.bench_qos(C.LOCKSTEP_DEPTH),
                 raw=True)
         else:  # taken by the tick thread at each tick (plant_realtime)
             self.command_sub = self._command_reader(C.bench_qos(1000))

@@ -295,10 +295,7 @@ class RecorderNode(C.BenchNode):
                     if queue or index >= self.ref_count:
                         queue.append(cdr)
                         continue
-                    if index >= self.ref_base:
-                        t_ns = self.refs[index - self.ref_base]
-                    else:
-                        t_ns = self.get_clock().now().nanoseconds
+                    t_ns = self._paired_stamp(index)
                 else:
                     t_ns = C.cdr_stamp_ns(cdr)
                 counts[name] = index + 1
@@ -343,11 +340,14 @@ class RecorderNode(C.BenchNode):
         index = self.counts[name]
         self.counts[name] = index + 1
         if self._keep(index):
-            if index >= self.ref_base:
-                t_ns = self.refs[index - self.ref_base]
-            else:
-                t_ns = self.get_clock().now().nanoseconds
-            self._write_tick(index, name, msgtype, t_ns, raw)
+            self._write_tick(index, name, msgtype, self._paired_stamp(index), raw)
+
+    def _paired_stamp(self, index: int) -> int:
+        """The log time of a paired topic's ``index``-th message: the joint-state stamp of
+        the same tick (now, if that stamp was dropped already)."""
+        if index >= self.ref_base:
+            return self.refs[index - self.ref_base]
+        return self.get_clock().now().nanoseconds
 
     def _on_paired(self, name: str, msgtype: str, raw: bytes) -> None:
         self.last_message = time.monotonic()
