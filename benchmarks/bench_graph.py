@@ -18,9 +18,15 @@ run being the baseline.
 The baseline of the graph runs, measured in the same benchmark run on the same DDS, is a
 bare rclpy ping-pong between two processes (events executor, raw Float64): one lockstep
 tick needs at least one such round trip (state out, command back), so ``tick / round
-trip`` says how close to the transport's limit the graph runs. Not a test: ``python
-benchmarks/bench_graph.py`` (DDS on localhost, ROS_DOMAIN_ID from the environment or the
-process id).
+trip`` says how close to the transport's limit the graph runs.
+
+Each graph run is repeated ``--repeat`` times, the cases interleaved round by round after
+one warm-up round, and each figure is the median over the rounds (one run of a 2-core VM
+varies by 0.3 s at start-up). The runs have Python's bytecode cache, as an installed
+package has (pip and colcon compile it), kept in a private ``PYTHONPYCACHEPREFIX``: under
+``PYTHONDONTWRITEBYTECODE=1`` every start would compile hydrobench's modules anew, which
+cost the plant alone 0.13 s. Not a test: ``python benchmarks/bench_graph.py`` (DDS on
+localhost, ROS_DOMAIN_ID from the environment or the process id).
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ import argparse
 import json
 import os
 import re
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -188,6 +195,18 @@ def graph_run(scenario: Path, mode: str, env: dict[str, str],
     }
 
 
+def _median_run(runs: list[dict]) -> dict:
+    """The median of each figure (and of each start-up phase) over repeated runs of a case;
+    ``start_to_tick0_all_s`` keeps every run's start-up."""
+    first = runs[0]
+    out = {k: (statistics.median(r[k] for r in runs) if isinstance(v, float) else v)
+           for k, v in first.items() if k != 'start_phases_s'}
+    out['start_phases_s'] = {k: statistics.median(r['start_phases_s'][k] for r in runs)
+                             for k in first['start_phases_s']}
+    out['start_to_tick0_all_s'] = [r['start_to_tick0_s'] for r in runs]
+    return out
+
+
 def hil_run(jobs: int, env: dict[str, str]) -> dict[str, float]:
     """The shipped HIL test file with ``jobs`` cases at a time: wall time and verdicts."""
     from hydrobench.hil.spec import load_test_file
@@ -212,23 +231,37 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--round-trips', type=int, default=3000, help='ping-pongs of the baseline')
     parser.add_argument('--json', help='also write the figures to this file')
+    parser.add_argument('--repeat', type=int, default=5,
+                        help='rounds of the graph runs after the warm-up (median reported)')
     args = parser.parse_args()
     from hydrobench.nodes.graph import node_env
 
     env = node_env()
     env.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 80 + 20))
+    env.pop('PYTHONDONTWRITEBYTECODE', None)
     scenarios = REPO / 'config' / 'scenarios'
-    runs = [graph_run(scenarios / 'position_servo.yaml', 'lockstep', env),
-            graph_run(scenarios / 'open_loop_step.yaml', 'lockstep', env),
-            graph_run(scenarios / 'position_servo.yaml', 'lockstep', env, composed=True),
-            graph_run(scenarios / 'open_loop_step.yaml', 'lockstep', env, composed=True),
-            graph_run(scenarios / 'position_servo.yaml', 'realtime', env)]
-    load = os.getloadavg()
-    round_trip = ping_pong(args.round_trips, env)
-    hil = [hil_run(jobs, env) for jobs in (1, 2)]
+    cases = [(scenarios / 'position_servo.yaml', 'lockstep', False),
+             (scenarios / 'open_loop_step.yaml', 'lockstep', False),
+             (scenarios / 'position_servo.yaml', 'lockstep', True),
+             (scenarios / 'open_loop_step.yaml', 'lockstep', True),
+             (scenarios / 'position_servo.yaml', 'realtime', False)]
+    with tempfile.TemporaryDirectory(prefix='bench_graph_pyc_') as pycache:
+        env['PYTHONPYCACHEPREFIX'] = pycache
+        for scenario, mode, composed in cases:  # warm-up: bytecode and kernel caches
+            graph_run(scenario, mode, env, composed=composed)
+        load = os.getloadavg()
+        rounds = [[graph_run(scenario, mode, env, composed=composed)
+                   for scenario, mode, composed in cases] for _ in range(max(1, args.repeat))]
+        round_trip = ping_pong(args.round_trips, env)
+        hil = [hil_run(jobs, env) for jobs in (1, 2)]
+    runs = [_median_run([r[i] for r in rounds]) for i in range(len(cases))]
     print(f'load average before the runs {load[0]:.2f}, after {os.getloadavg()[0]:.2f}')
     header = (f"{'run':<35} {'start->tick 0':>13} {'x real time':>11} {'tick':>9} "
               f"{'tick/RTT':>8} {'last->bag':>9} {'last->exit':>10} {'wall':>6}")
+    print(f'median of {len(rounds)} rounds after a warm-up, with a bytecode cache; '
+          f'start->tick 0 of each round: '
+          + '; '.join(f"{r['scenario']} {r['mode']} " + ' '.join(
+              f'{x:.2f}' for x in r['start_to_tick0_all_s']) for r in runs))
     print(f'baseline: rclpy ping-pong between two processes, {round_trip * 1e6:.0f} us '
           'per round trip')
     print(header)

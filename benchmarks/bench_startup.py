@@ -16,7 +16,7 @@ start); ``--as-is`` keeps the caller's environment instead. Targets (issue 13): 
 
 ``--phases`` also splits a simulate process into its phases (imports, loading the solver
 library, and the run itself with its bag), each the best over the rounds, in a process set
-up as the command sets up its own (``cli.main.tune_one_shot_process``: the collector's
+up as the command sets up its own (``cli.main.tune_process``: the collector's
 thresholds, ``OPENBLAS_THREAD_TIMEOUT``); a baseline row imports numpy with that timeout.
 
 Run: python benchmarks/bench_startup.py [--repeat 7] [--as-is] [--phases]
@@ -58,8 +58,8 @@ start = time.perf_counter()
 marks = [('python', start)]
 def mark(name):
     marks.append((name, time.perf_counter()))
-from hydrobench.cli.main import tune_one_shot_process
-tune_one_shot_process('simulate')  # as the command sets up its process
+from hydrobench.cli.main import tune_process
+tune_process('simulate')  # as the command sets up its process
 import numpy; mark('numpy')
 from hydrobench.simulation.runs import simulate; mark('hydrobench')
 from hydrobench.solver import aot

@@ -206,12 +206,12 @@ def test_only_the_command_itself_freezes_the_collector(
 _TUNING = ('import gc, os, sys\n'
            'sys.argv = ["hydrobench", *sys.argv[1:]]\n'
            'import hydrobench.cli.main as cli\n'
-           'tune = cli.tune_one_shot_process\n'
+           'tune = cli.tune_process\n'
            'seen = []\n'
            'def probe(verb):\n'
            '    seen.append("numpy" in sys.modules)\n'
            '    tune(verb)\n'
-           'cli.tune_one_shot_process = probe\n'
+           'cli.tune_process = probe\n'
            'cli.main()\n'
            'print(seen, list(gc.get_threshold()), os.environ.get("OPENBLAS_THREAD_TIMEOUT"))\n')
 
@@ -226,7 +226,8 @@ def _tuned(args: list[str], env: dict[str, str]) -> str:
 def test_a_one_shot_verb_tunes_its_process_before_numpy_loads(tmp_path: Path) -> None:
     """simulate, import, compare and info raise the collector's thresholds and let idle
     OpenBLAS threads sleep at once, before numpy is imported; a timeout the user set is
-    kept, and other verbs (a graph's nodes, real time) keep Python's collector."""
+    kept. A graph's verbs (its nodes, real time) keep Python's collector but let the
+    BLAS threads sleep too; other verbs are left as they are."""
     env = {k: v for k, v in os.environ.items() if k != 'OPENBLAS_THREAD_TIMEOUT'}
     bag = tmp_path / 'bag'
     assert _tuned(['simulate', str(SCENARIO), '-o', str(bag), '--quiet'], env) == \
@@ -236,3 +237,5 @@ def test_a_one_shot_verb_tunes_its_process_before_numpy_loads(tmp_path: Path) ->
                   ) == '[False] [100000, 20, 20] 9'
     assert _tuned(['natural-frequency', str(tmp_path / 'missing')], env) == \
         '[False] [700, 10, 10] None'
+    assert _tuned(['run', str(tmp_path / 'missing'), '-o', str(bag)], env) == \
+        '[False] [700, 10, 10] 4'

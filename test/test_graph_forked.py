@@ -102,8 +102,8 @@ assert 'hydrobench.io.bag_writer' not in sys.modules  # a plain import stays lig
 from std_msgs.msg import Float64
 assert Float64._TYPE_SUPPORT is None
 from hydrobench.nodes.forked import warm_up
-warm_up(recorder.BUILD_IMPORTS)
-assert 'hydrobench.io.bag_writer' in sys.modules
+warm_up()
+assert 'hydrobench.io.bag_writer' not in sys.modules  # the recorder's child imports it
 cold = [f'{name}.{value.__name__}' for name, module in list(sys.modules.items())
         if module is not None and ('.msg._' in name or '.srv._' in name)
         for value in vars(module).values()
@@ -114,8 +114,8 @@ assert inspect.getabsfile(recorder) in inspect.modulesbyfile  # the logger's loo
 
 
 def test_warm_up_does_once_what_each_forked_build_would_do() -> None:
-    """Before forking, the launcher loads every imported message's type support, the
-    recorder's bag writer and the module-file map of rclpy's logger."""
+    """Before forking, the launcher loads every imported message's type support and the
+    module-file map of rclpy's logger, and leaves the recorder's bag writer to its child."""
     done = subprocess.run([sys.executable, '-c', WARM_UP], capture_output=True, text=True,
                           timeout=60, cwd=REPO)
     assert done.returncode == 0, done.stderr

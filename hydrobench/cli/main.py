@@ -102,35 +102,41 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
 
 ONE_SHOT_VERBS = ("simulate", "import", "compare", "info")
 """Verbs whose process reads or writes its files and ends: no node, no real-time loop."""
+GRAPH_VERBS = ("run", "node", "hil", "replay")
+"""Verbs whose process starts (or forks) node processes, which inherit its set-up."""
 ONE_SHOT_GC_THRESHOLD = (100_000, 20, 20)
-"""The collector's thresholds in such a process (Python's are 700, 10, 10)."""
+"""The collector's thresholds in a one-shot process (Python's are 700, 10, 10)."""
 BLAS_SPIN_TIMEOUT = "4"
 """OPENBLAS_THREAD_TIMEOUT there: idle OpenBLAS threads sleep after 2^4 polls, not 2^28."""
 
 
-def tune_one_shot_process(verb: str) -> None:
-    """Set up the process of a one-shot verb (``ONE_SHOT_VERBS``) before numpy loads.
+def tune_process(verb: str) -> None:
+    """Set up the process of ``verb`` before numpy loads.
 
-    * The cyclic garbage collector runs a young collection every 100 000 new objects
-      instead of 700: importing numpy, rosbags and the bench's modules made 80 of them
-      in a ``simulate`` (25-40 ms of its 0.4 s) and pandas 150 in a ``compare`` (0.12 s).
-      Such a process makes few cycles and ends soon; everything is still collected.
-    * OpenBLAS's worker threads, once started (numpy's import) or after a call, poll for
-      work about 0.1 s of a core before they sleep, next to this process's own threads
-      on a 2-core machine; ``OPENBLAS_THREAD_TIMEOUT`` makes them sleep at once. Their
-      number, so every result, stays as it was. A value the user set is kept.
+    * A one-shot verb (``ONE_SHOT_VERBS``): the cyclic garbage collector runs a young
+      collection every 100 000 new objects instead of 700: importing numpy, rosbags and
+      the bench's modules made 80 of them in a ``simulate`` (25-40 ms of its 0.4 s) and
+      pandas 150 in a ``compare`` (0.12 s). Such a process makes few cycles and ends
+      soon; everything is still collected.
+    * A one-shot or a graph verb (``GRAPH_VERBS``): OpenBLAS's worker threads, once
+      started (numpy's import) or after a call, poll for work about 0.1 s of a core
+      before they sleep; ``OPENBLAS_THREAD_TIMEOUT`` makes them sleep at once. On a 2-core
+      machine that poll took the core the node processes were building on (0.07 s of
+      CPU before ``hydrobench run``'s first node), and a forked node inherits it. Their
+      number, so every result, stays as it was. A value the user set is kept. A graph's
+      nodes keep Python's collector.
     """
-    if verb not in ONE_SHOT_VERBS:
-        return
-    gc.set_threshold(*ONE_SHOT_GC_THRESHOLD)
-    os.environ.setdefault("OPENBLAS_THREAD_TIMEOUT", BLAS_SPIN_TIMEOUT)
+    if verb in ONE_SHOT_VERBS:
+        gc.set_threshold(*ONE_SHOT_GC_THRESHOLD)
+    if verb in ONE_SHOT_VERBS or verb in GRAPH_VERBS:
+        os.environ.setdefault("OPENBLAS_THREAD_TIMEOUT", BLAS_SPIN_TIMEOUT)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hydrobench`` command.
 
-    As the command itself (``argv`` None: the process ends next), a one-shot verb's
-    process is set up for a short life first (``tune_one_shot_process``), and the objects
+    As the command itself (``argv`` None: the process ends next), the verb's process is
+    set up first (``tune_process``: a one-shot verb's for a short life), and the objects
     left at the end are frozen out of the garbage collector: the collections of Python's
     shutdown then skip them (40 ms of a 0.4 s ``simulate``). What the modules hold is
     still freed and finalised as they are cleared; only objects in reference cycles are
@@ -138,7 +144,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     caller passing ``argv`` keeps its collector and environment as they were.
     """
     if argv is None:
-        tune_one_shot_process(_verb(None) or "")
+        tune_process(_verb(None) or "")
     parser = build_parser(argv)
     args = parser.parse_args(argv)
     try:

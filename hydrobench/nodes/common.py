@@ -33,6 +33,7 @@ from rclpy.utilities import remove_ros_args
 
 from hydrobench.io import topics as T
 from hydrobench.model.errors import HydrobenchError
+from hydrobench.nodes.dds_profile import frequent_heartbeats
 
 NS = 1_000_000_000
 REALTIME = 'realtime'
@@ -52,6 +53,11 @@ ticks sent ahead to the plant, which publishes each on /bench/setpoint just befo
 tick's state; data[0] is the first tick's index, data[1:] the values of consecutive ticks."""
 AHEAD_TICKS = 500
 """Lockstep: how many ticks ahead of the plant's /clock the signal node sends its values."""
+
+READY_POLL_S = 0.005
+"""Start-up: how often a node checks its publishers' (and the plant its readers') matches,
+s. Each handshake step waits for one check; at 20 ms the graph's chain of them cost
+30-50 ms of the way to tick 0."""
 
 EXIT_CONFIG = 2
 EXIT_SOLVER = 3
@@ -436,7 +442,8 @@ def run(prog: str, make: Callable[[argparse.Namespace], BenchNode],
     node: BenchNode | None = None
     try:
         try:
-            node = make(own)
+            with frequent_heartbeats():  # the process's DDS participant is made here
+                node = make(own)
         except (ConfigError, HydrobenchError, ValueError) as exc:
             print(f'{prog}: error: {exc}', file=sys.stderr)
             return EXIT_CONFIG

@@ -89,7 +89,8 @@ class ControllerNode(C.BenchNode):
         self.state_topic = S.joint_topic(actuator)
         self.state_sub = None
         self.add_on_set_parameters_callback(self._on_parameters)
-        self.ready_timer = self.create_timer(0.02, self._check_ready, clock=C.steady_clock())
+        self.ready_timer = self.create_timer(C.READY_POLL_S, self._check_ready,
+                                             clock=C.steady_clock())
         self.get_logger().info(f'{self.mode} PID on {actuator} {measurement}: {gains}')
 
     def _check_ready(self) -> None:

@@ -1,4 +1,4 @@
-"""Fast DDS writer heartbeats for a node process that publishes at 1 kHz (the plant).
+"""Fast DDS writer heartbeats every 20 ms in each bench node process (``common.run``).
 
 A reliable Fast DDS writer announces what it sent with a heartbeat every 3 s, and with
 one piggybacked on the data every 64 KiB of samples, about 680 ticks of a 96-byte joint
@@ -19,6 +19,12 @@ and overrides the profile, so only the heartbeat period changes. Nothing is done
 user configures Fast DDS by XML already (that variable, the FastRTPS one, a
 DEFAULT_FASTDDS_PROFILES.xml in the working directory, RMW_FASTRTPS_USE_QOS_FROM_XML)
 or runs another middleware.
+
+Every node process has it, not only the plant: a sample that reaches a reader before the
+reader has matched its writer (discovery finishes on each side at its own moment) is
+dropped and sent again only after the writer's next heartbeat. With the default that was a
+3 s hole at the start of a run (the signal sends its first setpoints as soon as its writer
+sees the plant's reader); with 20 ms it is at most a tick's worth of start-up.
 """
 
 from __future__ import annotations

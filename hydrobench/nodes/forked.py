@@ -9,7 +9,11 @@ process would do (new session, SIGTERM when the launcher dies, its log file, the
 environment, ``main(argv)``) and leaves with ``os._exit``, never returning into the
 launcher's code. Before its first fork the launcher also does once what each child's
 build would otherwise repeat (:func:`warm_up`): the message and service type supports are
-loaded and rclpy's logger finds every module's file mapped.
+loaded and rclpy's logger finds every module's file mapped. The launcher's objects are
+frozen out of the garbage collector across each fork (``gc.freeze``): a child's first full
+collection would otherwise walk, and so copy page by page, everything it inherited (38 ms
+of CPU in the recorder's build, forked after the rosbags imports); the launcher unfreezes
+its own at once.
 
 rclpy is initialised only in the children, so no DDS thread exists when the launcher
 forks; a launcher with other threads (hil's judging) or off Linux starts the nodes as new
@@ -18,6 +22,7 @@ interpreters instead (:func:`can_fork`, ``HYDROBENCH_FORK=0`` too).
 
 from __future__ import annotations
 
+import gc
 import inspect
 import os
 import signal
@@ -86,16 +91,15 @@ _scanned: set[str] = set()
 """Modules whose message classes ``warm_up`` has loaded."""
 
 
-def warm_up(modules: Sequence[str] = ()) -> None:
-    """Import ``modules``, then load the type support of every ROS message and service class
-    imported so far and map every module to its file (what ``inspect.getmodule`` caches):
-    a child's build then finds them done, instead of each of four children spending
-    0.1-0.15 s on them at once. rclpy's logger calls ``inspect.getframeinfo`` at its first
-    message, which maps every loaded module's file (0.06-0.09 s with numpy in). Modules
-    seen by an earlier call are skipped.
+def warm_up() -> None:
+    """Load the type support of every ROS message and service class imported so far and
+    map every module to its file (what ``inspect.getmodule`` caches): a child's build then
+    finds them done, instead of each of four children spending 0.1-0.15 s on them at once.
+    rclpy's logger calls ``inspect.getframeinfo`` at its first message, which maps every
+    loaded module's file (0.06-0.09 s with numpy in). Modules seen by an earlier call are
+    skipped. What a node imports only for its build (the recorder's bag writer) is left to
+    the child, after its subscriptions exist: DDS discovers them meanwhile.
     """
-    for module in modules:
-        import_module(module)
     from rclpy.type_support import check_for_type_support
 
     for name, module in list(sys.modules.items()):
@@ -119,11 +123,13 @@ def fork_node(module: str, argv: Sequence[str], env: Mapping[str, str], out: IO[
     with stdin from /dev/null, stdout and stderr into ``out`` (else this process's), the
     environment ``env``, and ``in_child()`` called first."""
     entry = import_module(module)
-    warm_up(getattr(entry, 'BUILD_IMPORTS', ()))
+    warm_up()
     sys.stdout.flush()
     sys.stderr.flush()
+    gc.freeze()
     pid = os.fork()
     if pid:
+        gc.unfreeze()
         return ForkedProcess(pid, [sys.executable, '-m', module, *argv])
     code = 1
     try:

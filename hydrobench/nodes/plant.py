@@ -48,7 +48,6 @@ from hydrobench.io import topics as T
 from hydrobench.nodes import bulk as B
 from hydrobench.nodes import common as C
 from hydrobench.nodes import sensors as M
-from hydrobench.nodes.dds_profile import frequent_heartbeats
 from hydrobench.nodes.foxglove_view import declare_live_view
 from hydrobench.nodes.plant_diagnostics import PlantDiagnostics
 from hydrobench.nodes.plant_realtime import PlantRealtime
@@ -56,6 +55,11 @@ from hydrobench.nodes.plant_realtime import PlantRealtime
 COMMAND_LIMIT_V = 10.0
 BURST_GAP_NS = C.BURST_GAP_NS
 RECORDER_TIMEOUT_NS = 10 * C.NS
+READY_SETTLE_NS = 10_000_000
+"""Tick 0 waits until the graph has been connected this long (two more checks): the other
+side of a match may lag ours by a moment, and a first sample a reader takes before it
+matched our writer is dropped and sent again at the next heartbeat (20 ms,
+nodes/dds_profile.py). Was 50 ms, all of it on the way to tick 0."""
 """Lockstep: stop waiting for a recorder that reported no progress for this long."""
 
 
@@ -212,7 +216,8 @@ class PlantNode(PlantDiagnostics, PlantRealtime, C.BenchNode):
         steady = C.steady_clock()
         self.start_ns = time.monotonic_ns()
         self.ready_since_ns: int | None = None
-        self.ready_timer = self.create_timer(0.02, self._check_ready, clock=steady)
+        self.ready_timer = self.create_timer(C.READY_POLL_S, self._check_ready,
+                                             clock=steady)
         self.diag_timer = self.create_timer(diag_period, self._diagnostics_timer,
                                             clock=steady)
         self.tick_thread: threading.Thread | None = None
@@ -248,12 +253,12 @@ class PlantNode(PlantDiagnostics, PlantRealtime, C.BenchNode):
         return missing
 
     def _check_ready(self) -> None:
-        """Start tick 0 once the graph is connected (checked twice, 50 ms apart)."""
+        """Start tick 0 once the graph is connected, and still is READY_SETTLE_NS later."""
         now = time.monotonic_ns()
         missing = self._missing_connections()
         if not missing:
             self.ready_since_ns = self.ready_since_ns or now
-            if now - self.ready_since_ns < 50_000_000:
+            if now - self.ready_since_ns < READY_SETTLE_NS:
                 return
         else:
             self.ready_since_ns = None
@@ -598,9 +603,8 @@ class PlantNode(PlantDiagnostics, PlantRealtime, C.BenchNode):
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``plant`` executable (writers with frequent heartbeats)."""
-    with frequent_heartbeats():
-        return C.run('plant', lambda own: PlantNode(own.scenario), argv)
+    """Entry point of the ``plant`` executable."""
+    return C.run('plant', lambda own: PlantNode(own.scenario), argv)
 
 
 if __name__ == '__main__':

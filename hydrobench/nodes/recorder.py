@@ -38,9 +38,6 @@ from hydrobench.io import topics as T
 from hydrobench.nodes import bulk as B
 from hydrobench.nodes import common as C
 
-BUILD_IMPORTS = ('hydrobench.io.bag_writer',)
-"""Modules a recorder's build imports: a launcher that forks it imports them before
-(nodes/forked.py); importing this module does not (rosbags is 0.1 s)."""
 STAMPED = (T.FLUID_PRESSURE, T.JOINT_STATE, T.DIAGNOSTIC_ARRAY)
 PLANT_FLOATS = frozenset(topic for topic, _ in S.FLOAT_FIELDS)
 TICK_FLOATS = frozenset((T.VALVE_COMMAND.name, T.SETPOINT.name))
@@ -133,16 +130,6 @@ class RecorderNode(C.BenchNode):
         self.types = parse_topics(topics)
         self.reference = S.joint_topic(actuator)
 
-        from hydrobench.io.bag import BagWriter
-
-        path = Path(output)
-        _make_room(path, overwrite)
-        custom = {'hydrobench.clock_mode': self.mode}
-        if name:
-            custom['hydrobench.scenario'] = name
-        self.writer = BagWriter(path, chunk_size=chunk_size, custom_data=custom)
-        self.path = path
-
         self.refs: collections.deque[int] = collections.deque()
         self.ref_base = 0
         self.ref_count = 0
@@ -186,6 +173,17 @@ class RecorderNode(C.BenchNode):
         # (and so the file) are the same every run; real time flushes on the wall clock
         self.flush_ticks = max(1, round(flush_period * rate))
         self.flush_timer = self.create_timer(flush_period, self._flush, clock=C.steady_clock())
+        # the bag last: DDS discovers the subscriptions meanwhile (its own threads), and
+        # nothing is taken before the executor spins
+        from hydrobench.io.bag import BagWriter
+
+        path = Path(output)
+        _make_room(path, overwrite)
+        custom = {'hydrobench.clock_mode': self.mode}
+        if name:
+            custom['hydrobench.scenario'] = name
+        self.writer = BagWriter(path, chunk_size=chunk_size, custom_data=custom)
+        self.path = path
         self.get_logger().info(f'recording {len(self.types)} topics into {path} ({self.mode})')
 
     def _callback_for(self, name: str, msgtype: str) -> Callable[[bytes], None]:

@@ -98,7 +98,8 @@ class SignalNode(C.BenchNode):
         self.stopping = False
         self.t0_ns: int | None = None
         self.published = 0
-        self.ready_timer = self.create_timer(0.02, self._check_ready, clock=C.steady_clock())
+        self.ready_timer = self.create_timer(C.READY_POLL_S, self._check_ready,
+                                             clock=C.steady_clock())
         self.get_logger().info(f'{self.mode} {output} on {topic}; waiting for '
                                f'{self.expect_subscribers} subscriber(s)')
 
