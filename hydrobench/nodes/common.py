@@ -429,7 +429,14 @@ def run(prog: str, make: Callable[[argparse.Namespace], BenchNode],
     """Run one node in the foreground until it ends itself, SIGINT or SIGTERM; exit status.
 
     Configuration errors print ``prog: error: ...`` and give EXIT_CONFIG, no traceback.
+    The process's writers heartbeat every 20 ms (nodes/dds_profile.py).
     """
+    with frequent_heartbeats():
+        return _run_node(prog, make, argv)
+
+
+def _run_node(prog: str, make: Callable[[argparse.Namespace], BenchNode],
+              argv: Sequence[str] | None) -> int:
     own, full = node_arguments(prog, argv)
     started = time.monotonic() - _process_age()
     from hydrobench.config.errors import ConfigError
@@ -442,8 +449,7 @@ def run(prog: str, make: Callable[[argparse.Namespace], BenchNode],
     node: BenchNode | None = None
     try:
         try:
-            with frequent_heartbeats():  # the process's DDS participant is made here
-                node = make(own)
+            node = make(own)
         except (ConfigError, HydrobenchError, ValueError) as exc:
             print(f'{prog}: error: {exc}', file=sys.stderr)
             return EXIT_CONFIG
