@@ -55,12 +55,12 @@ from hydrobench.nodes.plant_realtime import PlantRealtime
 COMMAND_LIMIT_V = 10.0
 BURST_GAP_NS = C.BURST_GAP_NS
 RECORDER_TIMEOUT_NS = 10 * C.NS
+"""Lockstep: stop waiting for a recorder that reported no progress for this long."""
 READY_SETTLE_NS = 10_000_000
 """Tick 0 waits until the graph has been connected this long (two more checks): the other
 side of a match may lag ours by a moment, and a first sample a reader takes before it
 matched our writer is dropped and sent again at the next heartbeat (20 ms,
 nodes/dds_profile.py). Was 50 ms, all of it on the way to tick 0."""
-"""Lockstep: stop waiting for a recorder that reported no progress for this long."""
 
 
 class PlantNode(PlantDiagnostics, PlantRealtime, C.BenchNode):
