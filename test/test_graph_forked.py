@@ -38,6 +38,48 @@ def test_forked_nodes_write_the_bag_of_nodes_in_new_interpreters(
         tmp_path / 'exec' / 'bag' / 'bag.mcap').read_bytes()
 
 
+SLOW_BAG = '''
+import sys, time
+import hydrobench.io.bag_writer as W
+opened = W.BagWriter.__init__
+def slow(self, *args, **kwargs):
+    time.sleep(1.0)
+    opened(self, *args, **kwargs)
+W.BagWriter.__init__ = slow  # the forked recorder inherits it
+from hydrobench.config.scenario import load_scenario
+from hydrobench.nodes.graph import run_graph
+result = run_graph(load_scenario(sys.argv[1]), sys.argv[2], 'lockstep', log_dir=sys.argv[3])
+print(result.returncodes)
+'''
+
+
+def test_a_recorder_slow_to_open_its_bag_loses_nothing(
+        ros_env: dict[str, str], tmp_path: Path) -> None:
+    """The recorder subscribes before it opens its bag, so the plant may start ticking
+    first: what arrives meanwhile waits in its queues (and the plant for its progress).
+    With the bag's opening held up by 1 s the bag is byte-identical to a normal run's."""
+    scenario = tmp_path / 'servo.yaml'
+    scenario.write_text(POSITION_SERVO.format(bench=BENCH, duration=1.5))
+    logs = tmp_path / 'logs'
+    done = subprocess.run([sys.executable, '-c', SLOW_BAG, str(scenario),
+                           str(tmp_path / 'slow' / 'bag'), str(logs)], capture_output=True,
+                          text=True, timeout=120, cwd=REPO)
+    assert done.returncode == 0, done.stderr
+    plant, recorder = (logs / 'plant.log').read_text(), (logs / 'recorder.log').read_text()
+    assert 'starting anyway' not in plant
+    tick0 = _log_time(plant, 'graph connected: tick 0')
+    assert tick0 < _log_time(recorder, 'recording ')  # the plant did not wait for the bag
+    _cli_run(scenario, tmp_path / 'normal' / 'bag', '1')
+    assert (tmp_path / 'slow' / 'bag' / 'bag.mcap').read_bytes() == (
+        tmp_path / 'normal' / 'bag' / 'bag.mcap').read_bytes()
+
+
+def _log_time(log: str, text: str) -> float:
+    """The ROS log time (s) of the first line of ``log`` containing ``text``."""
+    line = next(line for line in log.splitlines() if text in line)
+    return float(line.split('] [', 1)[1].split(']', 1)[0])
+
+
 PROBE = '''
 import os, signal, sys, time
 from hydrobench.config.scenario import load_scenario

@@ -22,9 +22,9 @@ or runs another middleware.
 
 Every node process has it, not only the plant: a sample that reaches a reader before the
 reader has matched its writer (discovery finishes on each side at its own moment) is
-dropped and sent again only after the writer's next heartbeat. With the default that was a
-3 s hole at the start of a run (the signal sends its first setpoints as soon as its writer
-sees the plant's reader); with 20 ms it is at most a tick's worth of start-up.
+dropped and sent again only after the writer's next heartbeat: with the default up to 3 s
+at the start of a run (the signal sends its first setpoints as soon as its writer sees the
+plant's reader), with this profile at most 20 ms.
 """
 
 from __future__ import annotations

@@ -43,7 +43,7 @@ NODE_ORDER = ('plant', 'controller', 'signal', 'recorder')
 """Start order: the plant first, whose build (its model) takes longest; the handshake
 needs no order. The recorder subscribes first and opens its bag (rosbags' imports, in its
 own process) while DDS discovers it. Measured start -> tick 0 of position_servo with a
-bytecode cache, interleaved runs: median 0.63 s, against 1.12 s with the recorder's
+bytecode cache, 8 interleaved runs each: median 0.62 s, against 0.81 s with the recorder's
 imports done in the launcher before its fork, 50 ms of settling and 20 ms checks."""
 COMPOSED_ORDER = ('recorder', 'controller', 'signal', 'plant')
 """Build order in one process (--composed): listeners first, the plant last."""
