@@ -35,6 +35,7 @@ from rclpy.utilities import remove_ros_args
 
 from hydrobench.model.errors import HydrobenchError
 from hydrobench.nodes import common as C
+from hydrobench.nodes.dds_profile import frequent_heartbeats
 
 STOP_ORDER = ('plant', 'signal', 'controller', 'recorder')
 PRELOAD = (*(f'hydrobench.nodes.{n}' for n in STOP_ORDER), 'hydrobench.simulation.offline',
@@ -67,7 +68,13 @@ def _make(name: str) -> C.BenchNode:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point: the named nodes (comma-separated, start order) in this process."""
+    """Entry point: the named nodes (comma-separated, start order) in this process, whose
+    writers heartbeat every 20 ms as a node process's do (nodes/dds_profile.py)."""
+    with frequent_heartbeats():
+        return _run_nodes(argv)
+
+
+def _run_nodes(argv: Sequence[str] | None) -> int:
     full = list(sys.argv if argv is None else ['composed', *argv])
     own = remove_ros_args(full)[1:]
     if len(own) != 1:
