@@ -157,6 +157,13 @@ def main() -> int:
         speed = r.get("speedup_vs_baseline", 1.0)
         print(f"{label:58s} {r['wall_s']:8.3f} {r['realtime_factor']:11.1f} {speed:10.1f} "
               f"{err['p_a']:8.3f} {err['p_b']:7.3f} {err['x']:7.4f}")
+    import summary
+
+    for label, r in figures["runs"].items():
+        if "speedup_vs_baseline" in r:
+            summary.add("core", f"open_loop_step, {label}", r["realtime_factor"],
+                        "x real time", baseline=f"plain Python + LSODA {base_time:.2f} s",
+                        ratio=r["speedup_vs_baseline"])
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=2))
     return 0

@@ -69,6 +69,12 @@ def main() -> int:
             "model_runs": res.evaluations, "fit_in_replays": seconds / one,
             "worst_relative_error": error, "nrmse_after": res.runs[0].nrmse_after}
     print(json.dumps(figures, indent=1))
+    import summary
+
+    for jobs, w in figures["workers"].items():
+        summary.add("fit", f"4-parameter fit, 15 s record, --jobs {jobs}", w["fit_s"], "s",
+                    baseline=f"one replay {one:.3f} s, serial fit {serial_s:.1f} s",
+                    ratio=w["speedup"], target="< 1 min on 2 cores")
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=1), encoding="utf-8")
     return 0

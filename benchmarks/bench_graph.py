@@ -226,6 +226,26 @@ def hil_run(jobs: int, env: dict[str, str]) -> dict[str, float]:
             'passed': [c['passed'] for c in verdict['cases']]}
 
 
+def _summarise(runs: list[dict], hil: list[dict], round_trip: float) -> None:
+    """The headline figures for ``make bench``'s table (benchmarks/summary.py)."""
+    import summary
+
+    for r in runs:
+        name = f"{r['scenario']} {r['mode']}"
+        summary.add('graph', f'{name}: start -> tick 0 (median)', r['start_to_tick0_s'], 's',
+                    target='<= 1 s')
+        if r['mode'].startswith('lockstep'):
+            summary.add('graph', f'{name}: once connected', r['ticking_x_real_time'],
+                        'x real time', baseline=f'ping-pong {round_trip * 1e6:.0f} us',
+                        ratio=r['tick_ms'] * 1e-3 / round_trip, target='>= 5x')
+        summary.add('graph', f'{name}: last tick -> closed bag',
+                    r['last_tick_to_closed_bag_s'], 's', target='<= 0.5 s')
+    serial, parallel = hil
+    summary.add('graph', 'hil --jobs 2, wall over simulated', parallel['wall_over_simulated'],
+                'x', baseline=f"--jobs 1 {serial['wall_over_simulated']:.2f}x",
+                ratio=serial['wall_s'] / parallel['wall_s'], target='<= 1.25x')
+
+
 def main() -> int:
     """Run the baseline and the graph runs; print the table and the JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -284,6 +304,7 @@ def main() -> int:
         print(f"hil position_servo.yaml, --jobs {h['jobs']}: {h['wall_s']:.1f} s for "
               f"{h['simulated_s']:g} s simulated ({h['wall_over_simulated']:.2f}x; target "
               f"<= 1.25x with 2 jobs), verdicts {h['passed']}")
+    _summarise(runs, hil, round_trip)
     result = {'round_trip_s': round_trip, 'runs': runs, 'hil': hil,
               'load_average': [load[0], os.getloadavg()[0]]}
     print(json.dumps(result))

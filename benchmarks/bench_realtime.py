@@ -262,6 +262,20 @@ def _view_table(plain: dict[str, float], view: dict[str, float],
     return '\n'.join(lines)
 
 
+def _summarise(figures: dict[str, float], bare: dict[str, float]) -> None:
+    """The headline figures for ``make bench``'s table (benchmarks/summary.py)."""
+    import summary
+
+    summary.add('realtime', 'plant ticks later than one period', figures['ticks_late'],
+                'ticks', baseline=f"bare loop {bare['ticks_late']} ticks", target='0')
+    summary.add('realtime', 'plant tick lateness p99', figures['lateness_p99_us'], 'us',
+                baseline=f"bare loop {bare['lateness_p99_us']:.0f} us",
+                ratio=figures['lateness_p99_us'] / bare['lateness_p99_us'],
+                target='< 300 us')
+    summary.add('realtime', 'plant CPU (median of 1 s windows)',
+                figures['cpu_percent_median'], '%', target='< 30 %')
+
+
 def main() -> int:
     """Parse the arguments, run, print the table and the JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -298,6 +312,7 @@ def main() -> int:
     if view is not None:
         print('with the live view and a client:',
               ' '.join(f"{v:.0f}" for v in view['lateness_window_max_us']))
+    _summarise(figures, bare)
     result = {'plant': figures, 'bare_loop': bare, 'priority': args.priority,
               'load_average': [load_before, load_after]}
     if view is not None:

@@ -380,13 +380,13 @@ class BenchNode(Node):
         self.done = Future()
         self.exit_code = 0
         self.stop_reason = ''
-        # Python runs signal handlers between bytecodes; a steady poll keeps an idle node
-        # responsive while the executor waits in C++.
-        self._poll = self.create_timer(0.1, _noop, clock=steady_clock())
+        self._stopping = threading.Lock()
 
     def request_stop(self, code: int = 0, reason: str = '') -> None:
-        """End the main loop with exit status ``code``."""
-        if not self.done.done():
+        """End the main loop with exit status ``code`` (from any thread; the first wins)."""
+        with self._stopping:
+            if self.done.done():
+                return
             self.exit_code = code
             self.stop_reason = reason
             self.done.set_result(code)
@@ -394,10 +394,6 @@ class BenchNode(Node):
     def finish(self, executor: Any) -> None:
         """Last work before the node is destroyed (ROS still running); default nothing."""
         del executor
-
-
-def _noop() -> None:
-    pass
 
 
 def _process_age() -> float:
@@ -457,16 +453,14 @@ def _run_node(prog: str, make: Callable[[argparse.Namespace], BenchNode],
             return 0
         executor = spinning([node], node)
         while not node.done.done():
-            # a finite timeout: without one this executor busy-waits; a short one, as SIGINT
-            # and SIGTERM are handled (request_stop) only when it returns
-            executor.spin_until_future_complete(node.done, timeout_sec=0.1)
+            # a finite timeout: without one this executor busy-waits
+            executor.spin_until_future_complete(node.done, timeout_sec=SPIN_TIMEOUT_S)
         node.finish(executor)
         node.get_logger().info(f'exit: {time.process_time():.2f} s CPU, '
                                f'{time.monotonic() - started:.2f} s since the process began')
         return node.exit_code
     finally:
-        signal.signal(signal.SIGINT, signal.SIG_DFL)
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        release_signals()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
@@ -475,25 +469,85 @@ def _run_node(prog: str, make: Callable[[argparse.Namespace], BenchNode],
 def spinning(nodes: Sequence[BenchNode], stop_node: BenchNode) -> Any:
     """An events executor holding ``nodes``, SIGINT/SIGTERM asking ``stop_node`` to stop.
 
+    Python runs a signal's handler in the main thread between bytecodes, which, while the
+    executor waits in C++, is only when it returns. So the signals are relayed too: their
+    numbers go to a pipe (``signal.set_wakeup_fd``), and a thread blocked on it asks
+    ``stop_node`` to stop at once, which ends the executor's wait; the main loop need not
+    return every 0.1 s to look (SPIN_TIMEOUT_S). ``release_signals`` undoes it.
+
     Everything built so far (modules, compiled kernels, the nodes) lives for the whole run:
     it is kept out of the collector's sweeps, whose full passes over it took milliseconds
     and made 1 kHz ticks late.
     """
-    from rclpy.experimental import EventsExecutor
+    def stop(signum: int) -> None:
+        stop_node.request_stop(0, signal.Signals(signum).name)
 
     def on_signal(signum: int, frame: object) -> None:
         del frame
-        stop_node.request_stop(0, signal.Signals(signum).name)
+        stop(signum)
 
     # first: a SIGINT during the set-up below is then a stop, not a KeyboardInterrupt
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
+    _relay_signals_to(stop)
+    from rclpy.experimental import EventsExecutor
+
     executor = EventsExecutor()
     for node in nodes:
         executor.add_node(node)
     gc.collect()
     gc.freeze()
     return executor
+
+
+SPIN_TIMEOUT_S = 2.0
+"""The main loop's executor returns at least this often to check its node's end, s.
+Each return and re-entry held the interpreter lock 0.13-0.19 ms in the real-time plant;
+at 0.1 s (before signals were relayed), whenever that fell on a tick's deadline the tick
+waited as long: bursts of ticks 0.1 s apart, 0.13-0.19 ms late."""
+
+_relay: dict[str, Any] = {}
+"""The signal relay of this process's main loop: 'write' (the pipe's write end, named to
+``signal.set_wakeup_fd``) and 'stop' (what a relayed signal calls)."""
+
+
+def _relay_signals_to(stop: Callable[[int], None]) -> None:
+    """Relay SIGINT and SIGTERM to ``stop`` from a thread of their own (see spinning).
+    Only the main thread may set the wake-up pipe; elsewhere nothing is relayed."""
+    _relay['stop'] = stop
+    if 'write' in _relay or threading.current_thread() is not threading.main_thread():
+        return
+    read_fd, write_fd = os.pipe()
+    os.set_blocking(write_fd, False)
+    signal.set_wakeup_fd(write_fd, warn_on_full_buffer=False)
+    _relay['write'] = write_fd
+    threading.Thread(target=_relay_loop, args=(read_fd,), name='signal-relay',
+                     daemon=True).start()
+
+
+def _relay_loop(read_fd: int) -> None:
+    """Thread: each signal number CPython's handler writes to the pipe, to the relay's
+    ``stop``; ends when the write end is closed."""
+    try:
+        while data := os.read(read_fd, 64):
+            stop = _relay.get('stop')
+            for signum in data:
+                if stop is not None and signum in (signal.SIGINT, signal.SIGTERM):
+                    stop(signum)
+    finally:
+        os.close(read_fd)
+
+
+def release_signals(sigint: Any = signal.SIG_DFL) -> None:
+    """Undo ``spinning``'s signal set-up: SIGINT to ``sigint``, SIGTERM to the default, no
+    wake-up pipe (its relay thread ends)."""
+    signal.signal(signal.SIGINT, sigint)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _relay.pop('stop', None)
+    write_fd = _relay.pop('write', None)
+    if write_fd is not None:
+        signal.set_wakeup_fd(-1)
+        os.close(write_fd)
 
 
 BURST_GAP_NS = NS

@@ -105,8 +105,7 @@ def _run_nodes(argv: Sequence[str] | None) -> int:
             return 0
         return _spin(nodes, finished)
     finally:
-        signal.signal(signal.SIGINT, _after['SIGINT'])
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        C.release_signals(_after['SIGINT'])
         for name, node in nodes.items():
             if name == 'plant' or name not in finished:
                 node.destroy_node()

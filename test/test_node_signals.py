@@ -1,0 +1,52 @@
+"""A node's main loop stops at SIGINT or SIGTERM while its executor waits (common.spinning):
+the signal is relayed at once, not handled when the executor next returns."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+REPO = Path(__file__).resolve().parents[1]
+
+# the executor would return (and Python run the handler) only after a minute
+# a recorder flushes on a timer, whose callback would run the handler: not for 100 s
+RECORDER = '''
+import sys
+import time
+from hydrobench.nodes import common as C
+C.SPIN_TIMEOUT_S = 60.0
+from hydrobench.nodes import recorder
+sys.exit(recorder.main(sys.argv[1:]))
+'''
+
+
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_stops_a_waiting_node_at_once(ros_env: dict[str, str], tmp_path: Path,
+                                                signum: int) -> None:
+    """A recorder with nothing to record, its executor waiting up to 60 s, ends within a
+    few seconds of the signal with its bag closed and status 0."""
+    bag = tmp_path / 'bag'
+    node = subprocess.Popen(
+        [sys.executable, '-c', RECORDER, '--ros-args', '-p', f'output:={bag}',
+         '-p', 'flush_period:=100.0'],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        assert node.stdout is not None
+        for line in node.stdout:
+            if 'recording' in line:
+                break
+        time.sleep(1.0)  # from its build into its main loop
+        os.kill(node.pid, signum)
+        assert node.wait(timeout=30) == 0, node.stdout.read()  # not after the 60 s wait
+    finally:
+        node.kill()
+        node.wait()
+    assert (bag / 'metadata.yaml').is_file()
