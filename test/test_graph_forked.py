@@ -11,8 +11,10 @@ import threading
 from pathlib import Path
 
 import pytest
+import yaml
 from test_graph_support import BENCH, POSITION_SERVO
 
+from hydrobench.config.scenario import load_scenario
 from hydrobench.nodes.forked import can_fork
 
 pytestmark = pytest.mark.ros
@@ -72,6 +74,10 @@ def test_a_recorder_slow_to_open_its_bag_loses_nothing(
     _cli_run(scenario, tmp_path / 'normal' / 'bag', '1')
     assert (tmp_path / 'slow' / 'bag' / 'bag.mcap').read_bytes() == (
         tmp_path / 'normal' / 'bag' / 'bag.mcap').read_bytes()
+    info = yaml.safe_load((tmp_path / 'slow' / 'bag' / 'metadata.yaml').read_text())
+    custom = info['rosbag2_bagfile_information']['custom_data']
+    assert custom == {'hydrobench.clock_mode': 'lockstep',
+                      'hydrobench.scenario': load_scenario(scenario).name}
 
 
 def _log_time(log: str, text: str) -> float:

@@ -111,8 +111,8 @@ class RecorderNode(C.BenchNode):
         self.final_tick = C.declare(self, 'final_tick', final_tick,
                                     'last tick (always kept; lockstep: end after it), -1: none')
         rate = C.declare(self, 'rate', rate, "the plant's tick rate, Hz (finds the final tick)")
-        name = C.declare(self, 'scenario_name', scenario.name if scenario else '',
-                         "the scenario's name, in the bag's metadata")
+        scenario_name = C.declare(self, 'scenario_name', scenario.name if scenario else '',
+                                  "the scenario's name, in the bag's metadata")
         chunk_size = C.declare(self, 'chunk_size', 256 * 1024, 'MCAP chunk size, bytes')
         flush_period = C.declare(self, 'flush_period', 1.0, 'flush the open chunk every, s')
         self.drain_s = C.declare(self, 'drain_timeout', 3.0,
@@ -180,8 +180,8 @@ class RecorderNode(C.BenchNode):
         path = Path(output)
         _make_room(path, overwrite)
         custom = {'hydrobench.clock_mode': self.mode}
-        if name:
-            custom['hydrobench.scenario'] = name
+        if scenario_name:
+            custom['hydrobench.scenario'] = scenario_name
         self.writer = BagWriter(path, chunk_size=chunk_size, custom_data=custom)
         self.path = path
         self.get_logger().info(f'recording {len(self.types)} topics into {path} ({self.mode})')
