@@ -198,8 +198,8 @@ class PlantNode(PlantDiagnostics, PlantRealtime, C.BenchNode):
         self.waiting = False
         self.free_running = False
         self.wait_since_ns = 0
-        self.published_at_ns = 0
-        self.published_wall_ns = 0
+        self.published_ns = 0
+        """When the last state went out, system clock ns (DDS's receive times are on it)."""
         self.awaiting_reply = False
         self.solver_error = ''
         self.ticks_late = 0
@@ -292,15 +292,15 @@ class PlantNode(PlantDiagnostics, PlantRealtime, C.BenchNode):
     def _on_command(self, raw: bytes, arrived_ns: int | None = None) -> None:
         """Filter one command (reject non-finite, clamp to +-10 V); lockstep: drive a tick.
         Real time: ``arrived_ns`` is when DDS received it (ROS time; default: now)."""
-        now = time.monotonic_ns()
+        now, wall = time.monotonic_ns(), time.time_ns()
+        arrived = arrived_ns or wall
         value = C.cdr_float64(raw)
         self.received += 1
         if self.view is not None:  # lockstep: the k-th command belongs to tick k
             self.view.command(raw, (self.received - 1) * self.period_ns if self.lockstep
-                              else time.time_ns())
+                              else wall)
         if self.awaiting_reply:
-            self.round_trip.add(now - self.published_at_ns if arrived_ns is None
-                                else arrived_ns - self.published_wall_ns)
+            self.round_trip.add(arrived - self.published_ns)
             self.awaiting_reply = False
         finite = math.isfinite(value)
         if not finite:
@@ -315,7 +315,7 @@ class PlantNode(PlantDiagnostics, PlantRealtime, C.BenchNode):
                 value = COMMAND_LIMIT_V if value > 0 else -COMMAND_LIMIT_V
             self.good_command = value
         if not self.lockstep:
-            self.arrivals.append((arrived_ns or time.time_ns(), value))
+            self.arrivals.append((arrived, value))
         if finite:  # a rejected command is no sign of a live controller: no watchdog reset
             self.last_command_ns = now
             self.last_command_tick = self.k
@@ -418,8 +418,7 @@ class PlantNode(PlantDiagnostics, PlantRealtime, C.BenchNode):
         if sample is None:  # a dropped measurement (faults)
             return
         self.sensors.publish(sample, t_ns)
-        self.published_at_ns = time.monotonic_ns()
-        self.published_wall_ns = time.time_ns()
+        self.published_ns = time.time_ns()
         self.awaiting_reply = True
         self.window_ticks += 1
         if self.view is not None:
