@@ -14,6 +14,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 pytestmark = pytest.mark.ros
@@ -248,6 +249,45 @@ def test_watchdog_real_time_counts_silence_from_the_arrival(
         assert node.watchdog_silence_ns == 100 * MS + 500_000
         assert node.applied[-1] == (221, 0.0)
 
+
+
+def test_ticks_skipped_after_a_stall_keep_the_watchdog_and_the_arrivals(
+        ros_env: dict[str, str], clock: FakeTime) -> None:
+    """A stall longer than CATCH_UP ticks: the ticks left out are integrated without being
+    published, each under the command it would have applied. The watchdog trips inside the
+    stall at the first tick due more than the timeout after the last arrival, and a
+    command that arrived during the stall applies from its first tick on; a tick-by-tick
+    twin of the plant, fed the same commands, ends in the same state."""
+    pytest.importorskip('rclpy')
+    from hydrobench.config.scenario import load_scenario
+    from hydrobench.nodes.plant_realtime import CATCH_UP
+    from hydrobench.simulation.offline import make_plant
+
+    twin = make_plant(load_scenario(SCENARIO))
+    with plant_node('clock_mode:=realtime', 'watchdog_timeout:=0.1') as node:
+        period = node.period_ns
+        assert np.array_equal(node.plant.state, twin.state)
+        t0 = time.time_ns()
+        node._on_command(cdr(2.0), t0 - 300_000)     # 0.3 ms before tick 0
+        node._on_command(cdr(-3.0), t0 + 250 * MS + 400_000)  # inside the stall
+        for j in range(51):
+            node._tick(t0 + j * period, t0 + j * period)
+        woke = 400                                    # the thread sleeps through 51..399
+        node._tick(t0 + woke * period, t0 + woke * period)
+        assert node.ticks_skipped == woke - CATCH_UP - 51
+        # tick 100 is due 100.3 ms after the first arrival: 0 V from there until tick 251,
+        # the first due after the second; tick 351, due 100.6 ms after that, trips again
+        assert node.watchdog_trips == 2
+        assert node.watchdog_silence_ns == 100 * MS + 600_000
+        assert node.log.count('warn', 'no valve command') == 2
+        expected = [2.0 if j < 100 else 0.0 if j < 251 else -3.0 if j < 351 else 0.0
+                    for j in range(woke + 1)]
+        for j, command in enumerate(expected):
+            twin.advance((j + 1) * period / 1e9, command)
+        assert node.plant.time == pytest.approx(twin.time)
+        assert np.allclose(node.plant.state, twin.state, rtol=1e-9, atol=1e-9)
+        published = {(stamp - t0) // period for stamp in node.published}
+        assert published == set(range(51)) | set(range(woke - CATCH_UP, woke + 1))
 
 def test_watchdog_lockstep_counts_sim_time(ros_env: dict[str, str]) -> None:
     pytest.importorskip('rclpy')

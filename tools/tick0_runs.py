@@ -68,6 +68,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--composed', action='store_true')
     parser.add_argument('--json', type=Path, help='write every run here')
     args = parser.parse_args(argv)
+    if args.composed and args.mode != 'lockstep':
+        parser.error('a composed run is lockstep only (hydrobench run --composed)')
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     runs = []
     with tempfile.TemporaryDirectory(prefix='tick0-') as tmp_name:
@@ -83,11 +85,15 @@ def main(argv: list[str] | None = None) -> int:
     shakes = np.array([r['handshake_s'] for r in runs if r['handshake_s'] is not None])
     over = sum(1 for r in runs if r['tick0_s'] is None or r['tick0_s'] > 1.0)
     loads = [r['load'] for r in runs]
+    if not times.size:
+        print(f'{len(runs)} runs, none reached tick 0 (their status: '
+              f'{sorted({r["status"] for r in runs})})')
+        return 1
     print(f'{len(runs)} runs ({args.mode}{", composed" if args.composed else ""}), load '
           f'{min(loads):.1f}-{max(loads):.1f}: tick 0 after median {np.median(times):.3f} s, '
           f'p95 {np.percentile(times, 95):.3f} s, max {times.max():.3f} s; '
           f'handshake median {np.median(shakes):.3f} s, max {shakes.max():.3f} s; '
-          f'{over} over 1 s')
+          f'{over} over 1 s, {int(np.sum(shakes > 1.0))} handshakes over 1 s')
     if args.json is not None:
         args.json.write_text(json.dumps(runs, indent=1))
     return 0 if over == 0 else 1

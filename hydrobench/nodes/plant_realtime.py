@@ -14,6 +14,7 @@ applies exactly the commands that had arrived by its scheduled time.
 
 from __future__ import annotations
 
+import itertools
 import threading
 import time
 from typing import Any
@@ -130,7 +131,8 @@ class PlantRealtime:
 
         Ticks the loop missed (it leaves them out when late) are caught up here, published
         late with their own stamps, up to CATCH_UP of them; older ones are skipped
-        (integrated over without publishing). Every tick applies the command that had
+        (integrated over without publishing, each under the command it would have
+        applied, through the watchdog). Every tick applies the command that had
         arrived by its scheduled time.
         """
         late = actual - expected
@@ -149,7 +151,7 @@ class PlantRealtime:
             return
         if k - self.k > CATCH_UP:
             self.ticks_skipped += k - CATCH_UP - self.k
-            if not self._advance_to(k - CATCH_UP, self.plant.command):
+            if not self._skip_to(k - CATCH_UP):
                 return
             self.k = k - CATCH_UP
         self.ticks_caught_up += k - self.k
@@ -167,6 +169,21 @@ class PlantRealtime:
         if self.diagnostics_due:
             self.diagnostics_due = False
             self._publish_diagnostics()
+
+    def _skip_to(self, target: int) -> bool:
+        """Real time: integrate from tick ``self.k`` to ``target`` without publishing (the
+        ticks skipped after a stall), each under the command it would have applied: what
+        had arrived by its scheduled time, through the watchdog. Runs of ticks under one
+        command are one advance. False if the solver failed."""
+        ticks = range(self.k, target)
+        commands = [self._held_command(t_j, self._command_at(t_j))
+                    for t_j in (self.t0_ns + j * self.period_ns for j in ticks)]
+        end = self.k
+        for command, run in itertools.groupby(commands):
+            end += sum(1 for _ in run)
+            if not self._advance_to(end, command):
+                return False
+        return True
 
 
 def _unused(raw: bytes) -> None:
