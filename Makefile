@@ -39,7 +39,10 @@ $(STAMP): requirements.txt requirements-dev.txt setup.py
 
 # The solver compiled ahead of time (hydrobench compile): once per source version, so that
 # every later run starts without numba; a machine without a C compiler runs without it.
+# The package's bytecode too: where PYTHONDONTWRITEBYTECODE is set, every process (the
+# tests start hundreds) would otherwise compile the modules it imports, some 0.1 s each.
 compile: $(STAMP)
+	@$(BIN)/python -m compileall -q hydrobench
 	@printf 'compiling the solver ahead of time (hydrobench compile; about 40 s once per source version) ... '
 	@$(BIN)/hydrobench compile || echo "not built: runs compile the model with numba at start-up instead"
 

@@ -8,12 +8,17 @@ matching. Reports the median, p95, max and the runs over 1 s.
 
     python tools/tick0_runs.py -n 100 [--mode lockstep|realtime] [--composed] [--json F]
 
+The package's bytecode is compiled first (``compileall``), as a user's installed package
+has it after its first run: where PYTHONDONTWRITEBYTECODE is set (this workplace sets it)
+every start would otherwise compile the hydrobench modules it imports, some 0.1 s.
+
 Exit status 0 when every run reached tick 0 within 1 s. docs/robustness.md has figures.
 """
 
 from __future__ import annotations
 
 import argparse
+import compileall
 import json
 import os
 import subprocess
@@ -71,6 +76,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.composed and args.mode != 'lockstep':
         parser.error('a composed run is lockstep only (hydrobench run --composed)')
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    compileall.compile_dir(REPO / 'hydrobench', quiet=1)
     runs = []
     with tempfile.TemporaryDirectory(prefix='tick0-') as tmp_name:
         tmp = Path(tmp_name)
