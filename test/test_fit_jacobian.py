@@ -78,9 +78,39 @@ def test_an_unknown_jacobian_is_refused(short_crane: tuple) -> None:
 
 
 def test_split_does_not_depend_on_the_workers() -> None:
+    """Seven columns of two records: chunks of whole columns (both points of a column on
+    one step sequence), the nominal first in each and integrated only with a one-sided
+    column; the split is a function of the columns alone."""
     z = np.ones(7)
-    points = [z + 0.001 * k for k in range(14)]
-    items = FJ.batch_items(z, points, 2)
-    assert len(items) == 4 and all(len(zs) <= FJ.CHUNK_POINTS + 1 for zs, _ in items)
-    assert all(zs[0] is z for zs, _ in items)
-    assert [i for _, i in items] == [0, 0, 1, 1]
+    lo, hi = np.zeros(7), np.full(7, 2.0)
+    hi[5] = 1.0005                       # column 5 lies next to its upper bound: one-sided
+    points, steps = FJ._difference_points(z, lo, hi)
+    assert [kind for _, kind in steps] == [0, 0, 0, 0, 0, 1, 0]
+    items = FJ.batch_items(z, points, steps, 2)
+    assert [i for _, i, _ in items] == [0, 0, 1, 1]
+    assert all(zs[0] is z and len(zs) - 1 <= 2 * FJ.CHUNK_COLUMNS for zs, _, _ in items)
+    assert [lead for _, _, lead in items] == [False, True, False, True]
+    chunked = [p for zs, i, _ in items if i == 0 for p in zs[1:]]
+    assert all(a is b for a, b in zip(chunked, points, strict=True))
+    assert FJ.batch_items(z, points, steps, 2) == items
+
+
+def test_chunked_jacobian_takes_each_difference_in_its_own_chunk() -> None:
+    """A linear residual f = A z + c through batch_items, gather and chunked_jacobian, each
+    member's signals its residual: J equals A for central and one-sided columns."""
+    rng = np.random.default_rng(3)
+    a, c = rng.normal(size=(5, 7)), rng.normal(size=5)
+    z, lo, hi = np.ones(7), np.zeros(7), np.full(7, 2.0)
+    hi[5] = 1.0005
+    points, steps = FJ._difference_points(z, lo, hi)
+    items = FJ.batch_items(z, points, steps, 2)
+    results = [[({"r": a @ zs[0] + c + i} if lead else None),
+                *({"r": a @ q + c + i} for q in zs[1:])] for zs, i, lead in items]
+    runs = FJ.gather(results, items, 2, len(steps))
+    assert runs[0][0] is None and runs[5][0] is not None
+
+    def stack(sims: list) -> np.ndarray:
+        return np.concatenate([sim["r"] for sim in sims])
+
+    np.testing.assert_allclose(FJ.chunked_jacobian(z, points, steps, runs, stack),
+                               np.vstack([a, a]), rtol=1e-6, atol=1e-7)

@@ -21,11 +21,11 @@ noise levels: far from the solution a robust loss takes every residual for an ou
 may stall, so start it near, e.g. from a linear-loss fit).
 
 The Jacobian (:mod:`hydrobench.analysis.fit_jacobian`) is by default ``batched``: per
-record one compiled call runs the nominal and each parameter perturbed by 0.1 % along the
-nominal's own steps, so their differences are the parameters' effect alone and the runs
-go at ``rtol`` 1e-6. ``central`` is the first method: scipy's 3-point differences of
-2 p whole adaptive runs at ``rtol`` 1e-7, where the step error of each run, about rtol,
-stays three decades below the change the step makes. Either way the runs (and the
+record one compiled call runs each parameter perturbed by 0.1 % on common steps, so
+their differences are the parameters' effect alone and the runs go at ``rtol`` 1e-6.
+``central`` is the first method: scipy's 3-point differences of 2 p whole adaptive runs
+at ``rtol`` 1e-7, where the step error of each run, about rtol, stays three decades below
+the change the step makes. Either way the runs (and the
 records of each) are independent: with ``workers`` they run at once.
 
 Validation records (``validate``) are never used by the fit: after it, each is replayed
@@ -551,13 +551,13 @@ def fit(scenario: Any, measurement: Any | Sequence[Any], keys: list[str], *,
         points, steps = _difference_points(z, lo / scale, hi / scale)
         run = FJ.BatchReplay(scenario, windowed, tuple(keys), tuple(scale.tolist()), rtol,
                              FJ.Driving(driven, spool_driven, FIT_SIGNALS), input_spool)
-        flat = session.map(run, FJ.batch_items(z, points, n_rec))
-        count[0] += len(points) + 1
+        items = FJ.batch_items(z, points, steps, n_rec)
+        flat = session.map(run, items)
+        count[0] += len(points) + any(lead for *_, lead in items)
         if progress:
             progress(count[0])
-        nominal, members = FJ.gather(flat, n_rec, len(points))
-        return _difference_jacobian(z, stack(nominal), points, [stack(m) for m in members],
-                                    steps)
+        return FJ.chunked_jacobian(z, points, steps, FJ.gather(flat, items, n_rec,
+                                                                len(steps)), stack)
 
     started = _time.perf_counter()
     z0 = x0 / scale

@@ -19,10 +19,14 @@ perturbed set starts from its rest state solved by the root finder from the nomi
 nominal's (a fitted dead time moves the valve's switching times) or whose active states
 differ run standalone, each against a standalone nominal, at rtol 1e-9.
 
-The perturbed sets of a record go in chunks of at most CHUNK_POINTS, each led by the
-nominal, whichever workers run them: the chunks are what a pool or a Dask cluster
+The perturbed sets of a record go in chunks of whole columns, at most CHUNK_COLUMNS
+(both points of a column in one chunk, so that each difference is taken on one step
+sequence), whichever workers run them: the chunks are what a pool or a Dask cluster
 spreads, and since the split does not depend on the workers, every run of the fit gives
-the serial floats.
+the serial floats. The nominal is integrated in a chunk only where a column of it is
+one-sided (its difference needs f(z) on the chunk's steps); a chunk of central columns
+builds the nominal's plant only for its rest state (from the cache: the residuals at z
+settled it) and integrates its 2 k perturbed sets alone.
 """
 
 from __future__ import annotations
@@ -43,8 +47,9 @@ APART_RTOL = 1e-9
 """Tolerance of the members that cannot share the nominal's steps."""
 DIFF_STEP = 1e-3
 """Relative step of the finite differences (of the scaled parameters)."""
-CHUNK_POINTS = 8
-"""Most perturbed parameter sets run in one batched call (module docstring)."""
+CHUNK_COLUMNS = 4
+"""Most Jacobian columns (two perturbed parameter sets each) run in one batched call
+(module docstring)."""
 
 
 def check_jacobian(name: str) -> None:
@@ -94,29 +99,62 @@ def _difference_jacobian(z: np.ndarray, f0: np.ndarray, points: list[np.ndarray]
     return jac
 
 
-def batch_items(z: np.ndarray, points: list[np.ndarray], records: int
-                ) -> list[tuple[tuple[np.ndarray, ...], int]]:
-    """The work of one batched Jacobian: per record, the points in runs of at most
-    CHUNK_POINTS consecutive ones (as even as can be), each led by the nominal ``z``:
-    ((z, point, ...), record)."""
-    chunks = max(1, -(-len(points) // CHUNK_POINTS))
-    split = np.array_split(np.arange(len(points)), chunks)
-    return [((z, *(points[j] for j in part)), i) for i in range(records) for part in split]
+def batch_items(z: np.ndarray, points: list[np.ndarray], steps: list[tuple[int, int]],
+                records: int) -> list[tuple[tuple[np.ndarray, ...], int, bool]]:
+    """The work of one batched Jacobian: per record, the columns (``steps``, two
+    ``points`` each, as :func:`_difference_points` gives them) in runs of at most
+    CHUNK_COLUMNS consecutive ones (as even as can be), each with the nominal ``z`` first:
+    ((z, point, ...), record, lead), ``lead`` true where a column of the chunk is
+    one-sided, so that the nominal is integrated with it."""
+    chunks = max(1, -(-len(steps) // CHUNK_COLUMNS))
+    split = np.array_split(np.arange(len(steps)), chunks)
+    return [((z, *(points[q] for k in part for q in (2 * k, 2 * k + 1))), i,
+             any(steps[k][1] for k in part))
+            for i in range(records) for part in split if part.size]
 
 
-def gather(results: list[list[dict[str, np.ndarray]]], records: int, columns: int
-           ) -> tuple[list[dict[str, np.ndarray]], list[list[dict[str, np.ndarray]]]]:
-    """The nominal's signals per record and each column's per record, from the results
-    of :func:`batch_items`' items (in their order)."""
-    per_record = len(results) // records
-    nominal, members = [], [[] for _ in range(columns)]
+def gather(results: list[list[dict[str, np.ndarray] | None]],
+           items: list[tuple[tuple[np.ndarray, ...], int, bool]], records: int,
+           columns: int) -> list[tuple[list[Any] | None, list[Any], list[Any]]]:
+    """Per column, from the results of :func:`batch_items`' ``items`` (in their order):
+    (the nominal's signals per record from the column's own chunk, or None where the
+    chunk did not integrate it; the first point's per record; the second point's)."""
+    found: list[list[tuple[Any, Any, Any]]] = [[] for _ in range(columns)]
     for i in range(records):
-        mine = results[i * per_record:(i + 1) * per_record]
-        nominal.append(mine[0][0])
-        found = [sims for chunk in mine for sims in chunk[1:]]
-        for j in range(columns):
-            members[j].append(found[j])
-    return nominal, members
+        column = 0
+        for (zs, record, _), sims in zip(items, results, strict=True):
+            if record != i:
+                continue
+            for k in range((len(zs) - 1) // 2):
+                found[column + k].append((sims[0], sims[1 + 2 * k], sims[2 + 2 * k]))
+            column += (len(zs) - 1) // 2
+    out = []
+    for per_record in found:
+        nominal = [n for n, _, _ in per_record]
+        out.append((None if any(n is None for n in nominal) else nominal,
+                    [a for _, a, _ in per_record], [b for _, _, b in per_record]))
+    return out
+
+
+def chunked_jacobian(z: np.ndarray, points: list[np.ndarray], steps: list[tuple[int, int]],
+                     runs: list[tuple[list[Any] | None, list[Any], list[Any]]],
+                     stack: Callable[[list[Any]], np.ndarray]) -> np.ndarray:
+    """J from the per-column runs of :func:`gather` (``stack`` makes a residual vector of
+    a list of per-record signals): (f+ - f-) / (z+ - z-) central, else
+    (-3 f0 + 4 f1 - f2) / 2h with f0 the nominal on the column's own steps."""
+    jac: np.ndarray | None = None
+    for k, ((j, kind), (nominal, first, second)) in enumerate(zip(steps, runs, strict=True)):
+        a, b = stack(first), stack(second)
+        if jac is None:
+            jac = np.empty((a.size, len(steps)))
+        if kind == 0:
+            jac[:, j] = (a - b) / (points[2 * k][j] - points[2 * k + 1][j])
+        else:
+            assert nominal is not None, "a one-sided column's chunk integrates the nominal"
+            jac[:, j] = (-3.0 * stack(nominal) + 4.0 * a - b) / (2.0 * (points[2 * k][j]
+                                                                         - z[j]))
+    assert jac is not None
+    return jac
 
 
 @dataclass(frozen=True)
@@ -132,10 +170,12 @@ class Driving:
 
 
 def batch_replay(scenarios: Sequence[Any], measurement: Any, rtol: float, driving: Driving,
-                 input_spool: bool = False) -> list[dict[str, np.ndarray]]:
+                 input_spool: bool = False, lead: bool = True
+                 ) -> list[dict[str, np.ndarray] | None]:
     """The record ``measurement`` replayed under each of ``scenarios`` (the first the
     nominal) as ``fit.replay`` does, on common steps (module docstring); the signals of
-    each, in order."""
+    each, in order. Without ``lead`` the nominal only gives the others' rest-state guess
+    and schedule: it is not integrated, and its place in the result is None."""
     from hydrobench.model import layout as L
     from hydrobench.simulation.offline import make_plant
     from hydrobench.solver.aot import batch_kernel
@@ -170,34 +210,39 @@ def batch_replay(scenarios: Sequence[Any], measurement: Any, rtol: float, drivin
         return {name: cols[name] for name in driving.signals}
 
     if not all(shared(plan, plant) for plan, plant in zip(plans, plants, strict=True)):
-        found = []
+        found: list[dict[str, np.ndarray] | None] = []
         for plan, plant in zip(plans, plants, strict=True):
             plant.integrator.method = ADAPTIVE
             plant.integrator.rtol = APART_RTOL
             found.append(columns(plant, *plant.integrator.run_schedule(*plan)))
         return found
     times, applied, record, loads = nominal
-    y = np.stack([p.state for p in plants])
-    params = np.stack([p.params for p in plants])
-    edges = np.stack([p.integrator.edges for p in plants])
+    run = plants if lead else plants[1:]
+    y = np.stack([p.state for p in run])
+    params = np.stack([p.params for p in run])
+    edges = np.stack([p.integrator.edges for p in run])
     rows = int(record.sum())
-    states = np.empty((len(plants), rows, L.N_STATE))
-    outputs = np.empty((len(plants), rows, L.N_OUT))
+    states = np.empty((len(run), rows, L.N_STATE))
+    outputs = np.empty((len(run), rows, L.N_OUT))
     status, failed, member, _, _ = batch_kernel()(
         y, np.ascontiguousarray(times), np.ascontiguousarray(applied),
         np.empty(0) if loads is None else np.ascontiguousarray(loads),
         np.ascontiguousarray(record), plants[0].integrator.max_step, rtol, params, edges,
         states, outputs)
     if status != OK:
+        member += 0 if lead else 1
         raise SolverError(f"the Jacobian's run of parameter set {member} failed (status "
-                          f"{status})", float(times[failed + 1]), y[member])
-    return [columns(plant, states[k], outputs[k]) for k, plant in enumerate(plants)]
+                          f"{status})", float(times[failed + 1]), y[member - (0 if lead
+                                                                             else 1)])
+    results = [columns(plant, states[k], outputs[k]) for k, plant in enumerate(run)]
+    return results if lead else [None, *results]
 
 
 @dataclass(frozen=True)
 class BatchReplay:
     """A chunk of a batched Jacobian (:func:`batch_items`): the record ``i`` at the
-    scaled points ``zs`` (x = scale z; the nominal first); picklable for a pool or Dask."""
+    scaled points ``zs`` (x = scale z; the nominal first, integrated with ``lead``);
+    picklable for a pool or Dask."""
 
     scenario: Any
     records: tuple[Any, ...]
@@ -207,14 +252,15 @@ class BatchReplay:
     driving: Driving
     input_spool: bool = False
 
-    def __call__(self, item: tuple[tuple[np.ndarray, ...], int]
-                 ) -> list[dict[str, np.ndarray]]:
+    def __call__(self, item: tuple[tuple[np.ndarray, ...], int, bool]
+                 ) -> list[dict[str, np.ndarray] | None]:
         from hydrobench.analysis.sensitivity import with_parameters
 
-        zs, i = item
+        zs, i, lead = item
         record = self.records[i]
         base = record.scenario or self.scenario
         scenarios = [with_parameters(base, {k: float(v) * s for k, v, s in
                                             zip(self.keys, z, self.scale, strict=True)})
                      for z in zs]
-        return batch_replay(scenarios, record, self.rtol, self.driving, self.input_spool)
+        return batch_replay(scenarios, record, self.rtol, self.driving, self.input_spool,
+                            lead)
