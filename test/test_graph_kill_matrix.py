@@ -94,6 +94,18 @@ def _bag_counts(bag: Path) -> tuple[int, dict[str, int]]:
     return read, counts
 
 
+def _which(result: dict[str, Any], codes: dict[str, int], expected: set[int]) -> str:
+    """The nodes that did not stop in order, with their statuses and their logs' ends."""
+    lines = [f"{result['id']}: {result.get('outcome')} ({result.get('message')}); "
+             f"stopped {result.get('stop_s')} s after the strike"]
+    for name, code in codes.items():
+        if code not in expected:
+            log = result['dir'] / 'logs' / f'{name}.log'
+            tail = log.read_text(errors='replace')[-1500:] if log.exists() else '(no log)'
+            lines.append(f'--- {name} exited with {code}; its log ends:\n{tail}')
+    return '\n'.join(lines)
+
+
 @pytest.mark.parametrize('case', CASES, ids=[c['id'] for c in CASES])
 def test_whatever_dies_the_bag_is_whole_and_the_run_says_what_happened(
         ros_env: dict[str, str], matrix: dict[str, Any], case: dict[str, str]) -> None:
@@ -127,7 +139,7 @@ def test_whatever_dies_the_bag_is_whole_and_the_run_says_what_happened(
                 f'{name} exited with status -9'), result
         key = 'plant' if victim == 'graph' else victim
         others = {n: c for n, c in codes.items() if n != key}
-        assert set(others.values()) <= stopped, result  # the others stopped in order
+        assert set(others.values()) <= stopped, _which(result, others, stopped)
     # the bag: closed, or rebuilt with a line saying what was lost, or none before tick 0
     bag = result['dir'] / 'bag'
     recorder_died = victim in ('recorder', 'graph') or codes.get('recorder') == 130
