@@ -5,7 +5,11 @@ cache) and reports per test how many passes it passed, the passes in which every
 passed, and the load average before each pass. ``--busy`` keeps one core busy meanwhile
 with a child process spinning a loop (the load a fit on the other core makes).
 
-    python tools/graph_pass_rate.py -n 10 [--busy] [-k EXPR] [--json out.json] [test files]
+    python tools/graph_pass_rate.py -n 10 [--busy] [-k EXPR] [--json out.json] [--keep DIR]
+        [test files]
+
+Each failure's text goes into the JSON; with ``--keep`` a failing pass's temporary files
+(the kill matrix's logs and bags among them) stay in DIR/passN.
 
 Exit status 0 when every pass passed. docs/robustness.md has the figures it gave.
 """
@@ -15,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -57,19 +62,25 @@ def load_average() -> float:
     return os.getloadavg()[0]
 
 
-def run_pass(ids: list[str], report: Path) -> dict[str, str]:
-    """One pytest pass over ``ids``; outcome per node id ('passed', 'failed', 'skipped')."""
+def run_pass(ids: list[str], report: Path, basetemp: Path
+             ) -> tuple[dict[str, str], dict[str, str]]:
+    """One pytest pass over ``ids`` with its temporary files in ``basetemp``: outcome per
+    node id ('passed', 'failed', 'skipped'), and each failure's text."""
     subprocess.run([sys.executable, '-m', 'pytest', '-q', '-p', 'no:cacheprovider',
-                    f'--junitxml={report}', *ids], cwd=REPO, capture_output=True,
-                   text=True, check=False)
+                    f'--junitxml={report}', f'--basetemp={basetemp}', *ids], cwd=REPO,
+                   capture_output=True, text=True, check=False)
     outcomes: dict[str, str] = {}
+    failures: dict[str, str] = {}
     for case in ET.parse(report).getroot().iter('testcase'):
         module = case.get('classname', '').replace('.', '/')
         nodeid = f"{module}.py::{case.get('name')}"
+        bad = [child for child in case if child.tag in ('failure', 'error')]
         kinds = {child.tag for child in case}
-        outcomes[nodeid] = ('failed' if kinds & {'failure', 'error'} else
+        outcomes[nodeid] = ('failed' if bad else
                             'skipped' if 'skipped' in kinds else 'passed')
-    return outcomes
+        if bad:
+            failures[nodeid] = (bad[0].text or bad[0].get('message') or '')[-6000:]
+    return outcomes, failures
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -79,6 +90,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('-k', dest='keyword', help='only tests matching this expression')
     parser.add_argument('--busy', action='store_true', help='keep one core busy meanwhile')
     parser.add_argument('--json', type=Path, help='write the figures here')
+    parser.add_argument('--keep', type=Path, help='keep the temporary files of each '
+                        'failing pass (pytest --basetemp) in this folder')
     args = parser.parse_args(argv)
 
     ids = live_tests(args.paths, args.keyword)
@@ -91,12 +104,17 @@ def main(argv: list[str] | None = None) -> int:
         with tempfile.TemporaryDirectory(prefix='graph-pass-') as tmp:
             for n in range(args.passes):
                 load, started = load_average(), time.monotonic()
-                outcomes = run_pass(ids, Path(tmp) / f'pass{n}.xml')
+                basetemp = (args.keep or Path(tmp)) / f'pass{n + 1}'
+                outcomes, failures = run_pass(ids, Path(tmp) / f'pass{n}.xml', basetemp)
                 failed = sorted(i for i, o in outcomes.items() if o == 'failed')
+                if not failed:
+                    shutil.rmtree(basetemp, ignore_errors=True)
                 for i in ids:
                     results.setdefault(i, []).append(outcomes.get(i, 'missing'))
                 passes.append({'load_before': round(load, 2), 'failed': failed,
-                               'seconds': round(time.monotonic() - started, 1)})
+                               'seconds': round(time.monotonic() - started, 1),
+                               'load_after': round(load_average(), 2),
+                               'failures': failures})
                 print(f'pass {n + 1}: load {load:.2f}, {len(failed)} failed, '
                       f'{passes[-1]["seconds"]:.0f} s' + ''.join(f'\n  {f}' for f in failed),
                       flush=True)
