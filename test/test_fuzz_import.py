@@ -278,6 +278,7 @@ def mat_mutants(draw: st.DrawFn) -> bytes:
 @example(MAT_BASES['v5'][:200])
 @example(MAT_BASES['v73'][:600])
 @example(MAT_BASES['v5'][:143] + b'\x00\x00' + MAT_BASES['v5'][145:])  # UnboundLocalError
+@example(MAT_BASES['v5'][:173] + MAT_BASES['v5'][105:])  # scipy's reader: segfault
 def test_mat_mutants_read_or_name_the_file(data: bytes) -> None:
     _read_mat(data)
 

@@ -9,14 +9,16 @@ from typing import Any
 
 import numpy as np
 
+from hydrobench.io.isolated import isolated
 from hydrobench.io.measurement import MeasurementError, one_line
 from hydrobench.io.table import Table, unit_hint
 
 
 def read_mat(path: Path) -> Table:
-    """Numeric variables of a .mat file (struct fields and cells flattened) as columns."""
-    leaves: dict[str, np.ndarray] = {}
-    opaque: dict[str, str] = {}
+    """Numeric variables of a .mat file (struct fields and cells flattened) as columns.
+
+    scipy's and HDF5's readers run in a child process (:mod:`hydrobench.io.isolated`): a
+    damaged file that crashes them is an error naming the file, not a dead process."""
     try:
         import h5py
 
@@ -25,10 +27,14 @@ def read_mat(path: Path) -> Table:
         is_h5 = False
     if path.stat().st_size == 0:
         raise MeasurementError(f'{path}: the file is empty')
-    if is_h5:
-        _mat73_leaves(path, leaves)
-    else:
-        _mat5_leaves(path, leaves, opaque)
+    reader = _mat73_leaves if is_h5 else _mat5_leaves
+    kind = 'HDF5 (MATLAB v7.3)' if is_h5 else "scipy's MATLAB"
+
+    def crashed(how: str) -> MeasurementError:
+        return MeasurementError(f'{path}: not a readable MATLAB file: the {kind} reader '
+                                f'crashed on it ({how}); the file is damaged')
+
+    leaves, opaque = isolated(reader, path, error=crashed)
     names: list[str] = []
     columns: list[np.ndarray] = []
     for name, arr in leaves.items():
@@ -47,7 +53,8 @@ def read_mat(path: Path) -> Table:
                   opaque=opaque)
 
 
-def _mat5_leaves(path: Path, leaves: dict[str, np.ndarray], opaque: dict[str, str]) -> None:
+def _mat5_leaves(path: Path) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    """The numeric leaves and the opaque objects of a v4/v5 file (scipy.io.loadmat)."""
     import scipy.io
     from scipy.io.matlab import MatReadError
 
@@ -60,9 +67,12 @@ def _mat5_leaves(path: Path, leaves: dict[str, np.ndarray], opaque: dict[str, st
             NameError) as err:  # NameError: scipy's UnboundLocalError on some damaged files
         raise MeasurementError(f'{path}: not a readable MATLAB file ({type(err).__name__}: '
                                f'{one_line(err)})') from err
+    leaves: dict[str, np.ndarray] = {}
+    opaque: dict[str, str] = {}
     for key, value in data.items():
         if not key.startswith('__'):
             _walk_mat5(key, value, leaves, opaque)
+    return leaves, opaque
 
 
 def _numeric(arr: np.ndarray) -> bool:
@@ -90,9 +100,11 @@ def _walk_mat5(name: str, value: Any, leaves: dict[str, np.ndarray],
         opaque[name] = f'MATLAB object ({type(value).__name__})'
 
 
-def _mat73_leaves(path: Path, leaves: dict[str, np.ndarray]) -> None:
+def _mat73_leaves(path: Path) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    """The numeric leaves of a v7.3 (HDF5) file, and no opaque objects."""
     import h5py
 
+    leaves: dict[str, np.ndarray] = {}
     try:
         with h5py.File(path, 'r') as h5:
             for key in h5:
@@ -101,6 +113,7 @@ def _mat73_leaves(path: Path, leaves: dict[str, np.ndarray]) -> None:
     except (OSError, KeyError, ValueError, TypeError, RuntimeError) as err:
         raise MeasurementError(f'{path}: not a readable MATLAB v7.3 (HDF5) file '
                                f'({one_line(err)})') from err
+    return leaves, {}
 
 
 def _matlab_class(obj: Any) -> str:
