@@ -28,12 +28,18 @@ CI_EXAMPLES = 200
 HANG_S = 20
 
 
+def fuzz_examples(ci_examples: int = CI_EXAMPLES, share: float = 1.0) -> int:
+    """The cases of one test: ``ci_examples``, or ``share`` of the env var's count."""
+    wanted = os.environ.get(EXAMPLES_ENV)
+    return max(1, round(int(wanted) * share)) if wanted else ci_examples
+
+
 def fuzz_settings(ci_examples: int = CI_EXAMPLES, share: float = 1.0) -> settings:
     """Hypothesis settings of one test: ``ci_examples`` cases, or ``share`` of the env
     var's count (a surface's main test takes all of them, its side tests a tenth)."""
     wanted = os.environ.get(EXAMPLES_ENV)
     return settings(
-        max_examples=max(1, round(int(wanted) * share)) if wanted else ci_examples,
+        max_examples=fuzz_examples(ci_examples, share),
         deadline=None,
         derandomize=not wanted,
         database=None,

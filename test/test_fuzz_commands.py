@@ -22,7 +22,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from fuzz_support import JUNK_NUMBERS, fuzz_settings, outcome
+from fuzz_support import JUNK_NUMBERS, fuzz_examples, fuzz_settings, outcome
 from hypothesis import example, given
 from hypothesis import strategies as st
 
@@ -30,7 +30,7 @@ pytestmark = pytest.mark.ros
 
 pytest.importorskip('rclpy')
 
-from test_plant_node import FakeTime, plant_node  # noqa: E402
+from test_plant_node import SCENARIO, FakeTime, plant_node  # noqa: E402
 
 from hydrobench.nodes import common as C  # noqa: E402
 from hydrobench.nodes.plant import COMMAND_LIMIT_V, ahead_problem, filter_command  # noqa: E402
@@ -121,14 +121,25 @@ def _expected(burst: list[tuple[bytes, int]], held: float) -> SimpleNamespace:
 
 
 def test_bursts_of_bad_commands_in_real_time(ros_env: dict[str, str],
-                                             monkeypatch: pytest.MonkeyPatch) -> None:
-    """Real time: each command is filtered as it comes; the tick applies the held one."""
+                                             monkeypatch: pytest.MonkeyPatch,
+                                             tmp_path: Path) -> None:
+    """Real time: each command is filtered as it comes; the tick applies the held one.
+    Each case runs the next tick (its own scheduled time, one period after the last), on
+    a scenario long enough for every case: a wall-clock tick had ended the 6 s run after
+    some 6,000 cases, and no later tick applied anything."""
     from hydrobench.nodes import plant, plant_realtime
 
     clock = FakeTime()
     monkeypatch.setattr(plant, 'time', clock)
     monkeypatch.setattr(plant_realtime, 'time', clock)
-    with plant_node('clock_mode:=realtime') as node:
+    cases = fuzz_examples(80)
+    long = tmp_path / 'long_step.yaml'
+    bench = SCENARIO.parent.parent / 'bench.yaml'
+    long.write_text(SCENARIO.read_text().replace('duration: 6 s', f'duration: '
+                                                 f'{2 * cases / 1000 + 5:g} s').replace(
+        'bench: ../bench.yaml', f'bench: {bench}'))
+    tick_ns = [time.time_ns()]
+    with plant_node('clock_mode:=realtime', f'scenario:={long}') as node:
 
         @fuzz_settings(80)
         @given(bursts)
@@ -150,9 +161,9 @@ def test_bursts_of_bad_commands_in_real_time(ros_env: dict[str, str],
             warned = node.log.count('warn', 'rejecting') + node.log.count('warn', 'clamping')
             assert warned <= 2 * bursts_started + 2
             node.applied.clear()
-            now = time.time_ns()
-            node._tick(now, now)
-            assert node.applied  # a late tick may catch up more than one
+            tick_ns[0] += node.period_ns
+            node._tick(tick_ns[0], tick_ns[0])
+            assert node.applied
             assert all(math.isfinite(c) and abs(c) <= COMMAND_LIMIT_V for _, c in node.applied)
 
         burst_run()
