@@ -193,12 +193,12 @@ class RecorderNode(C.BenchNode):
             custom['hydrobench.scenario'] = scenario_name
         self.writer = BagWriter(path, chunk_size=chunk_size, custom_data=custom)
         self.path = path
-        # after the bag: a plant that expects a recorder waits for this publisher before
-        # tick 0, so no tick comes before the bag can take it, and a recorder stopped at
-        # start-up leaves a bag (empty, closed)
+        self.get_logger().info(f'recording {len(self.types)} topics into {path} ({self.mode})')
+        # after the bag (and its line, so that a log shows tick 0 after it): a plant that
+        # expects a recorder waits for this publisher before tick 0, so no tick comes before
+        # the bag can take it, and a recorder stopped at start-up leaves a bag (empty, closed)
         self.progress_pub = self.create_publisher(UInt64, C.RECORDER_PROGRESS,
                                                   C.progress_qos())
-        self.get_logger().info(f'recording {len(self.types)} topics into {path} ({self.mode})')
 
     def _callback_for(self, name: str, msgtype: str) -> Callable[[bytes], None]:
         """The raw callback of one topic, by how its log time is found (a partial: cheaper
