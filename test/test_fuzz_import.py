@@ -340,6 +340,7 @@ def _read_bag(mcap: bytes, meta: str | None) -> None:
 @given(several_byte_mutations(BAG_BYTES),
        st.one_of(st.just(BAG_META), st.none(), line_mutants(BAG_META)))
 @example(BAG_BYTES[:len(BAG_BYTES) // 2], BAG_META)
+@example(BAG_BYTES[:36366] + BAG_BYTES[36367:], BAG_META)  # a channel record of no bytes
 @example(BAG_BYTES, BAG_META.replace('message_count: 120', 'message_count: -1'))
 def test_bag_mutants_read_or_name_the_bag(mcap: bytes, meta: str | None) -> None:
     _read_bag(mcap, meta)

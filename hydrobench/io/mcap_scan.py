@@ -449,6 +449,8 @@ class McapScan:
                 self._extract(self.channels[cid], arr, np.asarray(offs, dtype=np.int64), count)
 
     def _schema(self, body: bytes) -> None:
+        if len(body) < 2:  # a record cut short, as str_at takes a string cut short
+            raise TruncatedError
         (sid,) = struct.unpack_from('<H', body, 0)
         name, pos = str_at(body, 2)
         encoding, pos = str_at(body, pos)
@@ -456,6 +458,8 @@ class McapScan:
         self.schemas[sid] = (name, encoding, text)
 
     def _channel(self, body: bytes) -> _Channel:
+        if len(body) < 4:
+            raise TruncatedError
         cid, sid = struct.unpack_from('<HH', body, 0)
         topic, pos = str_at(body, 4)
         encoding, _ = str_at(body, pos)
