@@ -28,7 +28,7 @@ def read_mat(path: Path) -> Table:
     if path.stat().st_size == 0:
         raise MeasurementError(f'{path}: the file is empty')
     reader = _mat73_leaves if is_h5 else _mat5_leaves
-    kind = 'HDF5 (MATLAB v7.3)' if is_h5 else "scipy's MATLAB"
+    kind = 'HDF5 (MATLAB v7.3)' if is_h5 else 'scipy.io MATLAB'
 
     def crashed(how: str) -> MeasurementError:
         return MeasurementError(f'{path}: not a readable MATLAB file: the {kind} reader '
