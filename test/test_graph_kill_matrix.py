@@ -123,7 +123,7 @@ def test_whatever_dies_the_bag_is_whole_and_the_run_says_what_happened(
     stopped = {0, 130} if phase == 'startup' else {0}
     if victim == 'run':
         assert result['outcome'] == 'interrupted', result
-        assert set(codes.values()) <= stopped, result  # every node stopped in order
+        assert set(codes.values()) <= stopped, _which(result, codes, stopped)  # in order
     elif victim == 'external':
         assert result['outcome'] == 'ok', result  # a foreign node is not the graph's
         if killed:  # the plant says it lost its commands

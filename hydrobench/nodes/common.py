@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import faulthandler
 import gc
 import os
 import signal
@@ -35,6 +36,7 @@ from rclpy.utilities import remove_ros_args
 from hydrobench.io import topics as T
 from hydrobench.model.errors import HydrobenchError
 from hydrobench.nodes.dds_profile import frequent_heartbeats
+from hydrobench.nodes.forked import STACKS_SIGNAL
 
 NS = 1_000_000_000
 REALTIME = 'realtime'
@@ -431,6 +433,9 @@ def run(prog: str, make: Callable[[argparse.Namespace], BenchNode],
     (the recorder: its bag then exists and is closed), else it ends the process at once.
     """
     before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    # a node that does not stop when asked gets SIGUSR1 from the launcher before SIGKILL:
+    # its threads' stacks go to its log, which says where it hung
+    faulthandler.register(STACKS_SIGNAL, all_threads=True)
     try:
         with frequent_heartbeats(), deferred_signals(
                 build_through_signals, leave=None if build_through_signals else prog) as caught:

@@ -35,6 +35,11 @@ from collections.abc import Callable, Mapping, Sequence
 from importlib import import_module
 from typing import IO
 
+STACKS_SIGNAL = signal.SIGUSR1
+"""Makes a node process write every thread's stack to its stderr, its log
+(``common.run`` registers it with faulthandler): the launcher sends it to a node that did
+not stop when asked, before it kills it."""
+
 
 def can_fork() -> bool:
     """Whether this process may fork node processes: Linux, no other Python thread, and

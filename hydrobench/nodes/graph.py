@@ -32,7 +32,7 @@ from hydrobench.io.bag_dir import prepare_bag_dir
 from hydrobench.model.errors import HydrobenchError
 from hydrobench.nodes import stimulus_param
 from hydrobench.nodes.bulk import bulk_topics
-from hydrobench.nodes.forked import can_fork, fork_node
+from hydrobench.nodes.forked import STACKS_SIGNAL, can_fork, fork_node
 
 if TYPE_CHECKING:
     from hydrobench.nodes.workers import GraphWorker
@@ -332,14 +332,7 @@ class Graph:
         return self._result(interrupted=True)
 
     def _stop(self, names: tuple[str, ...], grace: float = 10.0) -> None:
-        procs = [self.procs[n] for n in names if n in self.procs]
-        for proc in procs:
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-        for proc in procs:
-            if not _wait(proc, grace):
-                proc.kill()
-                proc.wait()
+        stop_in_order([(n, self.procs[n]) for n in names if n in self.procs], grace)
 
     def _result(self, interrupted: bool = False) -> GraphResult:
         for f in self._files:
@@ -420,6 +413,27 @@ def _new_node_process() -> None:
     SIGTERM unblocked (``start`` blocks them in the launcher)."""
     _die_with_parent()
     signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOPS)
+
+
+def stop_in_order(procs: list[tuple[str, Any]], grace: float = 10.0) -> list[str]:
+    """SIGINT to each named process; one still running ``grace`` s later is asked for its
+    threads' stacks (STACKS_SIGNAL: into its log), then killed, with a line saying so.
+    Returns the names of those killed."""
+    for _, proc in procs:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+    killed = []
+    for name, proc in procs:
+        if not _wait(proc, grace):
+            proc.send_signal(STACKS_SIGNAL)
+            _wait(proc, 0.5)
+            proc.kill()
+            proc.wait()
+            killed.append(name)
+            print(f'hydrobench: {name} did not stop within {grace:g} s of SIGINT: killed '
+                  "(its threads' stacks are at the end of its log)", file=sys.stderr,
+                  flush=True)
+    return killed
 
 
 def _wait(proc: subprocess.Popen[bytes], timeout: float) -> bool:
