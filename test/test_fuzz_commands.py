@@ -268,18 +268,21 @@ def test_live_burst_of_generated_commands(ros_env: dict[str, str], tmp_path: Pat
     generated = _expected([(raw, 0) for raw in burst], 0.0)
     assert generated.rejected > 30 and generated.clamped > 10  # the burst holds both kinds
     path = tmp_path / 'step.yaml'
-    path.write_text(f'bench: {BENCH}\ncircuit: open_loop\nduration: 3 s\n'
+    path.write_text(f'bench: {BENCH}\ncircuit: open_loop\nduration: 5 s\n'
                     'stimulus: {kind: steps, initial: 0 V, steps: []}\n')
     bag, logs = tmp_path / 'bag', tmp_path / 'logs'
     # the sender first: it sends once the plant and the recorder subscribed (the plant
-    # takes commands before tick 0 too), so that a slow start cannot make it miss the run
+    # takes commands before tick 0 too), and the plant's tick 0 waits for its publisher as
+    # for the signal's: a sender slow to start (one core busy, the plant SCHED_FIFO on the
+    # other) had sent nothing before a 3 s run was over
     sender = subprocess.Popen([sys.executable, '-c', RAW_SENDER], env=node_env(),
                               stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True)
     graph = None
     try:
         graph = start_graph(load_scenario(path), bag, 'realtime', logs,
-                            overrides=record_diagnostics())
+                            overrides={**record_diagnostics(),
+                                       'plant': {'expect_command_publishers': 2}})
         out, err = sender.communicate('\n'.join(raw.hex() for raw in burst), timeout=90)
         assert sender.returncode == 0, err
         sent = [bytes.fromhex(line) for line in out.split()]
