@@ -152,6 +152,10 @@ def read_series_many(
                 f'topic {", ".join(sorted(missing))} not in bag {bagdir} (topics: {have})'
             )
         msgtypes = {c.topic: c.msgtype for c in conns}
+        for topic, msgtype in msgtypes.items():
+            if msgtype not in (FLOAT64, FLUID_PRESSURE, JOINT_STATE):  # a damaged bag's too
+                raise BagError(f'bag {bagdir}: topic {topic} holds {msgtype or "no type"}, '
+                               'not a bench signal (Float64, FluidPressure, JointState)')
         getters = {
             topic: [(key, _series_getter(msgtypes[topic], key[1], index)) for key in keys]
             for topic, keys in by_topic.items()
