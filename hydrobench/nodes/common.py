@@ -492,6 +492,7 @@ def _run_node(prog: str, make: Callable[[argparse.Namespace], BenchNode],
         print(f'{prog}: error: bad ROS arguments: {exc}', file=sys.stderr)
         return EXIT_CONFIG
     node: BenchNode | None = None
+    executor: Any = None
     try:
         try:
             node = make(own)
@@ -515,6 +516,13 @@ def _run_node(prog: str, make: Callable[[argparse.Namespace], BenchNode],
         # and must not turn the exit status into a death by SIGINT
         release_signals(signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        # the executor first, while its node lives (rclpy's order: executor, node, context).
+        # Left to the end of this frame, the executor was destroyed after its node: now and
+        # then (about 1 run in 50 of the kill matrix, a peer SIGKILLed) the node hung there
+        # in an event handler's __exit__ until the launcher killed it
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
+            executor = None
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
