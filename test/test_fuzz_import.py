@@ -341,6 +341,8 @@ def _read_bag(mcap: bytes, meta: str | None) -> None:
        st.one_of(st.just(BAG_META), st.none(), line_mutants(BAG_META)))
 @example(BAG_BYTES[:len(BAG_BYTES) // 2], BAG_META)
 @example(BAG_BYTES[:36366] + BAG_BYTES[36367:], BAG_META)  # a channel record of no bytes
+@example(BAG_BYTES[:1456] + bytes([BAG_BYTES[1456] ^ 2]) + BAG_BYTES[1457:],
+         BAG_META)  # a message index whose size cuts an entry
 @example(BAG_BYTES[:25] + b'\x89MCAP0\r\n\x01\x1a' + bytes(7) + b'\x04' + BAG_BYTES[26:32]
          + b'2' + BAG_BYTES[37:], BAG_META.replace(  # read_series: a topic of no type
              'type: sensor_msgs/msg/FluidPressure', 'type: ', 1))

@@ -316,8 +316,9 @@ class McapScan:
                         body = fobj.read(length)
                         if len(body) >= 6:
                             (cid, size) = struct.unpack_from('<HI', body, 0)
+                            # whole (time, offset) pairs only: a damaged size may cut one
                             entries = np.frombuffer(body, dtype='<u8', count=min(
-                                size, len(body) - 6) // 8, offset=6).reshape(-1, 2)
+                                size, len(body) - 6) // 16 * 2, offset=6).reshape(-1, 2)
                             indexes[cid] = entries[:, 1].astype(np.int64)
                         pos += 9 + length
                         continue
