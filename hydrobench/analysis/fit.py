@@ -381,9 +381,9 @@ class _Replay:
 
     def __call__(self, item: tuple[np.ndarray, int]) -> dict[str, np.ndarray]:
         z, i = item
-        values = {k: float(v) * s for k, v, s in zip(self.keys, z, self.scale, strict=True)}
         record = self.records[i]
-        return replay(with_parameters(record.scenario or self.scenario, values), record,
+        return replay(FJ.scaled_scenario(record.scenario or self.scenario, self.keys, z,
+                                         self.scale), record,
                       method=self.method, rtol=self.rtol, input_spool=self.input_spool)
 
 

@@ -84,18 +84,26 @@ def _difference_points(z: np.ndarray, lo: np.ndarray, hi: np.ndarray
     return points, steps
 
 
+def _difference_column(z: np.ndarray, points: list[np.ndarray], k: int,
+                       step: tuple[int, int], a: np.ndarray, b: np.ndarray,
+                       f0: Callable[[], np.ndarray]) -> np.ndarray:
+    """Column ``step`` (the k-th of :func:`_difference_points`) from the residuals ``a``,
+    ``b`` at its two points: (f+ - f-) / (z+ - z-) central, else (-3 f0 + 4 f1 - f2) / 2h
+    (second-order one-sided; ``f0()`` the residuals at z), with the steps as the
+    floating-point points hold them."""
+    j, kind = step
+    if kind == 0:
+        return (a - b) / (points[2 * k][j] - points[2 * k + 1][j])
+    return (-3.0 * f0() + 4.0 * a - b) / (2.0 * (points[2 * k][j] - z[j]))
+
+
 def _difference_jacobian(z: np.ndarray, f0: np.ndarray, points: list[np.ndarray],
                          f: list[np.ndarray], steps: list[tuple[int, int]]) -> np.ndarray:
-    """J from the residuals ``f`` at :func:`_difference_points`: (f+ - f-) / (z+ - z-)
-    central, else (-3 f0 + 4 f1 - f2) / 2h (second-order one-sided), with the steps as the
-    floating-point points hold them."""
+    """J from the residuals ``f0`` at z and ``f`` at :func:`_difference_points`."""
     jac = np.empty((f0.size, len(steps)))
-    for k, (j, kind) in enumerate(steps):
-        a, b = f[2 * k], f[2 * k + 1]
-        if kind == 0:
-            jac[:, j] = (a - b) / (points[2 * k][j] - points[2 * k + 1][j])
-        else:
-            jac[:, j] = (-3.0 * f0 + 4.0 * a - b) / (2.0 * (points[2 * k][j] - z[j]))
+    for k, step in enumerate(steps):
+        jac[:, step[0]] = _difference_column(z, points, k, step, f[2 * k], f[2 * k + 1],
+                                             lambda: f0)
     return jac
 
 
@@ -142,19 +150,28 @@ def chunked_jacobian(z: np.ndarray, points: list[np.ndarray], steps: list[tuple[
     """J from the per-column runs of :func:`gather` (``stack`` makes a residual vector of
     a list of per-record signals): (f+ - f-) / (z+ - z-) central, else
     (-3 f0 + 4 f1 - f2) / 2h with f0 the nominal on the column's own steps."""
-    jac: np.ndarray | None = None
-    for k, ((j, kind), (nominal, first, second)) in enumerate(zip(steps, runs, strict=True)):
-        a, b = stack(first), stack(second)
-        if jac is None:
-            jac = np.empty((a.size, len(steps)))
-        if kind == 0:
-            jac[:, j] = (a - b) / (points[2 * k][j] - points[2 * k + 1][j])
-        else:
+    columns = []
+    for k, (step, (nominal, first, second)) in enumerate(zip(steps, runs, strict=True)):
+
+        def f0(nominal: list[Any] | None = nominal) -> np.ndarray:
             assert nominal is not None, "a one-sided column's chunk integrates the nominal"
-            jac[:, j] = (-3.0 * stack(nominal) + 4.0 * a - b) / (2.0 * (points[2 * k][j]
-                                                                         - z[j]))
-    assert jac is not None
+            return stack(nominal)
+
+        columns.append(_difference_column(z, points, k, step, stack(first), stack(second),
+                                          f0))
+    jac = np.empty((columns[0].size, len(steps)))
+    for (j, _), column in zip(steps, columns, strict=True):
+        jac[:, j] = column
     return jac
+
+
+def scaled_scenario(base: Any, keys: Sequence[str], z: np.ndarray,
+                    scale: Sequence[float]) -> Any:
+    """``base`` with the parameters ``keys`` at the scaled point ``z`` (x = scale z)."""
+    from hydrobench.analysis.sensitivity import with_parameters
+
+    return with_parameters(base, {k: float(v) * s for k, v, s in
+                                  zip(keys, z, scale, strict=True)})
 
 
 @dataclass(frozen=True)
@@ -230,10 +247,9 @@ def batch_replay(scenarios: Sequence[Any], measurement: Any, rtol: float, drivin
         np.ascontiguousarray(record), plants[0].integrator.max_step, rtol, params, edges,
         states, outputs)
     if status != OK:
-        member += 0 if lead else 1
-        raise SolverError(f"the Jacobian's run of parameter set {member} failed (status "
-                          f"{status})", float(times[failed + 1]), y[member - (0 if lead
-                                                                             else 1)])
+        shown = member if lead else member + 1  # its index among ``scenarios``
+        raise SolverError(f"the Jacobian's run of parameter set {shown} failed (status "
+                          f"{status})", float(times[failed + 1]), y[member])
     results = [columns(plant, states[k], outputs[k]) for k, plant in enumerate(run)]
     return results if lead else [None, *results]
 
@@ -254,13 +270,9 @@ class BatchReplay:
 
     def __call__(self, item: tuple[tuple[np.ndarray, ...], int, bool]
                  ) -> list[dict[str, np.ndarray] | None]:
-        from hydrobench.analysis.sensitivity import with_parameters
-
         zs, i, lead = item
         record = self.records[i]
         base = record.scenario or self.scenario
-        scenarios = [with_parameters(base, {k: float(v) * s for k, v, s in
-                                            zip(self.keys, z, self.scale, strict=True)})
-                     for z in zs]
+        scenarios = [scaled_scenario(base, self.keys, z, self.scale) for z in zs]
         return batch_replay(scenarios, record, self.rtol, self.driving, self.input_spool,
                             lead)

@@ -15,7 +15,7 @@ import faulthandler
 import multiprocessing
 import signal
 from collections.abc import Callable
-from multiprocessing.connection import Connection, wait
+from multiprocessing.connection import Connection
 from typing import Any
 
 
@@ -46,15 +46,9 @@ def isolated(function: Callable[..., Any], *args: Any,
     send.close()
     outcome: tuple[str, Any] | None = None
     try:
-        while outcome is None:
-            ready = wait([receive, child.sentinel])
-            if receive in ready:
-                try:
-                    outcome = receive.recv()
-                except EOFError:  # the child closed the pipe without a word: it died
-                    break
-            elif not receive.poll():
-                break
+        outcome = receive.recv()
+    except EOFError:  # the child's end closed without a word: it died
+        pass
     finally:
         receive.close()
         child.join()
