@@ -50,6 +50,21 @@ def fuzz_settings(ci_examples: int = CI_EXAMPLES, share: float = 1.0) -> setting
     )
 
 
+def moved_line(draw: st.DrawFn, lines: list[str], i: int, op: str) -> bool:
+    """Apply a line edit that moves lines (``op`` 'delete', 'dup' or 'swap', line ``i``)
+    to ``lines`` in place; False for any other ``op``, which the caller applies."""
+    if op == 'delete':
+        del lines[i]
+    elif op == 'dup':
+        lines.insert(i, lines[i])
+    elif op == 'swap':
+        j = draw(st.integers(0, len(lines) - 1))
+        lines[i], lines[j] = lines[j], lines[i]
+    else:
+        return False
+    return True
+
+
 class HangError(Exception):
     """A reader took longer than ``HANG_S`` on a small generated input (a hang)."""
 

@@ -23,6 +23,7 @@ from fuzz_support import (
     check_message,
     fuzz_settings,
     junk_values,
+    moved_line,
     outcome,
     several_byte_mutations,
 )
@@ -108,14 +109,7 @@ def line_mutants(draw: st.DrawFn, text: str) -> str:
             head = lines[i].split(':', 1)[0] if ':' in lines[i] else lines[i]
             junk = draw(st.one_of(st.sampled_from(JUNK_TEXT), st.text(max_size=12)))
             lines[i] = f'{head}: {junk}'
-        elif op == 'delete':
-            del lines[i]
-        elif op == 'dup':
-            lines.insert(i, lines[i])
-        elif op == 'swap':
-            j = draw(st.integers(0, len(lines) - 1))
-            lines[i], lines[j] = lines[j], lines[i]
-        else:
+        elif not moved_line(draw, lines, i, op):
             lines[i] = ' ' * draw(st.integers(0, 6)) + lines[i].lstrip()
     return '\n'.join(lines) + '\n'
 

@@ -27,6 +27,7 @@ from fuzz_support import (
     fuzz_settings,
     junk_cells,
     junk_values,
+    moved_line,
     outcome,
     several_byte_mutations,
 )
@@ -167,14 +168,7 @@ def csv_mutants(draw: st.DrawFn) -> bytes:
         elif op == 'add_cell':
             cells.insert(draw(st.integers(0, len(cells))), draw(junk_cells()))
             lines[i] = ';'.join(cells)
-        elif op == 'delete':
-            del lines[i]
-        elif op == 'dup':
-            lines.insert(i, lines[i])
-        elif op == 'swap':
-            j = draw(st.integers(0, len(lines) - 1))
-            lines[i], lines[j] = lines[j], lines[i]
-        else:
+        elif not moved_line(draw, lines, i, op):
             lines[i] = lines[i][:draw(st.integers(0, len(lines[i])))]
         if not lines:
             break
