@@ -35,6 +35,7 @@ from rclpy.utilities import remove_ros_args
 
 from hydrobench.io import topics as T
 from hydrobench.model.errors import HydrobenchError
+from hydrobench.nodes import exit_bound
 from hydrobench.nodes.dds_profile import frequent_heartbeats
 from hydrobench.nodes.forked import STACKS_SIGNAL
 
@@ -493,14 +494,17 @@ def _run_node(prog: str, make: Callable[[argparse.Namespace], BenchNode],
         return EXIT_CONFIG
     node: BenchNode | None = None
     executor: Any = None
+    status = 1  # an exception out of the node
     try:
         try:
             node = make(own)
         except (ConfigError, HydrobenchError, ValueError) as exc:
             print(f'{prog}: error: {exc}', file=sys.stderr)
-            return EXIT_CONFIG
+            status = EXIT_CONFIG
+            return status
         except KeyboardInterrupt:  # SIGINT before the node was up: nothing to finish
-            return 0
+            status = 0
+            return status
         executor = spinning([node], node)
         if caught:  # stopped while it was built: finish it now (no tick went by)
             node.request_stop(0, signal.Signals(caught[0]).name)
@@ -510,22 +514,23 @@ def _run_node(prog: str, make: Callable[[argparse.Namespace], BenchNode],
         node.finish(executor)
         node.get_logger().info(f'exit: {time.process_time():.2f} s CPU, '
                                f'{time.monotonic() - started:.2f} s since the process began')
-        return node.exit_code
+        status = node.exit_code
+        return status
     finally:
         # the node's work is done (its bag closed): a stop that comes now changes nothing,
         # and must not turn the exit status into a death by SIGINT
         release_signals(signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        # the executor first, while its node lives (rclpy's order: executor, node, context).
-        # Left to the end of this frame, the executor was destroyed after its node: now and
-        # then (about 1 run in 50 of the kill matrix, a peer SIGKILLed) the node hung there
-        # in an event handler's __exit__ until the launcher killed it
-        if executor is not None:
-            executor.shutdown(timeout_sec=1.0)
-            executor = None
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        # the executor first, while its node lives (rclpy's order: executor, node, context);
+        # now and then the node's destruction still never returned (exit_bound.py): the
+        # process then exits with its status once the bound has passed
+        with exit_bound.bounded(status):
+            if executor is not None:
+                executor.shutdown(timeout_sec=1.0)
+                executor = None
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
 
 
 def spinning(nodes: Sequence[BenchNode], stop_node: BenchNode) -> Any:

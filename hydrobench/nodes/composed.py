@@ -35,6 +35,7 @@ from rclpy.utilities import remove_ros_args
 
 from hydrobench.model.errors import HydrobenchError
 from hydrobench.nodes import common as C
+from hydrobench.nodes import exit_bound
 from hydrobench.nodes.dds_profile import frequent_heartbeats
 
 STOP_ORDER = ('plant', 'signal', 'controller', 'recorder')
@@ -93,6 +94,7 @@ def _run_nodes(argv: Sequence[str] | None) -> int:
         return C.EXIT_CONFIG
     nodes: dict[str, C.BenchNode] = {}
     finished: list[str] = []
+    status = 1  # an exception out of a node
     try:
         try:
             for name in names:
@@ -103,17 +105,23 @@ def _run_nodes(argv: Sequence[str] | None) -> int:
                     raise KeyboardInterrupt
         except (ConfigError, HydrobenchError, ValueError) as exc:
             print(f'{name}: error: {exc}', file=sys.stderr)
-            return C.EXIT_CONFIG
+            status = C.EXIT_CONFIG
+            return status
         except KeyboardInterrupt:  # SIGINT while a node is built: end those already built
             _finish_built(nodes)
-            return 0
-        return _spin(nodes, finished)
+            status = 0
+            return status
+        status = _spin(nodes, finished)
+        return status
     finally:
         C.release_signals(_after['SIGINT'])
-        for name, node in nodes.items():
-            if name != 'recorder' or name not in finished:
-                node.destroy_node()
-        rclpy.try_shutdown()
+        # bounded as a node process's teardown is (exit_bound.py); in a worker, its exit
+        # ends this graph with its status, and the next graph gets a new worker
+        with exit_bound.bounded(status):
+            for name, node in nodes.items():
+                if name != 'recorder' or name not in finished:
+                    node.destroy_node()
+            rclpy.try_shutdown()
 
 
 def _finish_built(nodes: dict[str, C.BenchNode]) -> None:
