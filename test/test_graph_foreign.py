@@ -96,3 +96,22 @@ def test_naive_controller_gets_the_offline_result_in_lockstep(
     assert_equals_offline(bag, path)  # position, pressures, command ... to 1e-9
     _, setpoint = series(bag, '/bench/setpoint')
     np.testing.assert_array_equal(setpoint, offline(path)['setpoint'])
+
+
+@pytest.mark.parametrize('first', ['--skip-first', '--answer-first-late'])
+def test_a_lost_or_late_first_command_is_asked_for_again(
+        ros_env: dict[str, str], tmp_path: Path, first: str) -> None:
+    """A controller whose first command is lost (it never answers the first state), or
+    comes only after the next state, as when its process is starved while DDS matches:
+    the plant sends tick 0's state again and takes one command for it (the last answer),
+    so the run is still exactly the offline one (plant_prompt.py)."""
+    path = write_scenario(tmp_path, POSITION_SERVO, 0.5, 'position_servo')
+    bag = tmp_path / 'bag'
+    result = _run_with_foreign(tmp_path, path, 'lockstep', [first])
+    assert set(result.returncodes) == {'plant', 'signal', 'recorder'}
+    log = (tmp_path / 'logs' / 'plant.log').read_text()
+    answers = 2 if first == '--answer-first-late' else 1
+    assert 'lockstep: tick 0 not answered' in log, log
+    assert f'took the last of {answers} command(s)' in log, log
+    assert 'lockstep: no command' not in log  # no tick ran on without its own
+    assert_equals_offline(bag, path)

@@ -47,6 +47,7 @@ from std_msgs.msg import Float64, Float64MultiArray, UInt64
 from hydrobench.io import topics as T
 from hydrobench.nodes import bulk as B
 from hydrobench.nodes import common as C
+from hydrobench.nodes import plant_prompt as P
 from hydrobench.nodes import sensors as M
 from hydrobench.nodes.foxglove_view import declare_live_view
 from hydrobench.nodes.plant_diagnostics import PlantDiagnostics
@@ -225,6 +226,7 @@ class PlantNode(PlantDiagnostics, PlantRealtime, C.BenchNode):
         self.watchdog_trips = 0
         self.watchdog_silence_ns = 0
         self.pending: collections.deque[float] = collections.deque()
+        self.first = P.FirstCommand(self.lockstep and self.setpoint_pub is not None)
 
         # Tick state.
         self.k = 0
@@ -336,9 +338,9 @@ class PlantNode(PlantDiagnostics, PlantRealtime, C.BenchNode):
         arrived = arrived_ns or wall
         value = C.cdr_float64(raw)
         self.received += 1
-        if self.view is not None:  # lockstep: the k-th command belongs to tick k
-            self.view.command(raw, (self.received - 1) * self.period_ns if self.lockstep
-                              else wall)
+        if self.view is not None:  # lockstep: the k-th command taken belongs to tick k
+            self.view.command(raw, (self.received - 1 - self.first.surplus) * self.period_ns
+                              if self.lockstep else wall)
         if self.awaiting_reply:
             self.round_trip.add(arrived - self.published_ns)
             self.awaiting_reply = False
@@ -360,16 +362,42 @@ class PlantNode(PlantDiagnostics, PlantRealtime, C.BenchNode):
                 self.watchdog_tripped = False
                 self.get_logger().info('valve commands are back')
         if self.lockstep and not self.finished:
-            # to the recorder as received (a bulk feed nobody reads is dropped when sent)
-            self.sensors.bulk.add(B.COMMAND_SLOT, raw)
-            # an open-loop signal sends its commands ahead, also before tick 0: the k-th
-            # command received is the one of tick k
-            if self.free_running:
-                self.free_running = False
-                self.get_logger().info('lockstep: waiting for commands again')
-                self.waiting = True
-            self.pending.append(value)
-            self._pump()
+            if self.first.holding:  # tick 0's state went out again (plant_prompt.py)
+                self.first.hold(raw, value, now)
+            else:
+                self._take(raw, value)
+
+    def _take(self, raw: bytes, value: float) -> None:
+        """Lockstep: the next tick's command (the k-th taken is the one of tick k)."""
+        self.first.end()
+        # to the recorder as taken (a bulk feed nobody reads is dropped when sent)
+        self.sensors.bulk.add(B.COMMAND_SLOT, raw)
+        # an open-loop signal sends its commands ahead, also before tick 0
+        if self.free_running:
+            self.free_running = False
+            self.get_logger().info('lockstep: waiting for commands again')
+            self.waiting = True
+        self.pending.append(value)
+        self._pump()
+
+    def _first_command(self, now: int) -> bool:
+        """Lockstep tick 0 without a command: send its state again, or take the last of
+        the answers once they are quiet (plant_prompt.py); True while answers are held."""
+        first = self.first
+        taken = first.settled(now)
+        if taken is not None:
+            self.get_logger().info(
+                f'lockstep: tick 0 sent again {first.repeats} time(s); took the last of '
+                f'{first.dropped + 1} command(s) that answered it')
+            self._take(*taken)
+            return True
+        if first.repeat_due(now, self.received, self.wait_since_ns):
+            self.sensors.joint.publish(self.sensors.last_joint)
+            if first.repeats == 1:
+                self.get_logger().warning(
+                    f'lockstep: tick 0 not answered within {P.PROMPT_NS / 1e9:g} s: '
+                    'sending its state again until a command comes')
+        return bool(first.answers)
 
     def _pump(self) -> None:
         """Lockstep: each queued command drives one tick while the plant waits for one."""
@@ -533,6 +561,8 @@ class PlantNode(PlantDiagnostics, PlantRealtime, C.BenchNode):
         if self.finished:
             return
         now = time.monotonic_ns()
+        if self.waiting and not self.first.done and self._first_command(now):
+            return
         if self.awaiting_setpoint or self.blocked or (
                 self.waiting and now - self.wait_since_ns > 2_000_000):
             self.sensors.send_bulk()  # what the plant waits for may wait on these ticks
@@ -559,6 +589,7 @@ class PlantNode(PlantDiagnostics, PlantRealtime, C.BenchNode):
                                       'last one and running on until commands return')
             self.free_running = True
             self.waiting = False
+            self.first.end()
             # the recorder completes a tick with its command: without commands it cannot
             # report progress, so flow control would only stall the plant (RECORDER_TIMEOUT)
             self.recorder_window = 0

@@ -79,6 +79,8 @@ class SampleMessages:
         self.joint_name = S.JOINT_NAMES[actuator].encode() + b'\x00'
         self.joint_struct = joint_state_cdr(S.JOINT_NAMES[actuator])
         self.joint = node.create_publisher(JointState, S.joint_topic(actuator), qos)
+        self.last_joint = b''
+        """The CDR of the last joint state published."""
         self.bulk_pub = node.create_publisher(UInt8MultiArray, B.BULK_TOPIC, qos)
         self.bulk = B.BulkBuffer()
         self.joint_slot = B.JOINT_SLOT
@@ -133,6 +135,7 @@ class SampleMessages:
             CDR_LE, sec, nsec, 1, b'', 1, len(self.joint_name), self.joint_name,
             1, sample.position, 1, sample.velocity, 1, sample.effort)
         self.joint.publish(joint)
+        self.last_joint = joint
         if self.bulk_active:
             self._publish_bulk(sample, sec, nsec, joint)
             return
