@@ -3,29 +3,82 @@
 from __future__ import annotations
 
 import copy
+import fcntl
 import itertools
 import os
-from collections.abc import Iterator
+import tempfile
+import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
 
 _DOMAINS = itertools.count()
+DOMAIN_LOCKS = Path(tempfile.gettempdir()) / 'hydrobench-test-domains'
+"""One lock file per DDS domain a test holds: test runs side by side on one machine (two
+suites, a pass-rate script beside a suite) never share a domain, where a domain picked
+from the process id alone was shared now and then, and one run's nodes took the other's
+messages."""
+
+
+def hold_domains(count: int) -> tuple[list[int], Callable[[], None]]:
+    """``count`` DDS domains in 20..99 no other test on this machine holds (an exclusive
+    ``flock`` each, which goes with the process), and the function that frees them.
+    Domains stay clear of the ids above 101 that can collide with ephemeral ports."""
+    DOMAIN_LOCKS.mkdir(parents=True, exist_ok=True)
+    start = os.getpid() * 7 + next(_DOMAINS)
+    held: list[tuple[int, Any]] = []
+    for _ in range(200):  # twice round: a domain a finished test freed meanwhile
+        for step in range(80):
+            if len(held) == count:
+                break
+            domain = 20 + (start + step) % 80
+            if any(d == domain for d, _ in held):
+                continue
+            handle = (DOMAIN_LOCKS / f'{domain}.lock').open('w')
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                handle.close()
+                continue
+            held.append((domain, handle))
+        if len(held) == count:
+            break
+        time.sleep(0.05)
+    else:
+        raise RuntimeError(f'no {count} free DDS domains in 20..99 ({DOMAIN_LOCKS})')
+
+    def free() -> None:
+        for _, handle in held:
+            handle.close()  # closing drops the lock
+
+    return [d for d, _ in held], free
 
 
 @pytest.fixture
 def ros_env(monkeypatch: pytest.MonkeyPatch) -> Iterator[dict[str, str]]:
-    """DDS for one test: its own ROS_DOMAIN_ID (from the pid and a counter), loopback only.
-
-    The variables are set in os.environ (for processes the test starts) and returned.
-    Domains stay in 20..99, clear of the ids above 101 that can collide with ephemeral ports.
-    """
-    domain = 20 + (os.getpid() * 7 + next(_DOMAINS)) % 80
+    """DDS for one test: a ROS_DOMAIN_ID of its own on this machine (``hold_domains``),
+    loopback only. The variables are set in os.environ (for processes the test starts) and
+    returned."""
+    (domain,), free = hold_domains(1)
     monkeypatch.setenv('ROS_DOMAIN_ID', str(domain))
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     monkeypatch.delenv('ROS_STATIC_PEERS', raising=False)
-    yield {k: os.environ[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
+    try:
+        yield {k: os.environ[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
+    finally:
+        free()
+
+
+@pytest.fixture
+def spare_domain() -> Iterator[int]:
+    """One more DDS domain of the test's own (a second job of a parallel HIL run)."""
+    (domain,), free = hold_domains(1)
+    try:
+        yield domain
+    finally:
+        free()
 
 
 REPO = Path(__file__).resolve().parents[1]

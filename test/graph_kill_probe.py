@@ -127,9 +127,13 @@ def run_case(case: dict[str, Any], out: Path, long: Path, short: Path) -> dict[s
                 graph.close()
     finally:
         ended = time.monotonic()
-        if foreign is not None:
+        if foreign is not None:  # its rclpy teardown has no bound: it may never return
             foreign.terminate()
-            foreign.wait(10)
+            try:
+                foreign.wait(10)
+            except subprocess.TimeoutExpired:
+                foreign.kill()
+                foreign.wait()
         if watcher.poll() is None:  # the phase never came
             watcher.kill()
         out_text = watcher.communicate()[0]

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from conftest import hold_domains
 from test_graph_support import BENCH, POSITION_SERVO
 
 pytestmark = pytest.mark.ros
@@ -52,7 +53,8 @@ CASES = _cases()
 
 
 @pytest.fixture(scope='module')
-def matrix(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+def matrix(tmp_path_factory: pytest.TempPathFactory,
+           request: pytest.FixtureRequest) -> dict[str, Any]:
     """Every case's outcome (the probe's JSON line), the three modes run side by side,
     each in a DDS domain of its own."""
     root = tmp_path_factory.mktemp('kill_matrix')
@@ -60,11 +62,13 @@ def matrix(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     long.write_text(POSITION_SERVO.format(bench=BENCH, duration=600.0))
     short.write_text(POSITION_SERVO.format(bench=BENCH, duration=1.5))
     probes = []
-    for offset, mode in enumerate(NODES):
+    domains, free = hold_domains(len(NODES))
+    request.addfinalizer(free)
+    for domain, mode in zip(domains, NODES, strict=True):
         cases = root / f'{mode}.json'
         cases.write_text(json.dumps([c for c in CASES if c['mode'] == mode]))
         env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
-               'ROS_DOMAIN_ID': str(20 + (os.getpid() * 7 + 40 + offset) % 80)}
+               'ROS_DOMAIN_ID': str(domain)}
         env.pop('ROS_STATIC_PEERS', None)
         out = root / mode
         out.mkdir()

@@ -180,7 +180,8 @@ def _verdicts(outcomes: list) -> list:
 
 
 def test_serial_jobs_and_a_local_cluster_give_the_same_verdicts_and_the_summary(
-        ros_env: dict, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+        ros_env: dict, spare_domain: int, tmp_path: Path,
+        monkeypatch: pytest.MonkeyPatch) -> None:
     """A 2 x 2 grid of supply pressure and mass over a 30 mm step: the settling time
     criterion (0.26 s) fails at 60 bar and passes at 120 bar (the valve's flow, and so the
     loop gain, grows with the root of its pressure drop); serial, --jobs 2 and 2 Dask worker
@@ -194,7 +195,7 @@ def test_serial_jobs_and_a_local_cluster_give_the_same_verdicts_and_the_summary(
     spec = tmp_path / "test.yaml"
     spec.write_text(HEAD + GRAPH_CAMPAIGN)
     domain = int(ros_env["ROS_DOMAIN_ID"])
-    domains = [domain, 20 + (domain + 20) % 80]
+    domains = [domain, spare_domain]
     runs = {}
     for how in ("serial", "jobs2", "dask"):
         out = tmp_path / how

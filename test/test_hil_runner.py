@@ -155,7 +155,8 @@ cases:
 """
 
 
-def test_parallel_cases_give_the_serial_verdicts(ros_env: dict, tmp_path: Path) -> None:
+def test_parallel_cases_give_the_serial_verdicts(ros_env: dict, spare_domain: int,
+                                                 tmp_path: Path) -> None:
     """`--jobs 2`: the cases run two at a time on two DDS domains, with the serial run's
     measured values and verdicts (lockstep is deterministic, the noise seeded)."""
     from hydrobench.hil.runner import run_test_file
@@ -169,7 +170,7 @@ def test_parallel_cases_give_the_serial_verdicts(ros_env: dict, tmp_path: Path) 
         out = tmp_path / f"jobs{jobs}"
         test = load_test_file(spec, out / "cases")
         outcomes = run_test_file(test, out, None, progress=False, jobs=jobs,
-                                 domains=[domain, 20 + (domain + 20) % 80])
+                                 domains=[domain, spare_domain])
         verdicts.append([(o.name, [(r.name, r.value, r.passed) for r in o.results])
                          for o in outcomes])
         assert (out / "junit.xml").exists()
