@@ -179,3 +179,26 @@ def test_parallel_cases_give_the_serial_verdicts(ros_env: dict, spare_domain: in
     # both outcomes occur, so equal verdicts are not a matter of everything passing
     flags = {passed for _, results in verdicts[0] for _, _, passed in results}
     assert flags == {True, False}
+
+
+def test_a_bag_without_commands_says_the_controller_never_published(tmp_path: Path) -> None:
+    """A graph that connected to some command publisher which never sent a command leaves
+    a bag without the command topic: the verdict says so, not just that it is unusable."""
+    from hydrobench.hil.runner import _record
+    from hydrobench.io import BagWriter
+    from hydrobench.io import topics as T
+
+    bag = tmp_path / "bag"
+    with BagWriter(bag) as writer:
+        for k in range(5):
+            t_ns = k * 1_000_000
+            writer.write_joint_state("/bench/cylinder/joint_state", t_ns, ["cylinder"],
+                                     [0.1], [0.0], [0.0])
+            writer.write_float64(T.SETPOINT.name, t_ns, 0.15)
+            for topic in (T.PRESSURE_A.name, T.PRESSURE_B.name):
+                writer.write_fluid_pressure(topic, t_ns, 50e5)
+    problems: list[str] = []
+    record = _record(bag, "cylinder", "position", 0.5, problems)
+    assert len(record.time) == 0
+    assert len(problems) == 1 and problems[0].startswith(
+        "the controller never published a valve command"), problems

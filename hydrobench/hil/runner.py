@@ -95,7 +95,12 @@ def _record(bag: Path, actuator: str, output: str, stroke: float,
     try:
         series = read_series_many(bag, [*requests, *wanted.values()])
     except BagError as exc:
-        if not any(p.startswith("the controller never") for p in problems):
+        if any(p.startswith("the controller never") for p in problems):
+            pass
+        elif T.VALVE_COMMAND.name in str(exc).split(" not in bag")[0]:
+            # a graph connected to some command publisher that never sent one
+            problems.append(f"the controller never published a valve command ({exc})")
+        else:
             problems.append(f"no usable recording: {exc}")
         empty = np.zeros(0)
         return CaseRecord(empty, empty, empty, empty, empty, empty, empty, stroke,

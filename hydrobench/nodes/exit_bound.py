@@ -24,9 +24,11 @@ import faulthandler
 import sys
 from collections.abc import Iterator
 
-TEARDOWN_BOUND_S = 3.0
-"""How long a node process's ROS teardown may take before the process exits, s. A normal
-teardown takes 0.01-1 s (the executor's shutdown waits up to 1 s)."""
+TEARDOWN_BOUND_S = 1.5
+"""How long a node process's ROS teardown may take before the process exits, s. A
+recorder's took 0.14-0.17 s from its ``exit:`` line to the process's end (the interpreter's
+exit included); the executor's shutdown waits up to 1 s for callbacks in flight. A run's
+stop stays near the 1 s it takes without a hang (docs/robustness.md)."""
 
 STACKS_BEFORE_S = 0.5
 """The stacks are written this long before the bound, s."""
