@@ -105,6 +105,7 @@ def main(argv: list[str] | None = None) -> int:
             for n in range(args.passes):
                 load, started = load_average(), time.monotonic()
                 basetemp = (args.keep or Path(tmp)) / f'pass{n + 1}'
+                basetemp.parent.mkdir(parents=True, exist_ok=True)  # pytest makes only the last
                 outcomes, failures = run_pass(ids, Path(tmp) / f'pass{n}.xml', basetemp)
                 failed = sorted(i for i, o in outcomes.items() if o == 'failed')
                 if not failed:
