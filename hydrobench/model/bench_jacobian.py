@@ -1,35 +1,52 @@
-"""Analytic Jacobian df/dy of the plain cylinder bench (the shipped default), compiled.
+"""Analytic Jacobian df/dy of the valve-driven cylinder bench, compiled.
 
 The integrator's Jacobian is otherwise taken by forward differences, one extra
 :func:`hydrobench.model.bench.bench_rhs` per active state: five of the eight
-right-hand sides of a RODAS3 step on the default bench. For the plain cylinder
-core (valve-driven cylinder, ideal supply, Stribeck friction, first-order spool without
-ramp or hysteresis, or an imposed spool,
-four-edge valve without compensator, no line components or load table) this module
-differentiates the same equations in closed form:
+right-hand sides of a RODAS3 step on the default bench, ten of twelve on a crane with a
+counterbalance valve. For the valve-driven cylinder (ideal supply, Stribeck friction,
+first-order spool without ramp or hysteresis, or an imposed spool, four-edge valve
+without compensator) with, per cylinder line, nothing or a counterbalance valve behind
+its line node (its pilot direct or behind a damping orifice), and a constant load or a
+load table, this module differentiates the same equations in closed form:
 
 * an imposed spool (``SPOOL_IMPOSED``, driven by a measured spool): U is the command, its
   column zero;
 * valve edges: q = K(U) s(dp) sqrt|dp| (chapter Eq. 2.13-2.14), K(U) linear between
   the table's samples, so dK/dU is the slope of the sample interval U lies in (as a
-  forward difference takes it);
-* cylinder chambers (Eq. 2.22-2.23): dp/dt = Be/V(x) (q - q_L -+ A v), V(x) linear;
+  forward difference takes it); the edges see the port pressure, the chamber's or, with
+  a line component, the line node's;
+* cylinder chambers (Eq. 2.22-2.23): dp/dt = Be/V(x) (q - q_L -+ A v), V(x) linear,
+  q the valve's flow or the line component's q_c;
+* line node (Eq. 2.23, :mod:`hydrobench.model.placed`): dp_n/dt = Be/V_n (q_valve - q_c
+  - q_pilot), q_pilot the flow the opposite line's damped pilot draws from it;
+* counterbalance valve (Eq. 2.105-2.109): q_c = -Q1(x, p_chamber, p_n) and the poppet's
+  velocity x'(x, p_chamber, p_n, p_pilot), p_pilot the opposite line's valve-side pressure
+  or the damped pilot's state, whose Eq. 2.23 is fed through its orifice (Eq. 2.13-2.14);
+  their partials in closed form in :mod:`hydrobench.model.line_jacobian`;
 * motion (paper Eq. 7-8) with the slides' Stribeck friction
-  F = (FC' + (FS - FC) exp(-(v/vs)^2)) tanh(v/v_sgn) + b v, FC' = FC + c_p (pA + pB - 2 p_atm);
-* the running integrals (flows, leakage, compression V/Be dp, work F v).
+  F = (FC' + (FS - FC) exp(-(v/vs)^2)) tanh(v/v_sgn) + b v, FC' = FC + c_p (pA + pB - 2 p_atm),
+  and a load table's Lagrange equation m(x) v' = F_hyd - F - F_load(x) - 1/2 m'(x) v^2
+  (:mod:`hydrobench.model.load`);
+* the running integrals (flows, leakage, compression V/Be dp of the chambers, the line
+  nodes and the pilot volumes, work F v).
 
 Where the equations switch branch within a difference step (a pressure held at its
-floor, a piston on a stop, the spool at its limit) :func:`core_jacobian` declines and
-the caller takes differences, so the iteration matrix there is the one it always was.
+floor, a piston on a stop, the spool at its limit, the counterbalance poppet at x_max or
+at a kink of its stop band, the piston at a point of the load table)
+:func:`core_jacobian` declines and the caller takes differences, so the iteration matrix
+there is the one it always was.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from hydrobench.model import layout as L
 from hydrobench.model._jit import kernel
-from hydrobench.model.orifice import smooth_step
+from hydrobench.model.line_jacobian import counterbalance_partials, table_partials
+from hydrobench.model.orifice import turbulent_partials
 from hydrobench.model.supply import IDEAL
 from hydrobench.model.valve import EDGE_SAMPLES, LAP_COLUMN, SPOOL_LIMIT_V, edge_coefficient
 
@@ -39,20 +56,38 @@ test of ``cylinder.acceleration`` switches at 1e-9 m): differences there."""
 BRANCH_MARGIN_V = 1e-5
 """V: a spool this close to its +-10 V limit may reach it within a difference step."""
 
+_QA, _QB, _LA, _LB, _PILOT_A, _PILOT_B = 0, 1, 2, 3, 4, 5
+"""Rows of core_jacobian's gradients: the valve's port flows, the flows into the chambers,
+the flows the damped pilots of line A and line B draw."""
+
 
 @kernel
 def is_core(p, edges) -> bool:
+    """True for the plain cylinder bench (no line components, no load table), the core
+    :func:`core_jacobian` was first written for."""
+    return (is_closed_form(p, edges)
+            and p[L.LINE_A + L.LINE_KIND] == L.LINE_NONE
+            and p[L.LINE_B + L.LINE_KIND] == L.LINE_NONE
+            and p[L.PILOT_K_A] == 0.0 and p[L.PILOT_K_B] == 0.0
+            and p[L.LOAD_POINTS] == 0.0)
+
+
+@kernel
+def is_closed_form(p, edges) -> bool:
     """True for a bench whose Jacobian :func:`core_jacobian` computes (module docstring)."""
+    kind_a = p[L.LINE_A + L.LINE_KIND]
+    kind_b = p[L.LINE_B + L.LINE_KIND]
     return (p[L.DRIVE] == L.DRIVE_VALVE and p[L.ACTUATOR] == 0.0
             and p[L.SUPPLY_MODE] == IDEAL and p[L.FRICTION_MODEL] == 0.0
             and (p[L.SPOOL_IMPOSED] != 0.0 or (
                 p[L.SPOOL_ORDER] == 1.0 and p[L.SPOOL_STUCK] == 0.0
                 and p[L.RAMP_RATE] == 0.0 and p[L.HYSTERESIS] == 0.0))
-            and p[L.LINE_A + L.LINE_KIND] == L.LINE_NONE
-            and p[L.LINE_B + L.LINE_KIND] == L.LINE_NONE
+            and (kind_a == L.LINE_NONE or kind_a == L.LINE_COUNTERBALANCE)
+            and (kind_b == L.LINE_NONE or kind_b == L.LINE_COUNTERBALANCE)
+            and (p[L.PILOT_K_A] == 0.0 or kind_a == L.LINE_COUNTERBALANCE)
+            and (p[L.PILOT_K_B] == 0.0 or kind_b == L.LINE_COUNTERBALANCE)
             and p[L.VALVE_COMP_ON] == 0.0 and p[L.VALVE_COMP_DP] == 0.0
-            and p[L.PILOT_K_A] == 0.0 and p[L.PILOT_K_B] == 0.0
-            and p[L.LOAD_POINTS] == 0.0 and edges.shape[0] == 4)
+            and edges.shape[0] == 4)
 
 
 @kernel
@@ -70,27 +105,13 @@ def edge_slope(u: float, edges, i: int, opens_positive: bool) -> float:
 
 
 @kernel
-def turbulent_partials(k: float, dp: float, dp0: float):
-    """(q, dq/dK, dq/d(dp)) of the smoothed turbulent orifice q = K s(dp) sqrt|dp|
-    (Eq. 2.13-2.14); dp in Pa, q in m^3/s."""
-    root = math.sqrt(abs(dp))
-    s = smooth_step(dp, dp0)
-    if abs(dp) >= dp0:
-        return k * s * root, s * root, k * 0.5 / root
-    xi = (dp + dp0) / (2.0 * dp0)
-    ds = (12.0 * xi - 12.0 * xi * xi) / (2.0 * dp0)
-    slope = ds * root
-    if dp != 0.0:
-        slope += s * (0.5 / root if dp > 0.0 else -0.5 / root)
-    return k * s * root, s * root, k * slope
-
-
-@kernel
 def core_jacobian(y, u_in: float, p, edges, jac) -> bool:
-    """Write df/dy of the plain cylinder bench into the columns X, V, PA, PB, U of ``jac``
-    (N_STATE, N_DYN), every row; False (``jac`` untouched) where the bench is not the
-    core or y is on a branch switch (module docstring): take differences there."""
-    if not is_core(p, edges):
+    """Write df/dy of the bench into the active columns of ``jac`` (N_STATE, N_DYN),
+    every row (the other columns zero); False (``jac`` untouched) where the bench is not
+    one of :func:`is_closed_form` or y is on a branch switch (module docstring): take
+    differences there. The flows' gradients are assembled in rows of a small scratch
+    array (``_QA`` ..) and combined by the chain rule."""
+    if not is_closed_form(p, edges):
         return False
     x = y[L.X]
     v = y[L.V]
@@ -110,26 +131,115 @@ def core_jacobian(y, u_in: float, p, edges, jac) -> bool:
     area_a = p[L.AREA_A]
     area_b = p[L.AREA_B]
     leak_g = p[L.CYL_LEAK]
+    cb_a = p[L.LINE_A + L.LINE_KIND] == L.LINE_COUNTERBALANCE
+    cb_b = p[L.LINE_B + L.LINE_KIND] == L.LINE_COUNTERBALANCE
+    # the valve's ports: the chambers, or the line nodes before a line component
+    i_a = L.PNA if cb_a else L.PA
+    i_b = L.PNB if cb_b else L.PB
+    port_a = y[i_a]
+    port_b = y[i_b]
 
-    q_pa, dq_pa_k, d_pa = turbulent_partials(edge_coefficient(u, edges, 0, True), p_s - p_a,
-                                             dp0)
-    q_pb, dq_pb_k, d_pb = turbulent_partials(edge_coefficient(u, edges, 1, False), p_s - p_b,
-                                             dp0)
-    q_at, dq_at_k, d_at = turbulent_partials(edge_coefficient(u, edges, 2, False), p_a - p_t,
-                                             dp0)
-    q_bt, dq_bt_k, d_bt = turbulent_partials(edge_coefficient(u, edges, 3, True), p_b - p_t,
-                                             dp0)
+    q_pa, dq_pa_k, d_pa = turbulent_partials(edge_coefficient(u, edges, 0, True),
+                                             p_s - port_a, dp0)
+    q_pb, dq_pb_k, d_pb = turbulent_partials(edge_coefficient(u, edges, 1, False),
+                                             p_s - port_b, dp0)
+    q_at, dq_at_k, d_at = turbulent_partials(edge_coefficient(u, edges, 2, False),
+                                             port_a - p_t, dp0)
+    q_bt, dq_bt_k, d_bt = turbulent_partials(edge_coefficient(u, edges, 3, True),
+                                             port_b - p_t, dp0)
     du_pa = dq_pa_k * edge_slope(u, edges, 0, True)
     du_pb = dq_pb_k * edge_slope(u, edges, 1, False)
     du_at = dq_at_k * edge_slope(u, edges, 2, False)
     du_bt = dq_bt_k * edge_slope(u, edges, 3, True)
+    g = np.zeros((6, L.N_DYN))
+    q_a = q_pa - q_at
+    q_b = q_pb - q_bt
+    g[_QA, i_a] = -d_pa - d_at
+    g[_QA, L.U] = du_pa - du_at
+    g[_QB, i_b] = -d_pb - d_bt
+    g[_QB, L.U] = du_pb - du_bt
+
+    # pilots (bench.pilot): line A's from port B, line B's from port A, direct or damped
+    k_a = p[L.PILOT_K_A] if cb_a else 0.0
+    k_b = p[L.PILOT_K_B] if cb_b else 0.0
+    pilot_a = port_b
+    i_pilot_a = i_b
+    q_pilot_a = 0.0
+    rate_pilot_a = 0.0
+    if k_a != 0.0:
+        pilot_a = y[L.PPA]
+        i_pilot_a = L.PPA
+        q_pilot_a, _, d = turbulent_partials(k_a, port_b - pilot_a, dp0)
+        g[_PILOT_A, i_b] = d
+        g[_PILOT_A, L.PPA] = -d
+        rate_pilot_a = beta / p[L.PILOT_V_A] * q_pilot_a
+        if pilot_a <= p_min and rate_pilot_a < 0.0:
+            return False
+    pilot_b = port_a
+    i_pilot_b = i_a
+    q_pilot_b = 0.0
+    rate_pilot_b = 0.0
+    if k_b != 0.0:
+        pilot_b = y[L.PPB]
+        i_pilot_b = L.PPB
+        q_pilot_b, _, d = turbulent_partials(k_b, port_a - pilot_b, dp0)
+        g[_PILOT_B, i_a] = d
+        g[_PILOT_B, L.PPB] = -d
+        rate_pilot_b = beta / p[L.PILOT_V_B] * q_pilot_b
+        if pilot_b <= p_min and rate_pilot_b < 0.0:
+            return False
+
+    # flows into the chambers: the counterbalance valve's q_c = -Q1, or the port's flow
+    # less the opposite pilot's draw
+    line_a = q_a
+    vel_a = (0.0, 0.0, 0.0, 0.0)
+    if cb_a:
+        comp = p[L.LINE_A + L.LINE_COMP:L.LINE_A + L.LINE_COMP + L.LINE_COMP_SIZE]
+        (q1, q_x, q_1, q_2, _, v_x, v_1, v_2, v_3,
+         regular) = counterbalance_partials(y[L.XCA], p_a - p_t, port_a - p_t,
+                                            pilot_a - p_t, comp)
+        if not regular:
+            return False
+        line_a = -q1
+        g[_LA, L.XCA] = -q_x
+        g[_LA, L.PA] = -q_1
+        g[_LA, L.PNA] = -q_2
+        vel_a = (v_x, v_1, v_2, v_3)
+    line_b = q_b
+    vel_b = (0.0, 0.0, 0.0, 0.0)
+    if cb_b:
+        comp = p[L.LINE_B + L.LINE_COMP:L.LINE_B + L.LINE_COMP + L.LINE_COMP_SIZE]
+        (q1, q_x, q_1, q_2, _, v_x, v_1, v_2, v_3,
+         regular) = counterbalance_partials(y[L.XCB], p_b - p_t, port_b - p_t,
+                                            pilot_b - p_t, comp)
+        if not regular:
+            return False
+        line_b = -q1
+        g[_LB, L.XCB] = -q_x
+        g[_LB, L.PB] = -q_1
+        g[_LB, L.PNB] = -q_2
+        vel_b = (v_x, v_1, v_2, v_3)
+    else:
+        line_b -= q_pilot_a
+        for j in range(L.N_DYN):
+            g[_LB, j] = g[_QB, j] - g[_PILOT_A, j]
+    if not cb_a:
+        line_a -= q_pilot_b
+        for j in range(L.N_DYN):
+            g[_LA, j] = g[_QA, j] - g[_PILOT_B, j]
 
     v_a = p[L.V0_A] + area_a * x
     v_b = p[L.V0_B] + area_b * (stroke - x)
     leak = leak_g * (p_a - p_b)
-    rate_a = beta / v_a * (q_pa - q_at - leak - area_a * v)
-    rate_b = beta / v_b * (q_pb - q_bt + leak + area_b * v)
+    rate_a = beta / v_a * (line_a - leak - area_a * v)
+    rate_b = beta / v_b * (line_b + leak + area_b * v)
     if (p_a <= p_min and rate_a < 0.0) or (p_b <= p_min and rate_b < 0.0):
+        return False
+    k_na = beta / p[L.LINE_A + L.LINE_VOLUME] if cb_a else 0.0
+    k_nb = beta / p[L.LINE_B + L.LINE_VOLUME] if cb_b else 0.0
+    if cb_a and port_a <= p_min and k_na * (q_a - line_a - q_pilot_b) < 0.0:
+        return False
+    if cb_b and port_b <= p_min and k_nb * (q_b - line_b - q_pilot_a) < 0.0:
         return False
 
     p_atm = p[L.P_ATM]
@@ -140,45 +250,88 @@ def core_jacobian(y, u_in: float, p, edges, jac) -> bool:
     bump = math.exp(-r * r)
     level = fc + (fs - fc) * bump
     t = math.tanh(v / p[L.V_SGN])
-    mass = p[L.MASS]
     # d friction / dv and / dFC' (Stribeck, slides "Seal model")
     df_dv = ((fs - fc) * bump * (-2.0 * r / p[L.VS]) * t
              + level * (1.0 - t * t) / p[L.V_SGN] + p[L.VISCOUS])
     df_dfc = (1.0 - bump) * t * p[L.FC_PRESSURE]
+    mass = p[L.MASS]
+    dmass = 0.0
+    net_x = 0.0
+    net = 0.0
+    if p[L.LOAD_POINTS] != 0.0:
+        # m(x) v' = F_hyd - F - F_load(x) - 1/2 m'(x) v^2 (model.load), m'' = 0
+        f_load, f_load_x, mass, dmass, regular = table_partials(x, p)
+        if not regular:
+            return False
+        friction = level * t + p[L.VISCOUS] * v
+        net = effort - friction - f_load - 0.5 * dmass * v * v
+        net_x = -f_load_x
 
     for i in range(L.N_STATE):
-        for j in (L.X, L.V, L.PA, L.PB, L.U):
+        for j in range(L.N_DYN):
             jac[i, j] = 0.0
     jac[L.X, L.V] = 1.0
-    jac[L.V, L.V] = -df_dv / mass
+    jac[L.V, L.V] = (-df_dv - dmass * v) / mass
     jac[L.V, L.PA] = (area_a - df_dfc) / mass
     jac[L.V, L.PB] = (-area_b - df_dfc) / mass
+    jac[L.V, L.X] = net_x / mass - net * dmass / (mass * mass)
     jac[L.U, L.U] = 0.0 if imposed else -1.0 / p[L.SPOOL_TAU]
-    # chamber A, B pressures (Eq. 2.22-2.23); q_A = q_PA - q_AT, q_B = q_PB - q_BT
+    # chamber A, B pressures (Eq. 2.22-2.23)
     ka = beta / v_a
     kb = beta / v_b
+    for j in range(L.N_DYN):
+        jac[L.PA, j] = ka * g[_LA, j]
+        jac[L.PB, j] = kb * g[_LB, j]
     jac[L.PA, L.X] = -rate_a / v_a * area_a
     jac[L.PA, L.V] = -ka * area_a
-    jac[L.PA, L.PA] = ka * (-d_pa - d_at - leak_g)
-    jac[L.PA, L.PB] = ka * leak_g
-    jac[L.PA, L.U] = ka * (du_pa - du_at)
+    jac[L.PA, L.PA] = ka * (g[_LA, L.PA] - leak_g)
+    jac[L.PA, L.PB] = ka * (g[_LA, L.PB] + leak_g)
     jac[L.PB, L.X] = rate_b / v_b * area_b
     jac[L.PB, L.V] = kb * area_b
-    jac[L.PB, L.PA] = kb * leak_g
-    jac[L.PB, L.PB] = kb * (-d_pb - d_bt - leak_g)
-    jac[L.PB, L.U] = kb * (du_pb - du_bt)
+    jac[L.PB, L.PA] = kb * (g[_LB, L.PA] + leak_g)
+    jac[L.PB, L.PB] = kb * (g[_LB, L.PB] - leak_g)
+    # line nodes (Eq. 2.23) and the counterbalance poppets' velocities (Eq. 2.106)
+    if cb_a:
+        for j in range(L.N_DYN):
+            jac[L.PNA, j] = k_na * (g[_QA, j] - g[_LA, j] - g[_PILOT_B, j])
+        jac[L.XCA, L.XCA] = vel_a[0]
+        jac[L.XCA, L.PA] += vel_a[1]
+        jac[L.XCA, L.PNA] += vel_a[2]
+        jac[L.XCA, i_pilot_a] += vel_a[3]
+    if cb_b:
+        for j in range(L.N_DYN):
+            jac[L.PNB, j] = k_nb * (g[_QB, j] - g[_LB, j] - g[_PILOT_A, j])
+        jac[L.XCB, L.XCB] = vel_b[0]
+        jac[L.XCB, L.PB] += vel_b[1]
+        jac[L.XCB, L.PNB] += vel_b[2]
+        jac[L.XCB, i_pilot_b] += vel_b[3]
+    # damped pilots (Eq. 2.13-2.14 into Eq. 2.23)
+    if k_a != 0.0:
+        for j in range(L.N_DYN):
+            jac[L.PPA, j] = beta / p[L.PILOT_V_A] * g[_PILOT_A, j]
+    if k_b != 0.0:
+        for j in range(L.N_DYN):
+            jac[L.PPB, j] = beta / p[L.PILOT_V_B] * g[_PILOT_B, j]
     # running integrals: q_P, q_T, leakage, V/Be dp (compression), F v (work)
-    jac[L.INT_QP, L.PA] = -d_pa
-    jac[L.INT_QP, L.PB] = -d_pb
+    jac[L.INT_QP, i_a] = -d_pa
+    jac[L.INT_QP, i_b] = -d_pb
     jac[L.INT_QP, L.U] = du_pa + du_pb
-    jac[L.INT_QT, L.PA] = d_at
-    jac[L.INT_QT, L.PB] = d_bt
+    jac[L.INT_QT, i_a] = d_at
+    jac[L.INT_QT, i_b] = d_bt
     jac[L.INT_QT, L.U] = du_at + du_bt
     jac[L.INT_LEAK, L.PA] = leak_g
     jac[L.INT_LEAK, L.PB] = -leak_g
-    for j in (L.X, L.V, L.PA, L.PB, L.U):
+    for j in range(L.N_DYN):
         jac[L.INT_COMP_A, j] = v_a / beta * jac[L.PA, j]
         jac[L.INT_COMP_B, j] = v_b / beta * jac[L.PB, j]
+        if cb_a:
+            jac[L.INT_COMP_A, j] += p[L.LINE_A + L.LINE_VOLUME] / beta * jac[L.PNA, j]
+        if cb_b:
+            jac[L.INT_COMP_B, j] += p[L.LINE_B + L.LINE_VOLUME] / beta * jac[L.PNB, j]
+        if k_b != 0.0:
+            jac[L.INT_COMP_A, j] += p[L.PILOT_V_B] / beta * jac[L.PPB, j]
+        if k_a != 0.0:
+            jac[L.INT_COMP_B, j] += p[L.PILOT_V_A] / beta * jac[L.PPA, j]
     jac[L.INT_COMP_A, L.X] += area_a / beta * rate_a
     jac[L.INT_COMP_B, L.X] -= area_b / beta * rate_b
     jac[L.INT_WORK, L.V] = effort

@@ -43,6 +43,22 @@ def turbulent_flow(k: float, dp: float, dp0: float) -> float:
 
 
 @kernel
+def turbulent_partials(k: float, dp: float, dp0: float):
+    """(q, dq/dK, dq/d(dp)) of the smoothed turbulent orifice q = K s(dp) sqrt|dp|
+    (Eq. 2.13-2.14); dp in Pa, q in m^3/s."""
+    root = math.sqrt(abs(dp))
+    s = smooth_step(dp, dp0)
+    if abs(dp) >= dp0:
+        return k * s * root, s * root, k * 0.5 / root
+    xi = (dp + dp0) / (2.0 * dp0)
+    ds = (12.0 * xi - 12.0 * xi * xi) / (2.0 * dp0)
+    slope = ds * root
+    if dp != 0.0:
+        slope += s * (0.5 / root if dp > 0.0 else -0.5 / root)
+    return k * s * root, s * root, k * slope
+
+
+@kernel
 def laminar_flow(conductance: float, dp: float) -> float:
     """Laminar restrictor flow in m^3/s for a conductance in m^3/(s*Pa), dp in Pa."""
     return conductance * dp

@@ -17,18 +17,20 @@ Per step: one Jacobian, one LU and two new right-hand sides (stage 2 reuses
 f(y)). The fixed-step mode takes equal steps over each call (a plant tick); the
 adaptive mode controls the local error by the embedded solution.
 
-The Jacobian is taken by forward differences over the N_DYN states that feed
-back; the running integrals (flows, work) get their rows too, so that linear
-invariants such as the fluid balance are kept to rounding error. The plain cylinder
-bench (the shipped default: ideal supply, Stribeck friction, first-order spool, no
-line components) takes it in closed form instead (:mod:`hydrobench.model.bench_jacobian`;
-differences still where the equations switch branch): one right-hand side and the
-derivatives instead of six right-hand sides a step. That is the exact Jacobian where
-the differences had an error of about 1e-7 relative, so results move by rounding-sized
-amounts: against the difference Jacobian (session 5), open_loop_step moves by at most
-5e-8 of full range fixed-step (velocity; pressures 4e-9 of 100 bar, position 1e-11 of
-the stroke) and 6e-7 adaptive, position_servo by at most 1e-8 either way; the errors
-against the Radau reference of test_accuracy are unchanged in their first three digits.
+The Jacobian is taken by forward differences over the N_DYN states that feed back; the
+running integrals (flows, work) get their rows too, so that linear invariants such as
+the fluid balance are kept to rounding error. The valve-driven cylinder bench (the
+shipped default: ideal supply, Stribeck friction, first-order spool; with counterbalance
+valves in its lines, their pilots direct or damped, and a load table) takes it in closed
+form instead (:mod:`hydrobench.model.bench_jacobian`; differences still where the
+equations switch branch): one right-hand side and the derivatives instead of six
+right-hand sides a step (ten on a crane with a counterbalance valve). That is the exact
+Jacobian where the differences had an error of about 1e-7 relative, so results move by
+rounding-sized amounts: against the difference Jacobian (session 5), open_loop_step
+moves by at most 5e-8 of full range fixed-step (velocity; pressures 4e-9 of 100 bar,
+position 1e-11 of the stroke) and 6e-7 adaptive, position_servo by at most 1e-8 either
+way; the errors against the Radau reference of test_accuracy are unchanged in their
+first three digits.
 
 A fixed-step schedule (:func:`integrate_schedule`) allocates its scratch arrays once
 (:func:`_workspace`) for all its ticks; the iteration matrix is factorised as a compact
@@ -140,7 +142,7 @@ def jacobian(y, u_in: float, p, edges, f0, jac, scales, active, f1, out) -> None
     :func:`active_states`); f0 = f(y) on return. Inactive columns are not touched: they
     are zero and no stage reads them. ``f1`` (N_STATE) and ``out`` (N_OUT) are scratch.
 
-    The plain cylinder bench takes its Jacobian in closed form instead
+    The valve-driven cylinder bench takes its Jacobian in closed form instead
     (:func:`hydrobench.model.bench_jacobian.core_jacobian`) wherever that applies."""
     bench_rhs(y, u_in, p, edges, f0, out)
     if core_jacobian(y, u_in, p, edges, jac):
