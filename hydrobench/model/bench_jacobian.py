@@ -41,8 +41,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from hydrobench.model import layout as L
 from hydrobench.model._jit import kernel
 from hydrobench.model.line_jacobian import counterbalance_partials, table_partials
@@ -56,9 +54,13 @@ test of ``cylinder.acceleration`` switches at 1e-9 m): differences there."""
 BRANCH_MARGIN_V = 1e-5
 """V: a spool this close to its +-10 V limit may reach it within a difference step."""
 
-_QA, _QB, _LA, _LB, _PILOT_A, _PILOT_B = 0, 1, 2, 3, 4, 5
-"""Rows of core_jacobian's gradients: the valve's port flows, the flows into the chambers,
-the flows the damped pilots of line A and line B draw."""
+_COLUMNS = (L.X, L.V, L.PA, L.PB, L.U, L.PNA, L.XCA, L.PNB, L.XCB, L.PPA, L.PPB)
+"""The states a bench of :func:`is_closed_form` may change (the others are inactive:
+their columns are neither read nor written)."""
+_QA, _QB, _LA, _LB, _PILOT_A, _PILOT_B = L.DU, L.Z, L.PS, L.QPC, L.X_PRV, L.V_ACC
+"""Rows of ``jac`` that core_jacobian borrows for its gradients (of the valve's port flows,
+the flows into the chambers, the flows the damped pilots of line A and line B draw): the
+rates of these states are zero on a bench of :func:`is_closed_form`, so are their rows."""
 
 
 @kernel
@@ -106,13 +108,18 @@ def edge_slope(u: float, edges, i: int, opens_positive: bool) -> float:
 
 @kernel
 def core_jacobian(y, u_in: float, p, edges, jac) -> bool:
-    """Write df/dy of the bench into the active columns of ``jac`` (N_STATE, N_DYN),
-    every row (the other columns zero); False (``jac`` untouched) where the bench is not
-    one of :func:`is_closed_form` or y is on a branch switch (module docstring): take
-    differences there. The flows' gradients are assembled in rows of a small scratch
-    array (``_QA`` ..) and combined by the chain rule."""
+    """Write df/dy of the bench into ``jac`` (N_STATE, N_DYN): the columns of the states
+    such a bench may change (``_COLUMNS``), every row; False (``jac`` untouched) where the
+    bench is not one of :func:`is_closed_form` or y is on a branch switch (module
+    docstring): take differences there.
+
+    The partials are computed first, then the flows' gradients are assembled in rows of
+    ``jac`` that are zero on these benches (``_QA`` .. ``_PILOT_B``: spool rate, bristle,
+    supply, ...; cleared again at the end) and combined by the chain rule."""
     if not is_closed_form(p, edges):
         return False
+    if is_core(p, edges):
+        return _plain_jacobian(y, u_in, p, edges, jac)
     x = y[L.X]
     v = y[L.V]
     p_a = y[L.PA]
@@ -151,82 +158,52 @@ def core_jacobian(y, u_in: float, p, edges, jac) -> bool:
     du_pb = dq_pb_k * edge_slope(u, edges, 1, False)
     du_at = dq_at_k * edge_slope(u, edges, 2, False)
     du_bt = dq_bt_k * edge_slope(u, edges, 3, True)
-    g = np.zeros((6, L.N_DYN))
     q_a = q_pa - q_at
     q_b = q_pb - q_bt
-    g[_QA, i_a] = -d_pa - d_at
-    g[_QA, L.U] = du_pa - du_at
-    g[_QB, i_b] = -d_pb - d_bt
-    g[_QB, L.U] = du_pb - du_bt
 
-    # pilots (bench.pilot): line A's from port B, line B's from port A, direct or damped
+    # pilots (bench.pilot): line A's from port B, line B's from port A, direct or damped;
+    # d_pilot: d q_pilot / d p_source (and minus that / d p_pilot)
     k_a = p[L.PILOT_K_A] if cb_a else 0.0
     k_b = p[L.PILOT_K_B] if cb_b else 0.0
     pilot_a = port_b
     i_pilot_a = i_b
     q_pilot_a = 0.0
-    rate_pilot_a = 0.0
+    d_pilot_a = 0.0
     if k_a != 0.0:
         pilot_a = y[L.PPA]
         i_pilot_a = L.PPA
-        q_pilot_a, _, d = turbulent_partials(k_a, port_b - pilot_a, dp0)
-        g[_PILOT_A, i_b] = d
-        g[_PILOT_A, L.PPA] = -d
-        rate_pilot_a = beta / p[L.PILOT_V_A] * q_pilot_a
-        if pilot_a <= p_min and rate_pilot_a < 0.0:
+        q_pilot_a, _, d_pilot_a = turbulent_partials(k_a, port_b - pilot_a, dp0)
+        if pilot_a <= p_min and q_pilot_a < 0.0:
             return False
     pilot_b = port_a
     i_pilot_b = i_a
     q_pilot_b = 0.0
-    rate_pilot_b = 0.0
+    d_pilot_b = 0.0
     if k_b != 0.0:
         pilot_b = y[L.PPB]
         i_pilot_b = L.PPB
-        q_pilot_b, _, d = turbulent_partials(k_b, port_a - pilot_b, dp0)
-        g[_PILOT_B, i_a] = d
-        g[_PILOT_B, L.PPB] = -d
-        rate_pilot_b = beta / p[L.PILOT_V_B] * q_pilot_b
-        if pilot_b <= p_min and rate_pilot_b < 0.0:
+        q_pilot_b, _, d_pilot_b = turbulent_partials(k_b, port_a - pilot_b, dp0)
+        if pilot_b <= p_min and q_pilot_b < 0.0:
             return False
 
-    # flows into the chambers: the counterbalance valve's q_c = -Q1, or the port's flow
-    # less the opposite pilot's draw
-    line_a = q_a
-    vel_a = (0.0, 0.0, 0.0, 0.0)
+    # flows into the chambers: the counterbalance valve's q_c = -Q1 (Eq. 2.107) with the
+    # poppet's velocity (Eq. 2.106), or the port's flow less the opposite pilot's draw
+    line_a = q_a - q_pilot_b
+    cba = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, True)
     if cb_a:
         comp = p[L.LINE_A + L.LINE_COMP:L.LINE_A + L.LINE_COMP + L.LINE_COMP_SIZE]
-        (q1, q_x, q_1, q_2, _, v_x, v_1, v_2, v_3,
-         regular) = counterbalance_partials(y[L.XCA], p_a - p_t, port_a - p_t,
-                                            pilot_a - p_t, comp)
-        if not regular:
-            return False
-        line_a = -q1
-        g[_LA, L.XCA] = -q_x
-        g[_LA, L.PA] = -q_1
-        g[_LA, L.PNA] = -q_2
-        vel_a = (v_x, v_1, v_2, v_3)
-    line_b = q_b
-    vel_b = (0.0, 0.0, 0.0, 0.0)
+        cba = counterbalance_partials(y[L.XCA], p_a - p_t, port_a - p_t, pilot_a - p_t,
+                                      comp)
+        line_a = -cba[0]
+    line_b = q_b - q_pilot_a
+    cbb = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, True)
     if cb_b:
         comp = p[L.LINE_B + L.LINE_COMP:L.LINE_B + L.LINE_COMP + L.LINE_COMP_SIZE]
-        (q1, q_x, q_1, q_2, _, v_x, v_1, v_2, v_3,
-         regular) = counterbalance_partials(y[L.XCB], p_b - p_t, port_b - p_t,
-                                            pilot_b - p_t, comp)
-        if not regular:
-            return False
-        line_b = -q1
-        g[_LB, L.XCB] = -q_x
-        g[_LB, L.PB] = -q_1
-        g[_LB, L.PNB] = -q_2
-        vel_b = (v_x, v_1, v_2, v_3)
-    else:
-        line_b -= q_pilot_a
-        for j in range(L.N_DYN):
-            g[_LB, j] = g[_QB, j] - g[_PILOT_A, j]
-    if not cb_a:
-        line_a -= q_pilot_b
-        for j in range(L.N_DYN):
-            g[_LA, j] = g[_QA, j] - g[_PILOT_B, j]
+        cbb = counterbalance_partials(y[L.XCB], p_b - p_t, port_b - p_t, pilot_b - p_t,
+                                      comp)
+        line_b = -cbb[0]
+    if not (cba[9] and cbb[9]):
+        return False
 
     v_a = p[L.V0_A] + area_a * x
     v_b = p[L.V0_B] + area_b * (stroke - x)
@@ -235,11 +212,9 @@ def core_jacobian(y, u_in: float, p, edges, jac) -> bool:
     rate_b = beta / v_b * (line_b + leak + area_b * v)
     if (p_a <= p_min and rate_a < 0.0) or (p_b <= p_min and rate_b < 0.0):
         return False
-    k_na = beta / p[L.LINE_A + L.LINE_VOLUME] if cb_a else 0.0
-    k_nb = beta / p[L.LINE_B + L.LINE_VOLUME] if cb_b else 0.0
-    if cb_a and port_a <= p_min and k_na * (q_a - line_a - q_pilot_b) < 0.0:
+    if cb_a and port_a <= p_min and q_a - line_a - q_pilot_b < 0.0:
         return False
-    if cb_b and port_b <= p_min and k_nb * (q_b - line_b - q_pilot_a) < 0.0:
+    if cb_b and port_b <= p_min and q_b - line_b - q_pilot_a < 0.0:
         return False
 
     p_atm = p[L.P_ATM]
@@ -263,13 +238,39 @@ def core_jacobian(y, u_in: float, p, edges, jac) -> bool:
         f_load, f_load_x, mass, dmass, regular = table_partials(x, p)
         if not regular:
             return False
-        friction = level * t + p[L.VISCOUS] * v
-        net = effort - friction - f_load - 0.5 * dmass * v * v
+        net = effort - (level * t + p[L.VISCOUS] * v) - f_load - 0.5 * dmass * v * v
         net_x = -f_load_x
 
+    # --- no decline below: write the columns -------------------------------------------
     for i in range(L.N_STATE):
-        for j in range(L.N_DYN):
+        for j in _COLUMNS:
             jac[i, j] = 0.0
+    # gradients of q_A, q_B (valve ports), of the pilots' draws, of the chambers' inflows
+    jac[_QA, i_a] = -d_pa - d_at
+    jac[_QA, L.U] = du_pa - du_at
+    jac[_QB, i_b] = -d_pb - d_bt
+    jac[_QB, L.U] = du_pb - du_bt
+    if k_a != 0.0:
+        jac[_PILOT_A, i_b] = d_pilot_a
+        jac[_PILOT_A, L.PPA] = -d_pilot_a
+    if k_b != 0.0:
+        jac[_PILOT_B, i_a] = d_pilot_b
+        jac[_PILOT_B, L.PPB] = -d_pilot_b
+    if cb_a:
+        jac[_LA, L.XCA] = -cba[1]
+        jac[_LA, L.PA] = -cba[2]
+        jac[_LA, L.PNA] = -cba[3]
+    else:
+        for j in _COLUMNS:
+            jac[_LA, j] = jac[_QA, j] - jac[_PILOT_B, j]
+    if cb_b:
+        jac[_LB, L.XCB] = -cbb[1]
+        jac[_LB, L.PB] = -cbb[2]
+        jac[_LB, L.PNB] = -cbb[3]
+    else:
+        for j in _COLUMNS:
+            jac[_LB, j] = jac[_QB, j] - jac[_PILOT_A, j]
+
     jac[L.X, L.V] = 1.0
     jac[L.V, L.V] = (-df_dv - dmass * v) / mass
     jac[L.V, L.PA] = (area_a - df_dfc) / mass
@@ -279,39 +280,43 @@ def core_jacobian(y, u_in: float, p, edges, jac) -> bool:
     # chamber A, B pressures (Eq. 2.22-2.23)
     ka = beta / v_a
     kb = beta / v_b
-    for j in range(L.N_DYN):
-        jac[L.PA, j] = ka * g[_LA, j]
-        jac[L.PB, j] = kb * g[_LB, j]
+    for j in _COLUMNS:
+        jac[L.PA, j] = ka * jac[_LA, j]
+        jac[L.PB, j] = kb * jac[_LB, j]
     jac[L.PA, L.X] = -rate_a / v_a * area_a
     jac[L.PA, L.V] = -ka * area_a
-    jac[L.PA, L.PA] = ka * (g[_LA, L.PA] - leak_g)
-    jac[L.PA, L.PB] = ka * (g[_LA, L.PB] + leak_g)
+    jac[L.PA, L.PA] = ka * (jac[_LA, L.PA] - leak_g)
+    jac[L.PA, L.PB] = ka * (jac[_LA, L.PB] + leak_g)
     jac[L.PB, L.X] = rate_b / v_b * area_b
     jac[L.PB, L.V] = kb * area_b
-    jac[L.PB, L.PA] = kb * (g[_LB, L.PA] + leak_g)
-    jac[L.PB, L.PB] = kb * (g[_LB, L.PB] - leak_g)
+    jac[L.PB, L.PA] = kb * (jac[_LB, L.PA] + leak_g)
+    jac[L.PB, L.PB] = kb * (jac[_LB, L.PB] - leak_g)
     # line nodes (Eq. 2.23) and the counterbalance poppets' velocities (Eq. 2.106)
     if cb_a:
-        for j in range(L.N_DYN):
-            jac[L.PNA, j] = k_na * (g[_QA, j] - g[_LA, j] - g[_PILOT_B, j])
-        jac[L.XCA, L.XCA] = vel_a[0]
-        jac[L.XCA, L.PA] += vel_a[1]
-        jac[L.XCA, L.PNA] += vel_a[2]
-        jac[L.XCA, i_pilot_a] += vel_a[3]
+        k_n = beta / p[L.LINE_A + L.LINE_VOLUME]
+        for j in _COLUMNS:
+            jac[L.PNA, j] = k_n * (jac[_QA, j] - jac[_LA, j] - jac[_PILOT_B, j])
+        jac[L.XCA, L.XCA] = cba[5]
+        jac[L.XCA, L.PA] += cba[6]
+        jac[L.XCA, L.PNA] += cba[7]
+        jac[L.XCA, i_pilot_a] += cba[8]
     if cb_b:
-        for j in range(L.N_DYN):
-            jac[L.PNB, j] = k_nb * (g[_QB, j] - g[_LB, j] - g[_PILOT_A, j])
-        jac[L.XCB, L.XCB] = vel_b[0]
-        jac[L.XCB, L.PB] += vel_b[1]
-        jac[L.XCB, L.PNB] += vel_b[2]
-        jac[L.XCB, i_pilot_b] += vel_b[3]
+        k_n = beta / p[L.LINE_B + L.LINE_VOLUME]
+        for j in _COLUMNS:
+            jac[L.PNB, j] = k_n * (jac[_QB, j] - jac[_LB, j] - jac[_PILOT_A, j])
+        jac[L.XCB, L.XCB] = cbb[5]
+        jac[L.XCB, L.PB] += cbb[6]
+        jac[L.XCB, L.PNB] += cbb[7]
+        jac[L.XCB, i_pilot_b] += cbb[8]
     # damped pilots (Eq. 2.13-2.14 into Eq. 2.23)
     if k_a != 0.0:
-        for j in range(L.N_DYN):
-            jac[L.PPA, j] = beta / p[L.PILOT_V_A] * g[_PILOT_A, j]
+        k_p = beta / p[L.PILOT_V_A]
+        for j in _COLUMNS:
+            jac[L.PPA, j] = k_p * jac[_PILOT_A, j]
     if k_b != 0.0:
-        for j in range(L.N_DYN):
-            jac[L.PPB, j] = beta / p[L.PILOT_V_B] * g[_PILOT_B, j]
+        k_p = beta / p[L.PILOT_V_B]
+        for j in _COLUMNS:
+            jac[L.PPB, j] = k_p * jac[_PILOT_B, j]
     # running integrals: q_P, q_T, leakage, V/Be dp (compression), F v (work)
     jac[L.INT_QP, i_a] = -d_pa
     jac[L.INT_QP, i_b] = -d_pb
@@ -321,17 +326,124 @@ def core_jacobian(y, u_in: float, p, edges, jac) -> bool:
     jac[L.INT_QT, L.U] = du_at + du_bt
     jac[L.INT_LEAK, L.PA] = leak_g
     jac[L.INT_LEAK, L.PB] = -leak_g
-    for j in range(L.N_DYN):
+    c_a = v_a / beta
+    c_b = v_b / beta
+    c_na = p[L.LINE_A + L.LINE_VOLUME] / beta if cb_a else 0.0
+    c_nb = p[L.LINE_B + L.LINE_VOLUME] / beta if cb_b else 0.0
+    c_pa = p[L.PILOT_V_A] / beta if k_a != 0.0 else 0.0
+    c_pb = p[L.PILOT_V_B] / beta if k_b != 0.0 else 0.0
+    for j in _COLUMNS:
+        jac[L.INT_COMP_A, j] = (c_a * jac[L.PA, j] + c_na * jac[L.PNA, j]
+                                + c_pb * jac[L.PPB, j])
+        jac[L.INT_COMP_B, j] = (c_b * jac[L.PB, j] + c_nb * jac[L.PNB, j]
+                                + c_pa * jac[L.PPA, j])
+    jac[L.INT_COMP_A, L.X] += area_a / beta * rate_a
+    jac[L.INT_COMP_B, L.X] -= area_b / beta * rate_b
+    jac[L.INT_WORK, L.V] = effort
+    jac[L.INT_WORK, L.PA] = area_a * v
+    jac[L.INT_WORK, L.PB] = -area_b * v
+    for i in (_QA, _QB, _LA, _LB, _PILOT_A, _PILOT_B):
+        for j in _COLUMNS:
+            jac[i, j] = 0.0
+    if imposed:
+        # the spool is the command, not a state: no row depends on y[U] (it is inactive)
+        for i in range(L.N_STATE):
+            jac[i, L.U] = 0.0
+    return True
+
+
+@kernel
+def _plain_jacobian(y, u_in: float, p, edges, jac) -> bool:
+    """:func:`core_jacobian` of the plain cylinder bench (:func:`is_core`): the columns
+    X, V, PA, PB, U, every row; False (``jac`` untouched) on a branch switch. Kept apart
+    from the general assembly, which costs twice its time on this bench."""
+    x = y[L.X]
+    v = y[L.V]
+    p_a = y[L.PA]
+    p_b = y[L.PB]
+    imposed = p[L.SPOOL_IMPOSED] != 0.0
+    u = min(max(u_in, -SPOOL_LIMIT_V), SPOOL_LIMIT_V) if imposed else y[L.U]
+    stroke = p[L.STROKE]
+    if (abs(u) >= SPOOL_LIMIT_V - BRANCH_MARGIN_V or x <= BRANCH_MARGIN_M
+            or x >= stroke - BRANCH_MARGIN_M):
+        return False
+    beta = p[L.BETA]
+    p_min = p[L.P_MIN]
+    p_s = y[L.PS]
+    p_t = p[L.P_TANK]
+    dp0 = p[L.DP0]
+    area_a = p[L.AREA_A]
+    area_b = p[L.AREA_B]
+    leak_g = p[L.CYL_LEAK]
+
+    q_pa, dq_pa_k, d_pa = turbulent_partials(edge_coefficient(u, edges, 0, True), p_s - p_a,
+                                             dp0)
+    q_pb, dq_pb_k, d_pb = turbulent_partials(edge_coefficient(u, edges, 1, False), p_s - p_b,
+                                             dp0)
+    q_at, dq_at_k, d_at = turbulent_partials(edge_coefficient(u, edges, 2, False), p_a - p_t,
+                                             dp0)
+    q_bt, dq_bt_k, d_bt = turbulent_partials(edge_coefficient(u, edges, 3, True), p_b - p_t,
+                                             dp0)
+    du_pa = dq_pa_k * edge_slope(u, edges, 0, True)
+    du_pb = dq_pb_k * edge_slope(u, edges, 1, False)
+    du_at = dq_at_k * edge_slope(u, edges, 2, False)
+    du_bt = dq_bt_k * edge_slope(u, edges, 3, True)
+
+    v_a = p[L.V0_A] + area_a * x
+    v_b = p[L.V0_B] + area_b * (stroke - x)
+    leak = leak_g * (p_a - p_b)
+    rate_a = beta / v_a * (q_pa - q_at - leak - area_a * v)
+    rate_b = beta / v_b * (q_pb - q_bt + leak + area_b * v)
+    if (p_a <= p_min and rate_a < 0.0) or (p_b <= p_min and rate_b < 0.0):
+        return False
+
+    p_atm = p[L.P_ATM]
+    effort = (p_a - p_atm) * area_a - (p_b - p_atm) * area_b
+    fs = p[L.FS]
+    fc = p[L.FC] + p[L.FC_PRESSURE] * (p_a + p_b - 2.0 * p_atm)
+    r = v / p[L.VS]
+    bump = math.exp(-r * r)
+    level = fc + (fs - fc) * bump
+    t = math.tanh(v / p[L.V_SGN])
+    mass = p[L.MASS]
+    # d friction / dv and / dFC' (Stribeck, slides "Seal model")
+    df_dv = ((fs - fc) * bump * (-2.0 * r / p[L.VS]) * t
+             + level * (1.0 - t * t) / p[L.V_SGN] + p[L.VISCOUS])
+    df_dfc = (1.0 - bump) * t * p[L.FC_PRESSURE]
+
+    for i in range(L.N_STATE):
+        for j in (L.X, L.V, L.PA, L.PB, L.U):
+            jac[i, j] = 0.0
+    jac[L.X, L.V] = 1.0
+    jac[L.V, L.V] = -df_dv / mass
+    jac[L.V, L.PA] = (area_a - df_dfc) / mass
+    jac[L.V, L.PB] = (-area_b - df_dfc) / mass
+    jac[L.U, L.U] = 0.0 if imposed else -1.0 / p[L.SPOOL_TAU]
+    # chamber A, B pressures (Eq. 2.22-2.23); q_A = q_PA - q_AT, q_B = q_PB - q_BT
+    ka = beta / v_a
+    kb = beta / v_b
+    jac[L.PA, L.X] = -rate_a / v_a * area_a
+    jac[L.PA, L.V] = -ka * area_a
+    jac[L.PA, L.PA] = ka * (-d_pa - d_at - leak_g)
+    jac[L.PA, L.PB] = ka * leak_g
+    jac[L.PA, L.U] = ka * (du_pa - du_at)
+    jac[L.PB, L.X] = rate_b / v_b * area_b
+    jac[L.PB, L.V] = kb * area_b
+    jac[L.PB, L.PA] = kb * leak_g
+    jac[L.PB, L.PB] = kb * (-d_pb - d_bt - leak_g)
+    jac[L.PB, L.U] = kb * (du_pb - du_bt)
+    # running integrals: q_P, q_T, leakage, V/Be dp (compression), F v (work)
+    jac[L.INT_QP, L.PA] = -d_pa
+    jac[L.INT_QP, L.PB] = -d_pb
+    jac[L.INT_QP, L.U] = du_pa + du_pb
+    jac[L.INT_QT, L.PA] = d_at
+    jac[L.INT_QT, L.PB] = d_bt
+    jac[L.INT_QT, L.U] = du_at + du_bt
+    jac[L.INT_LEAK, L.PA] = leak_g
+    jac[L.INT_LEAK, L.PB] = -leak_g
+    for j in (L.X, L.V, L.PA, L.PB, L.U):
         jac[L.INT_COMP_A, j] = v_a / beta * jac[L.PA, j]
         jac[L.INT_COMP_B, j] = v_b / beta * jac[L.PB, j]
-        if cb_a:
-            jac[L.INT_COMP_A, j] += p[L.LINE_A + L.LINE_VOLUME] / beta * jac[L.PNA, j]
-        if cb_b:
-            jac[L.INT_COMP_B, j] += p[L.LINE_B + L.LINE_VOLUME] / beta * jac[L.PNB, j]
-        if k_b != 0.0:
-            jac[L.INT_COMP_A, j] += p[L.PILOT_V_B] / beta * jac[L.PPB, j]
-        if k_a != 0.0:
-            jac[L.INT_COMP_B, j] += p[L.PILOT_V_A] / beta * jac[L.PPA, j]
     jac[L.INT_COMP_A, L.X] += area_a / beta * rate_a
     jac[L.INT_COMP_B, L.X] -= area_b / beta * rate_b
     jac[L.INT_WORK, L.V] = effort
