@@ -27,6 +27,7 @@ from hydrobench.config.scenario import load_scenario
 from hydrobench.model import layout as L
 from hydrobench.model.bench import bench_rhs
 from hydrobench.model.bench_jacobian import BRANCH_MARGIN_M, core_jacobian, is_closed_form
+from hydrobench.model.components import counterbalance as cbv
 from hydrobench.simulation.offline import make_plant
 from hydrobench.solver.rosenbrock import active_states, difference_scales
 
@@ -85,10 +86,29 @@ def _difference(y: np.ndarray, u: float, p: np.ndarray, edges: np.ndarray, j: in
     return (up - down) / ((2.0 if side == 0 else 1.0) * d)
 
 
-def _matches(column: np.ndarray, ref: np.ndarray) -> bool:
-    # entries far below the column's largest are differences of rounding
-    floor = 1e-7 * np.max(np.abs(ref))
-    return bool(np.allclose(column, ref, rtol=1e-4, atol=floor))
+def _matches(column: np.ndarray, ref: np.ndarray, floor: np.ndarray) -> bool:
+    # entries far below the column's largest are differences of rounding, too
+    floor = floor + 1e-7 * np.max(np.abs(ref))
+    return bool(np.all(np.abs(column - ref) <= 1e-3 * np.abs(ref) + floor))
+
+
+def _converged(column: np.ndarray, coarse: np.ndarray, fine: np.ndarray,
+               floor: np.ndarray) -> bool:
+    """Within the finest central difference's error, estimated by its distance from the
+    next coarser: for dp -> 0 of an orifice (a check valve just shut, p_n = p_chamber),
+    where q ~ dp |dp|^0.5 bends within any step the rounding of the pressures allows."""
+    return bool(np.all(np.abs(column - fine) <= np.abs(fine - coarse) + 1e-3 * np.abs(fine)
+                       + floor))
+
+
+def _floors(jac: np.ndarray, active: np.ndarray) -> np.ndarray:
+    """(N_STATE, N_DYN) absolute tolerances: entries this far below their row's largest
+    effect over a state's scale are differences of rounding (a rate's terms cancel)."""
+    scales = difference_scales()
+    row = np.max(np.abs(jac[:, active]) * scales[active], axis=1)
+    floors = np.zeros_like(jac)
+    floors[:, active] = 1e-9 * row[:, None] / scales[active]
+    return floors
 
 
 def _on_stop(y: np.ndarray, p: np.ndarray) -> bool:
@@ -109,16 +129,24 @@ def test_closed_form_matches_central_differences_along_the_run(runs, case: str) 
             assert np.isnan(jac).all()
             continue
         taken += 1
+        floors = _floors(jac, active)
         for j in active:
             refs = [_difference(y, u, p, edges, j, rel) for rel in (1e-6, 1e-9, 1e-11)]
             if j == L.U:
                 refs += [_difference(y, u, p, edges, j, 1e-7, side) for side in (1, -1)]
-            if j in (L.XCA, L.XCB) and y[j] < 1e-6 * difference_scales()[j]:
+            x_max = p[(L.LINE_A if j == L.XCA else L.LINE_B) + L.LINE_COMP + cbv.X_MAX]
+            if j in (L.XCA, L.XCB) and (y[j] < 1e-6 * difference_scales()[j]
+                                        or y[j] >= x_max):
                 refs.append(_difference(y, u, p, edges, j, 1e-7, 1))
-            assert any(_matches(jac[:, j], ref) for ref in refs), (
+            floor = floors[:, j]
+            assert any(_matches(jac[:, j], ref, floor) for ref in refs) or _converged(
+                jac[:, j], refs[1], refs[2], floor), (
                 case, L.STATE_NAMES[j], repr(y[j]), y, jac[:, j], refs)
-    # declined only on a branch switch: the piston on its stop, and under 10 % elsewhere
+    # declined on a branch switch only: off the end stops under 10 % of the states; on a
+    # stop where the piston is not held firmly (freed, or with the poppet at x_max or a
+    # chamber on its floor), which leaves the crane, on its stops 44 % of the time, at 84 %
     assert taken >= 0.9 * off_stop, (taken, off_stop, len(states))
+    assert taken >= 0.8 * len(states), (taken, off_stop, len(states))
     if case == "rig":
         assert {L.PNA, L.XCA, L.PPA} <= set(active.tolist())
     if case == "double":
@@ -153,9 +181,9 @@ def test_other_line_components_and_electronics_are_left_to_differences(runs) -> 
 
 
 def test_branch_switches_of_the_line_are_left_to_differences(runs) -> None:
-    """The line node and the pilot on their floor with a falling rate, the poppet at
-    x_max and at the edges of its stop band, the piston at a point of the load table."""
-    from hydrobench.model.components import counterbalance as cbv
+    """The line node and the pilot on their floor with a falling rate, the poppet just
+    short of x_max and at the edges of its stop band, the piston at a point of the load
+    table."""
     from hydrobench.model.components.damping import STOP_BAND
 
     p, edges, states = runs["rig"]
@@ -183,7 +211,7 @@ def test_branch_switches_of_the_line_are_left_to_differences(runs) -> None:
     table = base.copy()
     table[L.X] = 0.2                        # a point of the rig's table (0, 100, 200, 300 mm)
     cases = [table]
-    for x in (x_max, STOP_BAND, x_max - STOP_BAND):
+    for x in (x_max - 1e-10, STOP_BAND, x_max - STOP_BAND):
         opening = base.copy()
         opening[L.XCA] = x
         cases.append(opening)

@@ -31,10 +31,16 @@ load table, this module differentiates the same equations in closed form:
   nodes and the pilot volumes, work F v).
 
 Where the equations switch branch within a difference step (a pressure held at its
-floor, a piston on a stop, the spool at its limit, the counterbalance poppet at x_max or
+floor, a piston near a stop, the spool at its limit, the counterbalance poppet at x_max or
 at a kink of its stop band, the piston at a point of the load table)
 :func:`core_jacobian` declines and the caller takes differences, so the iteration matrix
-there is the one it always was.
+there is the one it always was. One exception on the benches with line components or a
+load table: a piston resting on a stop, within half the contact tolerances of
+``cylinder.acceleration`` and pushed into it by more than CONTACT_FORCE_MARGIN_N, is held
+(dv/dt = 0 whatever the state nearby), so its row of dv/dt is zero; the forward
+difference in x stepped 1e-9 m off the stop there, out of the contact, and took the jump
+of the acceleration over 1e-9 m for a derivative. A crane rests on a stop some 40 % of
+its steps. The plain cylinder bench keeps its differences there (its results unchanged).
 """
 
 from __future__ import annotations
@@ -43,7 +49,9 @@ import math
 
 from hydrobench.model import layout as L
 from hydrobench.model._jit import kernel
+from hydrobench.model.cylinder import CONTACT_POSITION_TOL, CONTACT_SPEED_TOL
 from hydrobench.model.line_jacobian import counterbalance_partials, table_partials
+from hydrobench.model.load import table_load
 from hydrobench.model.orifice import turbulent_partials
 from hydrobench.model.supply import IDEAL
 from hydrobench.model.valve import EDGE_SAMPLES, LAP_COLUMN, SPOOL_LIMIT_V, edge_coefficient
@@ -51,6 +59,9 @@ from hydrobench.model.valve import EDGE_SAMPLES, LAP_COLUMN, SPOOL_LIMIT_V, edge
 BRANCH_MARGIN_M = 1e-6
 """m: a piston this close to a stop may touch it within a difference step (the contact
 test of ``cylinder.acceleration`` switches at 1e-9 m): differences there."""
+CONTACT_FORCE_MARGIN_N = 1.0
+"""N: a piston resting on a stop is held there while the net force pushes it into the
+stop (``cylinder.acceleration``); this close to zero a difference step may free it."""
 BRANCH_MARGIN_V = 1e-5
 """V: a spool this close to its +-10 V limit may reach it within a difference step."""
 
@@ -127,9 +138,19 @@ def core_jacobian(y, u_in: float, p, edges, jac) -> bool:
     imposed = p[L.SPOOL_IMPOSED] != 0.0
     u = min(max(u_in, -SPOOL_LIMIT_V), SPOOL_LIMIT_V) if imposed else y[L.U]
     stroke = p[L.STROKE]
-    if (abs(u) >= SPOOL_LIMIT_V - BRANCH_MARGIN_V or x <= BRANCH_MARGIN_M
-            or x >= stroke - BRANCH_MARGIN_M):
+    if abs(u) >= SPOOL_LIMIT_V - BRANCH_MARGIN_V:
         return False
+    # a piston near a stop: differences, unless it rests on it (``stop`` 0 the lower, 1 the
+    # upper; -1 free), held there within cylinder.acceleration's contact tolerances
+    stop = -1
+    if x <= BRANCH_MARGIN_M:
+        if x > 0.5 * CONTACT_POSITION_TOL or v > 0.5 * CONTACT_SPEED_TOL:
+            return False
+        stop = 0
+    elif x >= stroke - BRANCH_MARGIN_M:
+        if x < stroke - 0.5 * CONTACT_POSITION_TOL or v < -0.5 * CONTACT_SPEED_TOL:
+            return False
+        stop = 1
     beta = p[L.BETA]
     p_min = p[L.P_MIN]
     p_s = y[L.PS]
@@ -233,7 +254,18 @@ def core_jacobian(y, u_in: float, p, edges, jac) -> bool:
     dmass = 0.0
     net_x = 0.0
     net = 0.0
-    if p[L.LOAD_POINTS] != 0.0:
+    if stop >= 0:
+        # resting on a stop: held while the net force pushes it into the stop; within
+        # CONTACT_FORCE_MARGIN_N of zero a difference step may free it
+        if p[L.LOAD_POINTS] != 0.0:
+            f_load = table_load(x, p)[0]
+        else:
+            f_load = p[L.LOAD] + p[L.LOAD_TIME]
+        push = effort - (level * t + p[L.VISCOUS] * v) - f_load
+        if (stop == 0 and push > -CONTACT_FORCE_MARGIN_N) or (
+                stop == 1 and push < CONTACT_FORCE_MARGIN_N):
+            return False
+    elif p[L.LOAD_POINTS] != 0.0:
         # m(x) v' = F_hyd - F - F_load(x) - 1/2 m'(x) v^2 (model.load), m'' = 0
         f_load, f_load_x, mass, dmass, regular = table_partials(x, p)
         if not regular:
@@ -276,6 +308,10 @@ def core_jacobian(y, u_in: float, p, edges, jac) -> bool:
     jac[L.V, L.PA] = (area_a - df_dfc) / mass
     jac[L.V, L.PB] = (-area_b - df_dfc) / mass
     jac[L.V, L.X] = net_x / mass - net * dmass / (mass * mass)
+    if stop >= 0:
+        # held on the stop: dv/dt = 0 throughout the contact (cylinder.acceleration)
+        for j in _COLUMNS:
+            jac[L.V, j] = 0.0
     jac[L.U, L.U] = 0.0 if imposed else -1.0 / p[L.SPOOL_TAU]
     # chamber A, B pressures (Eq. 2.22-2.23)
     ka = beta / v_a

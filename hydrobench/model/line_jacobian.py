@@ -14,9 +14,11 @@ step (the caller then declines and the integrator takes differences, as before):
   of the damping piston (Eq. 2.50), faded towards its stops
   (:func:`hydrobench.model.components.damping.bounded_velocity`). All in closed form.
   At x = 0 exactly (a closed poppet, where the projection puts it) the derivatives in x
-  are the ones into the open side, which is what the forward difference took there;
-  within :data:`OPENING_MARGIN_M` of the stop band's kinks and of x_max, and inside the
-  band where the velocity may change sign within a difference step, ``regular`` is False.
+  are the ones into the open side, and at x = x_max exactly (held fully open) the ones
+  beyond it (a zero velocity row), which is what the forward difference took there;
+  within :data:`OPENING_MARGIN_M` below x_max and of the stop band's kinks, and inside
+  the band where the velocity may change sign within a difference step, ``regular`` is
+  False.
 * damped pilot (Eq. 2.13-2.14 into the pilot volume's Eq. 2.23): the orifice flow and its
   slope, :func:`hydrobench.model.orifice.turbulent_partials`.
 * load table (:mod:`hydrobench.model.load`): F_load(x) and m(x) piecewise linear, so
@@ -103,7 +105,7 @@ def counterbalance_partials(x: float, p1: float, p2: float, p3: float, comp):
     band = damping.STOP_BAND
     x_max = comp[cbv.X_MAX]
     margin = OPENING_MARGIN_M
-    regular = not (x > x_max - margin or abs(x - band) < margin
+    regular = not (x_max - margin < x < x_max or abs(x - band) < margin
                    or abs(x - (x_max - band)) < margin)
     scale = 1.0
     scale_x = 0.0
@@ -115,7 +117,8 @@ def counterbalance_partials(x: float, p1: float, p2: float, p3: float, comp):
     elif x > x_max - band and (vel > 0.0 or near_turn):
         regular = regular and not near_turn
         scale = max(x_max - x, 0.0) / band
-        scale_x = -1.0 / band
+        # on the stop x_max (where the projection puts it) held open: the side x > x_max
+        scale_x = 0.0 if x >= x_max else -1.0 / band
     v_x = v_f * f_x * scale + vel * scale_x
     return (q, q_x, q_1, q_2, vel * scale, v_x, v_f * f_1 * scale, v_f * f_2 * scale,
             v_f * f_3 * scale, regular)
