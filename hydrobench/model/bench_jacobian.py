@@ -1,13 +1,14 @@
 """Analytic Jacobian df/dy of the valve-driven cylinder bench, compiled.
 
 The integrator's Jacobian is otherwise taken by forward differences, one extra
-:func:`hydrobench.model.bench.bench_rhs` per active state: five of the eight
-right-hand sides of a RODAS3 step on the default bench, ten of twelve on a crane with a
-counterbalance valve. For the valve-driven cylinder (ideal supply, Stribeck friction,
-first-order spool without ramp or hysteresis, or an imposed spool, four-edge valve
-without compensator) with, per cylinder line, nothing or a counterbalance valve behind
-its line node (its pilot direct or behind a damping orifice), and a constant load or a
-load table, this module differentiates the same equations in closed form:
+:func:`hydrobench.model.bench.bench_rhs` per active state: five of the eight right-hand
+sides of a RODAS3 step on the default bench, seven of ten on a crane with a
+counterbalance valve (eight of eleven with its pilot damped). For the valve-driven
+cylinder (ideal supply, Stribeck friction, first-order spool without ramp or hysteresis,
+or an imposed spool, four-edge valve without compensator) with, per cylinder line,
+nothing or a counterbalance valve behind its line node (its pilot direct or behind a
+damping orifice), and a constant load or a load table, this module differentiates the
+same equations in closed form:
 
 * an imposed spool (``SPOOL_IMPOSED``, driven by a measured spool): U is the command, its
   column zero;
@@ -39,8 +40,9 @@ load table: a piston resting on a stop, within half the contact tolerances of
 ``cylinder.acceleration`` and pushed into it by more than CONTACT_FORCE_MARGIN_N, is held
 (dv/dt = 0 whatever the state nearby), so its row of dv/dt is zero; the forward
 difference in x stepped 1e-9 m off the stop there, out of the contact, and took the jump
-of the acceleration over 1e-9 m for a derivative. A crane rests on a stop some 40 % of
-its steps. The plain cylinder bench keeps its differences there (its results unchanged).
+of the acceleration over 1e-9 m for a derivative. The crane of the fit benchmark rests on
+a stop in 30 to 50 % of its steps. The plain cylinder bench keeps its differences there
+(its results unchanged).
 """
 
 from __future__ import annotations

@@ -24,13 +24,13 @@ shipped default: ideal supply, Stribeck friction, first-order spool; with counte
 valves in its lines, their pilots direct or damped, and a load table) takes it in closed
 form instead (:mod:`hydrobench.model.bench_jacobian`; differences still where the
 equations switch branch): one right-hand side and the derivatives instead of six
-right-hand sides a step (ten on a crane with a counterbalance valve). That is the exact
-Jacobian where the differences had an error of about 1e-7 relative, so results move by
-rounding-sized amounts: against the difference Jacobian (session 5), open_loop_step
-moves by at most 5e-8 of full range fixed-step (velocity; pressures 4e-9 of 100 bar,
-position 1e-11 of the stroke) and 6e-7 adaptive, position_servo by at most 1e-8 either
-way; the errors against the Radau reference of test_accuracy are unchanged in their
-first three digits.
+right-hand sides a step (eight of eleven on a crane with a damped counterbalance pilot).
+That is the exact Jacobian where the differences had an error of about 1e-7 relative, so
+results move by rounding-sized amounts: against the difference Jacobian (session 5),
+open_loop_step moves by at most 5e-8 of full range fixed-step (velocity; pressures 4e-9
+of 100 bar, position 1e-11 of the stroke) and 6e-7 adaptive, position_servo by at most
+1e-8 either way; the errors against the Radau reference of test_accuracy are unchanged
+in their first three digits.
 
 A fixed-step schedule (:func:`integrate_schedule`) allocates its scratch arrays once
 (:func:`_workspace`) for all its ticks; the iteration matrix is factorised as a compact
