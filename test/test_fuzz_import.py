@@ -278,6 +278,7 @@ def mat_mutants(draw: st.DrawFn) -> bytes:
 @example(MAT_BASES['v5'][:200])
 @example(MAT_BASES['v73'][:600])
 @example(MAT_BASES['v5'][:143] + b'\x00\x00' + MAT_BASES['v5'][145:])  # UnboundLocalError
+@example(MAT_BASES['v5'][:173] + MAT_BASES['v5'][105:])  # scipy's reader: segfault
 def test_mat_mutants_read_or_name_the_file(data: bytes) -> None:
     _read_mat(data)
 
@@ -339,6 +340,7 @@ def _read_bag(mcap: bytes, meta: str | None) -> None:
 @given(several_byte_mutations(BAG_BYTES),
        st.one_of(st.just(BAG_META), st.none(), line_mutants(BAG_META)))
 @example(BAG_BYTES[:len(BAG_BYTES) // 2], BAG_META)
+@example(BAG_BYTES[:36366] + BAG_BYTES[36367:], BAG_META)  # a channel record of no bytes
 @example(BAG_BYTES, BAG_META.replace('message_count: 120', 'message_count: -1'))
 def test_bag_mutants_read_or_name_the_bag(mcap: bytes, meta: str | None) -> None:
     _read_bag(mcap, meta)
