@@ -27,6 +27,7 @@ from fuzz_support import (
     fuzz_settings,
     junk_cells,
     junk_values,
+    moved_line,
     outcome,
     several_byte_mutations,
 )
@@ -167,14 +168,7 @@ def csv_mutants(draw: st.DrawFn) -> bytes:
         elif op == 'add_cell':
             cells.insert(draw(st.integers(0, len(cells))), draw(junk_cells()))
             lines[i] = ';'.join(cells)
-        elif op == 'delete':
-            del lines[i]
-        elif op == 'dup':
-            lines.insert(i, lines[i])
-        elif op == 'swap':
-            j = draw(st.integers(0, len(lines) - 1))
-            lines[i], lines[j] = lines[j], lines[i]
-        else:
+        elif not moved_line(draw, lines, i, op):
             lines[i] = lines[i][:draw(st.integers(0, len(lines[i])))]
         if not lines:
             break
@@ -341,6 +335,11 @@ def _read_bag(mcap: bytes, meta: str | None) -> None:
        st.one_of(st.just(BAG_META), st.none(), line_mutants(BAG_META)))
 @example(BAG_BYTES[:len(BAG_BYTES) // 2], BAG_META)
 @example(BAG_BYTES[:36366] + BAG_BYTES[36367:], BAG_META)  # a channel record of no bytes
+@example(BAG_BYTES[:1456] + bytes([BAG_BYTES[1456] ^ 2]) + BAG_BYTES[1457:],
+         BAG_META)  # a message index whose size cuts an entry
+@example(BAG_BYTES[:25] + b'\x89MCAP0\r\n\x01\x1a' + bytes(7) + b'\x04' + BAG_BYTES[26:32]
+         + b'2' + BAG_BYTES[37:], BAG_META.replace(  # read_series: a topic of no type
+             'type: sensor_msgs/msg/FluidPressure', 'type: ', 1))
 @example(BAG_BYTES, BAG_META.replace('message_count: 120', 'message_count: -1'))
 def test_bag_mutants_read_or_name_the_bag(mcap: bytes, meta: str | None) -> None:
     _read_bag(mcap, meta)
