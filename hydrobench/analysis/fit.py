@@ -49,10 +49,10 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from hydrobench.analysis import AnalysisError
 from hydrobench.analysis import fit_jacobian as FJ
+from hydrobench.analysis import fit_stages as FS
 from hydrobench.analysis.fit_jacobian import DIFF_STEP as DIFF_STEP
 from hydrobench.analysis.fit_jacobian import _difference_jacobian, _difference_points
 from hydrobench.analysis.parallel import Session, Workers
@@ -539,16 +539,16 @@ def fit(scenario: Any, measurement: Any | Sequence[Any], keys: list[str], *,
         last[z.tobytes()] = r
         return r
 
-    def central(z: np.ndarray) -> np.ndarray:
+    def central(z: np.ndarray, columns: Sequence[int] | None = None) -> np.ndarray:
         f0 = last.get(z.tobytes())
         if f0 is None:
             f0 = residuals(z)
-        points, steps = _difference_points(z, lo / scale, hi / scale)
+        points, steps = _difference_points(z, lo / scale, hi / scale, columns)
         f = [stack(sims) for sims in simulate_many(points)]
         return _difference_jacobian(z, f0, points, f, steps)
 
-    def batched(z: np.ndarray) -> np.ndarray:
-        points, steps = _difference_points(z, lo / scale, hi / scale)
+    def batched(z: np.ndarray, columns: Sequence[int] | None = None) -> np.ndarray:
+        points, steps = _difference_points(z, lo / scale, hi / scale, columns)
         run = FJ.BatchReplay(scenario, windowed, tuple(keys), tuple(scale.tolist()), rtol,
                              FJ.Driving(driven, spool_driven, FIT_SIGNALS), input_spool)
         items = FJ.batch_items(z, points, steps, n_rec)
@@ -564,10 +564,9 @@ def fit(scenario: Any, measurement: Any | Sequence[Any], keys: list[str], *,
     with Session(workers) as session:
         before = simulate(z0, whole=True)
         r0 = stack(before)
-        sol = least_squares(residuals, z0, bounds=(lo / scale, hi / scale), x_scale="jac",
-                            jac=central if jacobian == "central" else batched,
-                            max_nfev=max_evaluations, method="trf", loss=loss,
-                            f_scale=f_scale)
+        sol = FS.solve(residuals, central if jacobian == "central" else batched, z0,
+                       lo / scale, hi / scale, keys, r0.size, x_scale="jac",
+                       max_nfev=max_evaluations, method="trf", loss=loss, f_scale=f_scale)
         after = simulate(sol.x, whole=True)
         seconds = _time.perf_counter() - started
         checked: list[dict[str, np.ndarray]] = []

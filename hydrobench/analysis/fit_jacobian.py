@@ -58,15 +58,17 @@ def check_jacobian(name: str) -> None:
         raise AnalysisError(f"jacobian must be one of {', '.join(JACOBIANS)}, got {name!r}")
 
 
-def _difference_points(z: np.ndarray, lo: np.ndarray, hi: np.ndarray
+def _difference_points(z: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                       columns: Sequence[int] | None = None
                        ) -> tuple[list[np.ndarray], list[tuple[int, int]]]:
     """The points of a 3-point finite-difference Jacobian at ``z`` inside the bounds, as
     scipy's '3-point' with ``rel_step`` DIFF_STEP takes them: step h = DIFF_STEP |z|,
     central where both sides fit, else one-sided towards the farther bound (z + h, z + 2h
     with h at most half the room) or central on the room there is. Returns the points, two
-    per column in order, and per column (column, 0 central / 1 one-sided)."""
+    per column in order, and per column (column, 0 central / 1 one-sided); ``columns``:
+    only these (default: all), the others' columns of J are then zero."""
     points, steps = [], []
-    for j in range(z.size):
+    for j in (range(z.size) if columns is None else columns):
         h = DIFF_STEP * abs(float(z[j])) or DIFF_STEP
         below, above = float(z[j] - lo[j]), float(hi[j] - z[j])
         kind = 0
@@ -99,8 +101,9 @@ def _difference_column(z: np.ndarray, points: list[np.ndarray], k: int,
 
 def _difference_jacobian(z: np.ndarray, f0: np.ndarray, points: list[np.ndarray],
                          f: list[np.ndarray], steps: list[tuple[int, int]]) -> np.ndarray:
-    """J from the residuals ``f0`` at z and ``f`` at :func:`_difference_points`."""
-    jac = np.empty((f0.size, len(steps)))
+    """J from the residuals ``f0`` at z and ``f`` at :func:`_difference_points` (zero
+    where it took no column)."""
+    jac = np.zeros((f0.size, z.size))
     for k, step in enumerate(steps):
         jac[:, step[0]] = _difference_column(z, points, k, step, f[2 * k], f[2 * k + 1],
                                              lambda: f0)
@@ -149,7 +152,8 @@ def chunked_jacobian(z: np.ndarray, points: list[np.ndarray], steps: list[tuple[
                      stack: Callable[[list[Any]], np.ndarray]) -> np.ndarray:
     """J from the per-column runs of :func:`gather` (``stack`` makes a residual vector of
     a list of per-record signals): (f+ - f-) / (z+ - z-) central, else
-    (-3 f0 + 4 f1 - f2) / 2h with f0 the nominal on the column's own steps."""
+    (-3 f0 + 4 f1 - f2) / 2h with f0 the nominal on the column's own steps; zero columns
+    where ``steps`` take none."""
     columns = []
     for k, (step, (nominal, first, second)) in enumerate(zip(steps, runs, strict=True)):
 
@@ -159,7 +163,7 @@ def chunked_jacobian(z: np.ndarray, points: list[np.ndarray], steps: list[tuple[
 
         columns.append(_difference_column(z, points, k, step, stack(first), stack(second),
                                           f0))
-    jac = np.empty((columns[0].size, len(steps)))
+    jac = np.zeros((columns[0].size, z.size))
     for (j, _), column in zip(steps, columns, strict=True):
         jac[:, j] = column
     return jac
