@@ -44,3 +44,28 @@ def test_a_staged_solve_reaches_the_minimum_of_a_curved_valley() -> None:
     np.testing.assert_allclose(sol.x, [2.0, 1.0, 1.0], atol=1e-6)
     assert sol.jac.shape == (3, 3)
     assert calls[0][2] == 1.0 and any(c[2] != 1.0 for c in calls)
+
+
+def test_levenberg_marquardt_fits_an_exponential_and_holds_a_bound() -> None:
+    """y = 3 exp(-0.7 t) + 0.5, exactly: the three values back from a start off by x2 /
+    x0.5; with the offset bounded to 0.2 at most, it ends on that bound, flagged."""
+    t = np.linspace(0.0, 5.0, 40)
+    y = 3.0 * np.exp(-0.7 * t) + 0.5
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        return x[0] * np.exp(-x[1] * t) + x[2] - y
+
+    def jac(x: np.ndarray) -> np.ndarray:
+        e = np.exp(-x[1] * t)
+        return np.column_stack([e, -x[0] * t * e, np.ones_like(t)])
+
+    lo, hi = np.array([0.1, 0.01, -1.0]), np.array([10.0, 5.0, 1.0])
+    sol = FS.levenberg_marquardt(fun, np.array([6.0, 0.35, 1.0]), jac=jac, bounds=(lo, hi),
+                                 ftol=1e-12, xtol=1e-12, max_nfev=500)
+    np.testing.assert_allclose(sol.x, [3.0, 0.7, 0.5], rtol=1e-6)
+    assert sol.success and not sol.active_mask.any()
+    np.testing.assert_allclose(sol.jac, jac(sol.x))
+    hi[2] = 0.2
+    sol = FS.levenberg_marquardt(fun, np.array([6.0, 0.35, 0.1]), jac=jac, bounds=(lo, hi),
+                                 ftol=1e-12, xtol=1e-12, max_nfev=500)
+    assert sol.x[2] == 0.2 and sol.active_mask.tolist() == [0, 0, 1]
