@@ -93,3 +93,21 @@ def test_difference_jacobian_is_scipys_three_point() -> None:
                                    bounds=(lo, hi))
         np.testing.assert_allclose(ours, theirs, rtol=1e-9)
         assert all(lo[j] <= p[j] <= hi[j] for p in points for j in range(2))
+
+
+def test_a_staged_fit_in_two_processes_equals_serial(tmp_path: Path) -> None:
+    """A counterbalance valve's setting and pilot ratio fitted together with the load
+    (two stages, the last by Levenberg-Marquardt: hydrobench.analysis.fit_stages) in
+    two processes: the serial result exactly, the hidden values back within 3 %."""
+    from test_fit_synthetic import BOUNDS, HIDDEN, SENSORS, crane, record
+
+    sc = crane(tmp_path)
+    keys = ["cylinder.load_force", "lines.a.counterbalance.setting",
+            "lines.a.counterbalance.pilot_ratio"]
+    measured = record(sc, HIDDEN, 7, SENSORS)
+    start = with_parameters(sc, {**HIDDEN, **{k: f * HIDDEN[k] for k, f in
+                                              zip(keys, (1.2, 1.3, 0.8), strict=True)}})
+    serial = FT.fit(start, measured, keys, bounds=BOUNDS)
+    for key, value in zip(keys, serial.fitted, strict=True):
+        assert value == pytest.approx(HIDDEN[key], rel=0.03), key
+    _same(serial, FT.fit(start, measured, keys, bounds=BOUNDS, workers=Workers(jobs=2)))
