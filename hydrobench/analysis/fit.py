@@ -28,6 +28,11 @@ at ``rtol`` 1e-7, where the step error of each run, about rtol, stays three deca
 the change the step makes. Either way the runs (and the
 records of each) are independent: with ``workers`` they run at once.
 
+The solve (:mod:`hydrobench.analysis.fit_stages`): scipy's trust-region reflective
+least squares, stopped once a step gains less than a tenth of a standard deviation's
+worth of cost; where a counterbalance valve's setting and pilot ratio are both fitted,
+in two stages (the ratio held first, then all keys by Levenberg-Marquardt).
+
 Validation records (``validate``) are never used by the fit: after it, each is replayed
 on its own measured command with the start and the fitted parameters (the same replay, so
 in the same Workers), and its NRMSE per signal, over the same window, tells how the fitted

@@ -6,8 +6,10 @@ Stages. A counterbalance valve in line ``l`` opens (chapter section 2.11, the fo
 balance Eq. 2.105 with the poppet closed; :mod:`hydrobench.model.components.counterbalance`)
 when ``(p1 - p2) + r (p3 - p2) > s``: p1 the held chamber's pressure, p3 the pilot line's,
 p2 the outlet, r = A3/A1 the pilot ratio (the chapter's Fig. 72), s the setting. While
-the load goes down, the cylinder's balance ties p1 to p3 (p1 = P + a p3, P the load
-pressure, a the chambers' area ratio), so the pilot pressure a lowering record shows is
+the load goes down at a steady speed, the piston's equation of motion (the
+electrohydraulic paper's Eq. 7-8, m x'' = F_hyd, here with unequal areas: p1 A1c - p3 A3c
+= F, friction aside) ties p1 to p3 (p1 = P + a p3, P = F / A1c the load pressure, a =
+A3c / A1c the chambers' area ratio), so the pilot pressure a lowering record shows is
 about ``p3 = (s - P + D) / (r + a)``, D the spring's and the outlet's share of the
 opening; the records fix that combination tightly and s and r apart only weakly
 (correlation about -0.99). In (s, r) with the other parameters right that valley is
@@ -22,19 +24,19 @@ there, which starts at the valley and moves along it. Any other set of keys is o
 
 Solvers. The first stage (and a fit in one stage, or under a robust loss) is scipy's
 trust-region reflective ``least_squares``, which from a start far off keeps to the right
-basin (measured: Levenberg-Marquardt from the same starts ended in the other one). The
-last stage of a staged fit starts at the valley, along which the Gauss-Newton steps are
-short; there :func:`levenberg_marquardt` (Levenberg-Marquardt in the box, Nielsen's
-damping update, an extrapolating line search) takes it, each step tried further at 2,
-4, 8 times its length for one model run each while the cost falls (a Jacobian costs
-2 p runs).
+basin (measured: Levenberg-Marquardt there ended in the other one from two of five
+starts). The last stage of a staged fit starts at the valley, along which the
+Gauss-Newton steps are short but keep their direction; there
+:func:`levenberg_marquardt` (Levenberg-Marquardt in the box, Nielsen's damping update,
+an extrapolating line search) takes it, each step tried further at 2, 4, 8 times its
+length for one model run each while the cost falls (a Jacobian costs 2 p runs).
 
 Stopping. scipy's ``ftol`` stops where a step lowers the cost F = 1/2 sum f^2 by less
 than ftol F. Near the solution F = (n - p) s^2 / 2 (s^2 the residual variance), and a
 parameter k standard deviations off raises F by k^2 s^2 / 2, so ftol = k^2 / (n - p)
 with k = FTOL_SIGMA (0.1) stops once the step's gain is worth less than a tenth of a
-standard deviation (never tighter than scipy's default 1e-8): the last iterations of a
-fit stopped at scipy's 1e-8 moved the values by thousandths of their std. A first
+standard deviation (never tighter than scipy's default 1e-8): the iterations scipy's
+1e-8 added moved the values by about 0.1 std (crane4 of benchmarks/bench_fit.py). A first
 stage, a start for the second only, stops at STAGE_FTOL.
 """
 
