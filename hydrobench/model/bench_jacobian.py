@@ -119,6 +119,50 @@ def edge_slope(u: float, edges, i: int, opens_positive: bool) -> float:
     return (edges[i, j + 1] - edges[i, j]) * scale
 
 
+
+@kernel
+def _friction_partials(v: float, p_sum: float, p):
+    """The seal friction's Stribeck level, tanh(v / v_sgn), d F / dv and d F / d FC'
+    (slides "Seal model"); ``p_sum`` = p_A + p_B - 2 p_atm (Pa), which loads the seal."""
+    fs = p[L.FS]
+    fc = p[L.FC] + p[L.FC_PRESSURE] * p_sum
+    r = v / p[L.VS]
+    bump = math.exp(-r * r)
+    level = fc + (fs - fc) * bump
+    t = math.tanh(v / p[L.V_SGN])
+    df_dv = ((fs - fc) * bump * (-2.0 * r / p[L.VS]) * t
+             + level * (1.0 - t * t) / p[L.V_SGN] + p[L.VISCOUS])
+    df_dfc = (1.0 - bump) * t * p[L.FC_PRESSURE]
+    return level, t, df_dv, df_dfc
+
+
+@kernel
+def _line_rows(jac, k_n: float, node: int, poppet: int, chamber: int, port_row: int,
+               line_row: int, opposite_pilot_row: int, i_pilot: int, cb) -> None:
+    """A counterbalance line's rows: its node's pressure (Eq. 2.23, ``k_n`` = beta / V,
+    inflow the port's flow less the valve's and the opposite pilot's draw) and its
+    poppet's velocity (Eq. 2.106, the partials ``cb`` of counterbalance_partials)."""
+    for j in _COLUMNS:
+        jac[node, j] = k_n * (jac[port_row, j] - jac[line_row, j]
+                              - jac[opposite_pilot_row, j])
+    jac[poppet, poppet] = cb[5]
+    jac[poppet, chamber] += cb[6]
+    jac[poppet, node] += cb[7]
+    jac[poppet, i_pilot] += cb[8]
+
+
+@kernel
+def _pilot(k: float, y, i_pilot: int, source: float, i_source: int, dp0: float,
+           p_min: float):
+    """A line's pilot: (pressure, its state's index, the draw q, d q / d p_source, whether
+    the closed form holds). Damped (``k`` != 0: the pilot volume's pressure, fed through
+    the orifice from ``source``) or direct (the source itself, no draw)."""
+    if k == 0.0:
+        return source, i_source, 0.0, 0.0, True
+    pilot = y[i_pilot]
+    q, _, d = turbulent_partials(k, source - pilot, dp0)
+    return pilot, i_pilot, q, d, not (pilot <= p_min and q < 0.0)
+
 @kernel
 def core_jacobian(y, u_in: float, p, edges, jac) -> bool:
     """Write df/dy of the bench into ``jac`` (N_STATE, N_DYN): the columns of the states
@@ -188,26 +232,12 @@ def core_jacobian(y, u_in: float, p, edges, jac) -> bool:
     # d_pilot: d q_pilot / d p_source (and minus that / d p_pilot)
     k_a = p[L.PILOT_K_A] if cb_a else 0.0
     k_b = p[L.PILOT_K_B] if cb_b else 0.0
-    pilot_a = port_b
-    i_pilot_a = i_b
-    q_pilot_a = 0.0
-    d_pilot_a = 0.0
-    if k_a != 0.0:
-        pilot_a = y[L.PPA]
-        i_pilot_a = L.PPA
-        q_pilot_a, _, d_pilot_a = turbulent_partials(k_a, port_b - pilot_a, dp0)
-        if pilot_a <= p_min and q_pilot_a < 0.0:
-            return False
-    pilot_b = port_a
-    i_pilot_b = i_a
-    q_pilot_b = 0.0
-    d_pilot_b = 0.0
-    if k_b != 0.0:
-        pilot_b = y[L.PPB]
-        i_pilot_b = L.PPB
-        q_pilot_b, _, d_pilot_b = turbulent_partials(k_b, port_a - pilot_b, dp0)
-        if pilot_b <= p_min and q_pilot_b < 0.0:
-            return False
+    pilot_a, i_pilot_a, q_pilot_a, d_pilot_a, ok_a = _pilot(k_a, y, L.PPA, port_b, i_b,
+                                                             dp0, p_min)
+    pilot_b, i_pilot_b, q_pilot_b, d_pilot_b, ok_b = _pilot(k_b, y, L.PPB, port_a, i_a,
+                                                             dp0, p_min)
+    if not (ok_a and ok_b):
+        return False
 
     # flows into the chambers: the counterbalance valve's q_c = -Q1 (Eq. 2.107) with the
     # poppet's velocity (Eq. 2.106), or the port's flow less the opposite pilot's draw
@@ -242,16 +272,7 @@ def core_jacobian(y, u_in: float, p, edges, jac) -> bool:
 
     p_atm = p[L.P_ATM]
     effort = (p_a - p_atm) * area_a - (p_b - p_atm) * area_b
-    fs = p[L.FS]
-    fc = p[L.FC] + p[L.FC_PRESSURE] * (p_a + p_b - 2.0 * p_atm)
-    r = v / p[L.VS]
-    bump = math.exp(-r * r)
-    level = fc + (fs - fc) * bump
-    t = math.tanh(v / p[L.V_SGN])
-    # d friction / dv and / dFC' (Stribeck, slides "Seal model")
-    df_dv = ((fs - fc) * bump * (-2.0 * r / p[L.VS]) * t
-             + level * (1.0 - t * t) / p[L.V_SGN] + p[L.VISCOUS])
-    df_dfc = (1.0 - bump) * t * p[L.FC_PRESSURE]
+    level, t, df_dv, df_dfc = _friction_partials(v, p_a + p_b - 2.0 * p_atm, p)
     mass = p[L.MASS]
     dmass = 0.0
     net_x = 0.0
@@ -331,21 +352,11 @@ def core_jacobian(y, u_in: float, p, edges, jac) -> bool:
     jac[L.PB, L.PB] = kb * (jac[_LB, L.PB] - leak_g)
     # line nodes (Eq. 2.23) and the counterbalance poppets' velocities (Eq. 2.106)
     if cb_a:
-        k_n = beta / p[L.LINE_A + L.LINE_VOLUME]
-        for j in _COLUMNS:
-            jac[L.PNA, j] = k_n * (jac[_QA, j] - jac[_LA, j] - jac[_PILOT_B, j])
-        jac[L.XCA, L.XCA] = cba[5]
-        jac[L.XCA, L.PA] += cba[6]
-        jac[L.XCA, L.PNA] += cba[7]
-        jac[L.XCA, i_pilot_a] += cba[8]
+        _line_rows(jac, beta / p[L.LINE_A + L.LINE_VOLUME], L.PNA, L.XCA, L.PA, _QA, _LA,
+                   _PILOT_B, i_pilot_a, cba)
     if cb_b:
-        k_n = beta / p[L.LINE_B + L.LINE_VOLUME]
-        for j in _COLUMNS:
-            jac[L.PNB, j] = k_n * (jac[_QB, j] - jac[_LB, j] - jac[_PILOT_A, j])
-        jac[L.XCB, L.XCB] = cbb[5]
-        jac[L.XCB, L.PB] += cbb[6]
-        jac[L.XCB, L.PNB] += cbb[7]
-        jac[L.XCB, i_pilot_b] += cbb[8]
+        _line_rows(jac, beta / p[L.LINE_B + L.LINE_VOLUME], L.PNB, L.XCB, L.PB, _QB, _LB,
+                   _PILOT_A, i_pilot_b, cbb)
     # damped pilots (Eq. 2.13-2.14 into Eq. 2.23)
     if k_a != 0.0:
         k_p = beta / p[L.PILOT_V_A]
@@ -437,17 +448,8 @@ def _plain_jacobian(y, u_in: float, p, edges, jac) -> bool:
 
     p_atm = p[L.P_ATM]
     effort = (p_a - p_atm) * area_a - (p_b - p_atm) * area_b
-    fs = p[L.FS]
-    fc = p[L.FC] + p[L.FC_PRESSURE] * (p_a + p_b - 2.0 * p_atm)
-    r = v / p[L.VS]
-    bump = math.exp(-r * r)
-    level = fc + (fs - fc) * bump
-    t = math.tanh(v / p[L.V_SGN])
+    level, t, df_dv, df_dfc = _friction_partials(v, p_a + p_b - 2.0 * p_atm, p)
     mass = p[L.MASS]
-    # d friction / dv and / dFC' (Stribeck, slides "Seal model")
-    df_dv = ((fs - fc) * bump * (-2.0 * r / p[L.VS]) * t
-             + level * (1.0 - t * t) / p[L.V_SGN] + p[L.VISCOUS])
-    df_dfc = (1.0 - bump) * t * p[L.FC_PRESSURE]
 
     for i in range(L.N_STATE):
         for j in (L.X, L.V, L.PA, L.PB, L.U):
