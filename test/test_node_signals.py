@@ -50,3 +50,34 @@ def test_a_signal_stops_a_waiting_node_at_once(ros_env: dict[str, str], tmp_path
         node.kill()
         node.wait()
     assert (bag / 'metadata.yaml').is_file()
+
+
+# a node whose build fails (status 2), then a SIGINT once run() has returned, as the
+# launcher sends one to every node when a peer died
+AFTER_RUN = '''
+import os
+import signal
+import sys
+import time
+from hydrobench.nodes import common as C
+def make(own):
+    raise ValueError('no such scenario')
+code = C.run('plant', make, [])
+print(signal.getsignal(signal.SIGINT) is signal.SIG_IGN,
+      signal.getsignal(signal.SIGTERM) is signal.SIG_IGN, flush=True)
+os.kill(os.getpid(), signal.SIGINT)
+os.kill(os.getpid(), signal.SIGTERM)
+time.sleep(0.2)
+sys.exit(code)
+'''
+
+
+def test_a_stop_after_the_node_ended_leaves_its_status(ros_env: dict[str, str]) -> None:
+    """Once ``run`` has returned, SIGINT and SIGTERM are ignored: the node's own status
+    stands (a finished plant once ended with 130, Python's KeyboardInterrupt, when the
+    launcher stopped the others after a peer's death)."""
+    done = subprocess.run([sys.executable, '-c', AFTER_RUN], cwd=REPO, capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 2, done.stderr
+    assert done.stdout.split() == ['True', 'True'], done.stdout + done.stderr
+    assert 'no such scenario' in done.stderr

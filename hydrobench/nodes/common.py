@@ -433,25 +433,26 @@ def run(prog: str, make: Callable[[argparse.Namespace], BenchNode],
     ``build_through_signals`` a SIGINT/SIGTERM during the node's build stops it once built
     (the recorder: its bag then exists and is closed), else it ends the process at once.
     """
-    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     # a node that does not stop when asked gets SIGUSR1 from the launcher before SIGKILL:
     # its threads' stacks go to its log, which says where it hung
     faulthandler.register(STACKS_SIGNAL, all_threads=True)
-    try:
-        with frequent_heartbeats(), deferred_signals(
-                build_through_signals, leave=None if build_through_signals else prog) as caught:
-            return _run_node(prog, make, argv, caught if build_through_signals else None)
-    finally:  # for a caller in the same process (a node process exits next)
-        if threading.current_thread() is threading.main_thread():
-            for signum, handler in before.items():
-                signal.signal(signum, handler if handler is not None else signal.SIG_DFL)
+    # SIGINT and SIGTERM stay ignored after it: the process exits next, and a stop that
+    # comes then (the launcher stopping the others when a peer died) must not turn the
+    # node's status into a death by SIGINT (Python's own handler, restored here, once gave
+    # a plant that had finished status 130)
+    with frequent_heartbeats(), deferred_signals(
+            build_through_signals, leave=None if build_through_signals else prog,
+            after=signal.SIG_IGN) as caught:
+        return _run_node(prog, make, argv, caught if build_through_signals else None)
 
 
 @contextlib.contextmanager
-def deferred_signals(active: bool = True, leave: str | None = None) -> Iterator[list[int]]:
+def deferred_signals(active: bool = True, leave: str | None = None,
+                     after: Any = None) -> Iterator[list[int]]:
     """Inside the block SIGINT and SIGTERM are only noted (their numbers in the list
-    yielded), not acted on; the handlers before are restored after it. Main thread only
-    (elsewhere, or neither ``active`` nor ``leave``, nothing changes).
+    yielded), not acted on; after it both get ``after`` (a handler, SIG_IGN, SIG_DFL), or
+    by default the handlers before again. Main thread only (elsewhere, or neither
+    ``active`` nor ``leave``, nothing changes).
 
     With ``leave`` (the node's name) instead, a signal ends the process at once, status 0,
     with a line saying so: for a node still starting (``spinning`` takes over once it is
@@ -476,7 +477,7 @@ def deferred_signals(active: bool = True, leave: str | None = None) -> Iterator[
         yield caught
     finally:
         for signum, handler in previous.items():
-            signal.signal(signum, handler)
+            signal.signal(signum, handler if after is None else after)
 
 
 def _run_node(prog: str, make: Callable[[argparse.Namespace], BenchNode],
