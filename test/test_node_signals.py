@@ -81,3 +81,50 @@ def test_a_stop_after_the_node_ended_leaves_its_status(ros_env: dict[str, str]) 
     assert done.returncode == 2, done.stderr
     assert done.stdout.split() == ['True', 'True'], done.stdout + done.stderr
     assert 'no such scenario' in done.stderr
+
+
+# a probe in its own process: the recorder's progress publisher (the bag's announcement,
+# which the plant's tick 0 waits for) must not exist before a command publisher does
+PROBE = '''
+import sys
+import time
+import rclpy
+from std_msgs.msg import Float64
+rclpy.init()
+node = rclpy.create_node('probe')
+def progress():
+    return node.count_publishers('/bench/recorder/progress')
+deadline = time.monotonic() + 30.0
+while not node.count_subscribers('/bench/valve/command') and time.monotonic() < deadline:
+    time.sleep(0.01)  # the recorder is up: its command subscription is seen
+time.sleep(1.0)
+before = progress()
+pub = node.create_publisher(Float64, '/bench/valve/command', 10)
+deadline = time.monotonic() + 30.0
+while not progress() and time.monotonic() < deadline:
+    time.sleep(0.01)
+print(before, progress(), flush=True)
+'''
+
+
+def test_a_real_time_recorder_announces_its_bag_once_commands_can_come(
+        ros_env: dict[str, str], tmp_path: Path) -> None:
+    """With ``expect_command_publishers`` 1 (``hydrobench run`` in real time) the recorder
+    creates its progress publisher only once its command subscription has matched one: a
+    command taken before that match would wait for a foreign writer's 3 s heartbeat."""
+    bag = tmp_path / 'bag'
+    node = subprocess.Popen(
+        [sys.executable, '-c', RECORDER, '--ros-args', '-p', f'output:={bag}',
+         '-p', 'expect_command_publishers:=1'],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        probe = subprocess.run([sys.executable, '-c', PROBE], cwd=REPO, capture_output=True,
+                               text=True, timeout=90)
+        assert probe.stdout.split() == ['0', '1'], probe.stdout + probe.stderr
+    finally:
+        node.send_signal(signal.SIGINT)
+        try:
+            node.wait(timeout=30)
+        finally:
+            node.kill()
+    assert (bag / 'metadata.yaml').is_file()

@@ -148,7 +148,10 @@ def plan(scenario: Any, output: str | os.PathLike[str], mode: str = LOCKSTEP, *,
             'actuator': scenario.actuator, 'rate': scenario.rate,
             'decimation': max(1, round(scenario.rate / scenario.output_rate)),
             'final_tick': round(scenario.duration * scenario.rate),
-            'scenario_name': scenario.name}
+            'scenario_name': scenario.name,
+            # real time: the commands come straight from their publisher (a foreign
+            # controller's too), lockstep through the plant's bulk feed
+            'expect_command_publishers': 0 if lockstep else 1}
     for name, params in (overrides or {}).items():
         if name not in nodes:
             raise GraphError(f'no node {name!r} in this graph (nodes: {", ".join(nodes)})')

@@ -129,6 +129,12 @@ class RecorderNode(C.BenchNode):
                                  'on SIGINT/SIGTERM: at most this long to take queued messages')
         bulk = C.declare(self, 'bulk', False, "take the plant's sensor topics and joint state "
                          f'from its bulk feed ({B.BULK_TOPIC}), not one subscription each')
+        self.expect_command_publishers = C.declare(
+            self, 'expect_command_publishers', 0,
+            'real time: command publishers to have matched before the bag is announced '
+            '(tick 0 waits for that)')
+        self.announce_timeout_s = C.declare(
+            self, 'announce_timeout', 60.0, 'announce the bag anyway after this long, s')
         if not output:
             raise C.NodeConfigError('give the output parameter: the bag directory')
         if actuator not in S.JOINT_NAMES:
@@ -197,6 +203,35 @@ class RecorderNode(C.BenchNode):
         # after the bag (and its line, so that a log shows tick 0 after it): a plant that
         # expects a recorder waits for this publisher before tick 0, so no tick comes before
         # the bag can take it, and a recorder stopped at start-up leaves a bag (empty, closed)
+        self.progress_pub: Any = None
+        self.announce_timer: Any = None
+        self.built_ns = time.monotonic_ns()
+        if self._commands_matched():
+            self._announce()
+        else:  # a sample a reader takes before it matched its writer waits for the
+            # writer's next heartbeat, 3 s for a foreign controller's: not in this bag
+            self.announce_timer = self.create_timer(C.READY_POLL_S, self._announce_when_ready,
+                                                    clock=C.steady_clock())
+
+    def _commands_matched(self) -> bool:
+        """Whether the command subscription (real time) has its expected publishers."""
+        sub = self.subs.get(T.VALVE_COMMAND.name)
+        return (self.lockstep or sub is None
+                or sub.get_publisher_count() >= self.expect_command_publishers)
+
+    def _announce_when_ready(self) -> None:
+        late = time.monotonic_ns() - self.built_ns > self.announce_timeout_s * C.NS
+        if not (self._commands_matched() or late):
+            return
+        self.announce_timer.cancel()
+        if late:
+            self.get_logger().warning(
+                f'{T.VALVE_COMMAND.name}: {self.expect_command_publishers} publisher(s) '
+                f'expected, none matched within {self.announce_timeout_s:g} s: recording')
+        self._announce()
+
+    def _announce(self) -> None:
+        """The progress publisher: a plant that expects a recorder starts once it sees it."""
         self.progress_pub = self.create_publisher(UInt64, C.RECORDER_PROGRESS,
                                                   C.progress_qos())
 
@@ -289,7 +324,7 @@ class RecorderNode(C.BenchNode):
             self.writer.flush()
 
     def _report(self, ticks: int) -> None:
-        if not self.done.done():
+        if not self.done.done() and self.progress_pub is not None:
             self.progress.data = ticks
             self.progress_pub.publish(self.progress)
 
