@@ -23,6 +23,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from test_graph_support import stop_foreign
+
 from hydrobench.config.scenario import load_scenario
 from hydrobench.nodes.graph import Graph, GraphError, node_env, run_graph
 
@@ -127,13 +129,8 @@ def run_case(case: dict[str, Any], out: Path, long: Path, short: Path) -> dict[s
                 graph.close()
     finally:
         ended = time.monotonic()
-        if foreign is not None:  # its rclpy teardown has no bound: it may never return
-            foreign.terminate()
-            try:
-                foreign.wait(10)
-            except subprocess.TimeoutExpired:
-                foreign.kill()
-                foreign.wait()
+        if foreign is not None:
+            stop_foreign(foreign)
         if watcher.poll() is None:  # the phase never came
             watcher.kill()
         out_text = watcher.communicate()[0]

@@ -15,6 +15,7 @@ from test_graph_support import (
     offline,
     series,
     start_graph,
+    stop_foreign,
     write_scenario,
 )
 
@@ -44,19 +45,8 @@ def _run_with_foreign(tmp_path: Path, path: Path, mode: str,
             raise AssertionError(f'{exc}\n{dump_logs(logs)}') from exc
         finally:
             graph.close()
-            _stop_foreign(foreign)
+            stop_foreign(foreign)
 
-
-def _stop_foreign(foreign: subprocess.Popen[bytes]) -> None:
-    """SIGTERM, then SIGKILL after 10 s: the foreign controller has no bound on its rclpy
-    teardown (hydrobench's nodes have, nodes/exit_bound.py), which now and then never
-    returns; the graph's result is what these tests judge."""
-    foreign.terminate()
-    try:
-        foreign.wait(10)
-    except subprocess.TimeoutExpired:
-        foreign.kill()
-        foreign.wait()
 
 
 def test_foreign_controller_closes_the_loop(ros_env: dict[str, str], tmp_path: Path) -> None:

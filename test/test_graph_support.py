@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import subprocess
 import time
 from pathlib import Path
 from typing import Any
@@ -182,3 +183,15 @@ def assert_equals_offline(bag: Path, scenario_file: Path) -> None:
         assert len(t) == len(t_ref), f'{topic}: {len(t)} samples, offline {len(t_ref)}'
         np.testing.assert_array_equal(t, t_ref, err_msg=topic)
         assert relative_error(v, recording[column]) <= 1e-9, topic
+
+
+def stop_foreign(foreign: subprocess.Popen[bytes]) -> None:
+    """SIGTERM, then SIGKILL after 10 s: the foreign controller has no bound on its rclpy
+    teardown (hydrobench's nodes have, nodes/exit_bound.py), which now and then never
+    returns; the graph's result is what the tests judge."""
+    foreign.terminate()
+    try:
+        foreign.wait(10)
+    except subprocess.TimeoutExpired:
+        foreign.kill()
+        foreign.wait()
