@@ -22,19 +22,42 @@ from the process id alone was shared now and then, and one run's nodes took the 
 messages."""
 
 
+def domains_in_use() -> set[int]:
+    """The ROS_DOMAIN_IDs in the environments of this user's other live processes
+    (/proc/<pid>/environ). A lock goes with the test process that held it, but the node
+    processes a killed test run started can outlive it, still in that domain: such a
+    domain is not free even though its lock is."""
+    used: set[int] = set()
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            environ = (entry / 'environ').read_bytes()
+        except OSError:  # gone meanwhile, or another user's
+            continue
+        for item in environ.split(b'\0'):
+            if item.startswith(b'ROS_DOMAIN_ID='):
+                value = item[len(b'ROS_DOMAIN_ID='):]
+                if value.isdigit():
+                    used.add(int(value))
+    return used
+
+
 def hold_domains(count: int) -> tuple[list[int], Callable[[], None]]:
     """``count`` DDS domains in 20..99 no other test on this machine holds (an exclusive
-    ``flock`` each, which goes with the process), and the function that frees them.
-    Domains stay clear of the ids above 101 that can collide with ephemeral ports."""
+    ``flock`` each, which goes with the process) and no other live process is in
+    (:func:`domains_in_use`), and the function that frees them. Domains stay clear of
+    the ids above 101 that can collide with ephemeral ports."""
     DOMAIN_LOCKS.mkdir(parents=True, exist_ok=True)
     start = os.getpid() * 7 + next(_DOMAINS)
     held: list[tuple[int, Any]] = []
     for _ in range(200):  # twice round: a domain a finished test freed meanwhile
+        in_use = domains_in_use()
         for step in range(80):
             if len(held) == count:
                 break
             domain = 20 + (start + step) % 80
-            if any(d == domain for d, _ in held):
+            if any(d == domain for d, _ in held) or domain in in_use:
                 continue
             handle = (DOMAIN_LOCKS / f'{domain}.lock').open('w')
             try:
