@@ -6,7 +6,14 @@ time to tick 0 is from just before the launcher starts to the plant's log line
 its 'waiting for' line (its node is built) to tick 0, is the handshake: DDS discovery and
 matching. Reports the median, p95, max and the runs over 1 s.
 
-    python tools/tick0_runs.py -n 100 [--mode lockstep|realtime] [--composed] [--json F]
+    python tools/tick0_runs.py -n 100 [--mode lockstep|realtime] [--composed]
+                               [--warm-up K] [--json F]
+
+``--warm-up K`` (default 1) runs first K runs not counted, reported on their own line:
+the first start after the package was installed (or the machine was idle a while) reads
+the interpreter's, rclpy's and the compiled solver's libraries from disk, where later
+starts find them in the page cache (session 10's one lockstep run over 1 s in 100 was
+that first run).
 
 The package's bytecode is compiled first (``compileall``), as a user's installed package
 has it after its first run: where PYTHONDONTWRITEBYTECODE is set (this workplace sets it)
@@ -71,6 +78,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('-n', '--runs', type=int, default=100)
     parser.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep')
     parser.add_argument('--composed', action='store_true')
+    parser.add_argument('--warm-up', type=int, default=1,
+                        help='runs before the counted ones, reported apart')
     parser.add_argument('--json', type=Path, help='write every run here')
     args = parser.parse_args(argv)
     if args.composed and args.mode != 'lockstep':
@@ -81,6 +90,9 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix='tick0-') as tmp_name:
         tmp = Path(tmp_name)
         (tmp / 'servo.yaml').write_text(SCENARIO)
+        for n in range(args.warm_up):
+            warm = one_run(tmp, -1 - n, args.mode, args.composed)
+            print(f'warm-up run {n}: {warm}', flush=True)
         for n in range(args.runs):
             run = one_run(tmp, n, args.mode, args.composed)
             run['load'] = round(os.getloadavg()[0], 2)

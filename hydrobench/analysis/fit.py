@@ -456,8 +456,9 @@ def fit(scenario: Any, measurement: Any | Sequence[Any], keys: list[str], *,
         Drive each record's hydraulics by its measured spool position instead of its
         command (module docstring); the spool signal is then not fitted to.
     jacobian:
-        'batched' (forward differences along the nominal's steps, one compiled call per
-        record) or 'central' (2 p whole runs), :mod:`~hydrobench.analysis.fit_jacobian`;
+        'batched' (scipy's 3-point differences on the nominal's steps, one compiled call
+        per chunk of columns) or 'central' (2 p whole runs),
+        :mod:`~hydrobench.analysis.fit_jacobian`;
         central with the fixed-step ``method`` (smooth in the parameters by itself).
 
     Returns
