@@ -122,3 +122,12 @@ def shipped_bench() -> dict[str, Any]:
 def bench(shipped_bench: dict[str, Any]) -> dict[str, Any]:
     """A private, modifiable copy of the shipped bench."""
     return copy.deepcopy(shipped_bench)
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """Remove the shared memory that dead DDS processes left (nodes/dds_shm.py) before
+    any test makes a DDS participant: a port a killed node left can hang every later
+    node, and the in-process tests do not start through the launcher, which cleans too."""
+    from hydrobench.nodes.dds_shm import clean_dead_files
+
+    clean_dead_files()

@@ -82,7 +82,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     summary = {'scenario': scenario.file, 'bag': args.output, 'mode': args.mode,
                'wall_time_s': round(result.wall_time, 3), 'exit': result.returncodes,
                'interrupted': result.interrupted}
-    for note in result.notes:
+    for note in result.housekeeping + result.notes:
         print(f'hydrobench: {note}', file=sys.stderr)
     if args.json:
         summary['notes'] = result.notes

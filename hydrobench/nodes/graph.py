@@ -30,7 +30,7 @@ from typing import IO, TYPE_CHECKING, Any
 from hydrobench.control.pid import PIDGains
 from hydrobench.io.bag_dir import prepare_bag_dir
 from hydrobench.model.errors import HydrobenchError
-from hydrobench.nodes import stimulus_param
+from hydrobench.nodes import dds_shm, stimulus_param
 from hydrobench.nodes.bulk import bulk_topics
 from hydrobench.nodes.forked import STACKS_SIGNAL, can_fork, fork_node
 
@@ -188,6 +188,9 @@ class GraphResult:
     notes: list[str] = field(default_factory=list)
     """What happened to the bag beyond a normal close, a line each (a rebuild after the
     recorder was killed, with what was lost; no bag at all)."""
+    housekeeping: list[str] = field(default_factory=list)
+    """What the launcher did before it started the nodes, a line each (the shared-memory
+    files of dead DDS processes it removed: nodes/dds_shm.py)."""
 
 
 class Graph:
@@ -227,6 +230,7 @@ class Graph:
         self.params_file = write_params(self.nodes, Path(self._tmp.name) / 'params.yaml')
         self.started_at = 0.0
         self._notes: list[str] | None = None
+        self._housekeeping: list[str] = []
 
     def start(self) -> None:
         """Prepare the output and start every node process."""
@@ -234,6 +238,14 @@ class Graph:
             prepare_bag_dir(self.output, self.overwrite)
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
+        if 'fastrtps' in self.env.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp'):
+            cleaned = dds_shm.clean_dead_files()
+            if cleaned:
+                self._housekeeping.append(
+                    f'removed the shared memory dead DDS processes had left in '
+                    f'{dds_shm.SHM_DIR} ({cleaned.segments} participant segment(s), '
+                    f'{cleaned.ports} port(s)): a port a killed node left can hang every '
+                    'later node')
         self.started_at = time.monotonic()
         # a Ctrl-C (SIGTERM) while the nodes start acts once each started one is in
         # ``procs``, so that ``stop`` stops it: none is left running on its own (a graph
@@ -346,7 +358,7 @@ class Graph:
             self._notes = self._salvage()
         return GraphResult({n: p.returncode for n, p in self.procs.items()},
                            time.monotonic() - self.started_at, interrupted, dict(self.logs),
-                           list(self._notes or ()))
+                           list(self._notes or ()), list(self._housekeeping))
 
     @property
     def notes(self) -> list[str]:
