@@ -48,6 +48,8 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
+from hydrobench.analysis.fit_secant import minimise
+
 FTOL_SIGMA = 0.1
 """k: the fit stops when a step's gain in cost is worth less than k standard deviations
 of the parameters (module docstring)."""
@@ -189,8 +191,11 @@ def solve(fun: Callable[[np.ndarray], np.ndarray],
     :func:`stages` of ``keys`` (module docstring: scipy's TRF with ``options``, the last
     of several stages by :func:`levenberg_marquardt` under the linear loss);
     ``jac(z, columns)`` gives the Jacobian's ``columns`` (None: all) at the full point z,
-    the others zero; ``residuals`` is their number. Returns the last stage's result, over
-    all parameters (``nfev`` and ``njev`` summed over the stages)."""
+    the others zero; ``residuals`` is their number. Each stage's solver gets the
+    differences' Jacobian at every other iterate and Broyden's update between
+    (:func:`~hydrobench.analysis.fit_secant.minimise`). Returns the last stage's result,
+    over all parameters (``nfev`` and ``njev``, the finite-difference Jacobians, summed
+    over the stages)."""
     z = np.array(z0, dtype=float)
     tol = ftol(residuals, len(keys))
     plan = stages(keys)
@@ -202,7 +207,7 @@ def solve(fun: Callable[[np.ndarray], np.ndarray],
         solver: Callable[..., Any] = levenberg_marquardt if staged else least_squares
         options["ftol"] = tol if last else STAGE_FTOL
         if len(free) == z.size:
-            sol = solver(fun, z, jac=lambda w: jac(w, None), bounds=(lo, hi), **options)
+            sol = minimise(solver, fun, lambda w: jac(w, None), z, (lo, hi), **options)
         else:
             index = np.array(free)
             held = z.copy()
@@ -220,8 +225,8 @@ def solve(fun: Callable[[np.ndarray], np.ndarray],
                          free: list[int] = free, index: np.ndarray = index) -> np.ndarray:
                 return jac(full(w), free)[:, index]
 
-            sol = solver(part, z[index], jac=part_jac, bounds=(lo[index], hi[index]),
-                         **options)
+            sol = minimise(solver, part, part_jac, z[index], (lo[index], hi[index]),
+                           **options)
             z = full(sol.x)
         nfev += sol.nfev
         njev += sol.njev or 0
