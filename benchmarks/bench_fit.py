@@ -17,8 +17,7 @@ scenario (a subprocess each, as a user runs them), and the central-difference fi
 Reported per case and method: the fit's wall time serial (and with ``--jobs`` local
 processes for the batched one), the time in units of the baselines, the model runs,
 the fitted values with their standard deviations, the largest difference between the two
-methods' values in units of the batched fit's std, and the NRMSE per record and signal
-(with the batched fit's relative to the central one's, ``nrmse_over_central``).
+methods' values in units of the batched fit's std, and the NRMSE per record and signal.
 
 Run: nice .venv/bin/python benchmarks/bench_fit.py [--jobs 2] [--json out.json]
 """
@@ -137,10 +136,7 @@ def _case(case: dict, jobs: int, tmp: Path) -> dict:
             "speedup_batched_over_central": old["fit_s"] / new["fit_s"],
             "parallel_over_serial": runs.get(f"batched_jobs{jobs}", new)["fit_s"]
             / new["fit_s"],
-            "methods_apart_in_std": apart,
-            "nrmse_over_central": {rec: {sig: v / old["nrmse_after"][rec][sig] - 1.0
-                                         for sig, v in per.items()}
-                                   for rec, per in new["nrmse_after"].items()}}
+            "methods_apart_in_std": apart}
 
 
 def main() -> int:

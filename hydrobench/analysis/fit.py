@@ -57,7 +57,6 @@ import numpy as np
 
 from hydrobench.analysis import AnalysisError
 from hydrobench.analysis import fit_jacobian as FJ
-from hydrobench.analysis import fit_secant as FSC
 from hydrobench.analysis import fit_stages as FS
 from hydrobench.analysis.fit_jacobian import DIFF_STEP as DIFF_STEP
 from hydrobench.analysis.fit_jacobian import _difference_jacobian, _difference_points
@@ -458,9 +457,8 @@ def fit(scenario: Any, measurement: Any | Sequence[Any], keys: list[str], *,
         command (module docstring); the spool signal is then not fitted to.
     jacobian:
         'batched' (scipy's 3-point differences on the nominal's steps, one compiled call
-        per chunk of columns, at every other iterate and Broyden's update between:
-        :mod:`~hydrobench.analysis.fit_secant`) or 'central' (2 p whole runs at every
-        iterate, the first method), :mod:`~hydrobench.analysis.fit_jacobian`;
+        per chunk of columns) or 'central' (2 p whole runs),
+        :mod:`~hydrobench.analysis.fit_jacobian`;
         central with the fixed-step ``method`` (smooth in the parameters by itself).
 
     Returns
@@ -574,8 +572,7 @@ def fit(scenario: Any, measurement: Any | Sequence[Any], keys: list[str], *,
         r0 = stack(before)
         sol = FS.solve(residuals, central if jacobian == "central" else batched, z0,
                        lo / scale, hi / scale, keys, r0.size, x_scale="jac",
-                       max_nfev=max_evaluations, method="trf", loss=loss, f_scale=f_scale,
-                       every=1 if jacobian == "central" else FSC.EVERY)
+                       max_nfev=max_evaluations, method="trf", loss=loss, f_scale=f_scale)
         after = simulate(sol.x, whole=True)
         seconds = _time.perf_counter() - started
         checked: list[dict[str, np.ndarray]] = []

@@ -48,8 +48,6 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
-from hydrobench.analysis.fit_secant import EVERY, minimise
-
 FTOL_SIGMA = 0.1
 """k: the fit stops when a step's gain in cost is worth less than k standard deviations
 of the parameters (module docstring)."""
@@ -186,16 +184,13 @@ def levenberg_marquardt(fun: Callable[[np.ndarray], np.ndarray], x0: np.ndarray,
 def solve(fun: Callable[[np.ndarray], np.ndarray],
           jac: Callable[[np.ndarray, Sequence[int] | None], np.ndarray],
           z0: np.ndarray, lo: np.ndarray, hi: np.ndarray, keys: Sequence[str],
-          residuals: int, every: int = EVERY, **options: Any) -> Any:
+          residuals: int, **options: Any) -> Any:
     """The least squares of ``fun`` from ``z0`` inside (``lo``, ``hi``) in the
     :func:`stages` of ``keys`` (module docstring: scipy's TRF with ``options``, the last
     of several stages by :func:`levenberg_marquardt` under the linear loss);
     ``jac(z, columns)`` gives the Jacobian's ``columns`` (None: all) at the full point z,
-    the others zero; ``residuals`` is their number. Each stage's solver gets the
-    differences' Jacobian at every ``every``-th iterate and Broyden's update between
-    (:func:`~hydrobench.analysis.fit_secant.minimise`; 1: the differences always).
-    Returns the last stage's result, over all parameters (``nfev`` and ``njev``, the
-    finite-difference Jacobians, summed over the stages)."""
+    the others zero; ``residuals`` is their number. Returns the last stage's result, over
+    all parameters (``nfev`` and ``njev`` summed over the stages)."""
     z = np.array(z0, dtype=float)
     tol = ftol(residuals, len(keys))
     plan = stages(keys)
@@ -207,8 +202,7 @@ def solve(fun: Callable[[np.ndarray], np.ndarray],
         solver: Callable[..., Any] = levenberg_marquardt if staged else least_squares
         options["ftol"] = tol if last else STAGE_FTOL
         if len(free) == z.size:
-            sol = minimise(solver, fun, lambda w: jac(w, None), z, (lo, hi), every,
-                           **options)
+            sol = solver(fun, z, jac=lambda w: jac(w, None), bounds=(lo, hi), **options)
         else:
             index = np.array(free)
             held = z.copy()
@@ -226,8 +220,8 @@ def solve(fun: Callable[[np.ndarray], np.ndarray],
                          free: list[int] = free, index: np.ndarray = index) -> np.ndarray:
                 return jac(full(w), free)[:, index]
 
-            sol = minimise(solver, part, part_jac, z[index], (lo[index], hi[index]),
-                           every, **options)
+            sol = solver(part, z[index], jac=part_jac, bounds=(lo[index], hi[index]),
+                         **options)
             z = full(sol.x)
         nfev += sol.nfev
         njev += sol.njev or 0
