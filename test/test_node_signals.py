@@ -28,16 +28,22 @@ sys.exit(recorder.main(sys.argv[1:]))
 '''
 
 
+
+def _recorder(bag: Path, parameter: str) -> subprocess.Popen[str]:
+    """The RECORDER process recording into ``bag`` with one more ``parameter``
+    (name:=value); its output on its stdout."""
+    return subprocess.Popen(
+        [sys.executable, '-c', RECORDER, '--ros-args', '-p', f'output:={bag}',
+         '-p', parameter],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_stops_a_waiting_node_at_once(ros_env: dict[str, str], tmp_path: Path,
                                                 signum: int) -> None:
     """A recorder with nothing to record, its executor waiting up to 60 s, ends within a
     few seconds of the signal with its bag closed and status 0."""
     bag = tmp_path / 'bag'
-    node = subprocess.Popen(
-        [sys.executable, '-c', RECORDER, '--ros-args', '-p', f'output:={bag}',
-         '-p', 'flush_period:=100.0'],
-        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    node = _recorder(bag, 'flush_period:=100.0')
     try:
         assert node.stdout is not None
         for line in node.stdout:
@@ -113,10 +119,7 @@ def test_a_real_time_recorder_announces_its_bag_once_commands_can_come(
     creates its progress publisher only once its command subscription has matched one: a
     command taken before that match would wait for a foreign writer's 3 s heartbeat."""
     bag = tmp_path / 'bag'
-    node = subprocess.Popen(
-        [sys.executable, '-c', RECORDER, '--ros-args', '-p', f'output:={bag}',
-         '-p', 'expect_command_publishers:=1'],
-        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    node = _recorder(bag, 'expect_command_publishers:=1')
     try:
         probe = subprocess.run([sys.executable, '-c', PROBE], cwd=REPO, capture_output=True,
                                text=True, timeout=90)

@@ -32,7 +32,7 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 HEARTBEAT_PERIOD_NS = 20_000_000
@@ -60,11 +60,16 @@ def writer_profile(period_ns: int = HEARTBEAT_PERIOD_NS) -> str:
     return _PROFILE.format(sec=sec, nanosec=nanosec)
 
 
+def uses_fast_dds(environ: Mapping[str, str]) -> bool:
+    """Whether processes with ``environ`` run Fast DDS (the default middleware)."""
+    rmw = environ.get('RMW_IMPLEMENTATION', '')
+    return not rmw or 'fastrtps' in rmw
+
+
 def user_configured(environ: dict[str, str] | os._Environ[str], cwd: Path) -> str:
     """Why the process's own Fast DDS configuration is left alone ('' if it is not)."""
-    rmw = environ.get('RMW_IMPLEMENTATION', '')
-    if rmw and 'fastrtps' not in rmw:
-        return f'RMW_IMPLEMENTATION={rmw}'
+    if not uses_fast_dds(environ):
+        return f'RMW_IMPLEMENTATION={environ["RMW_IMPLEMENTATION"]}'
     for name in (PROFILE_VARIABLE, 'FASTRTPS_DEFAULT_PROFILES_FILE',
                  'RMW_FASTRTPS_USE_QOS_FROM_XML'):
         if environ.get(name):

@@ -29,8 +29,11 @@ import fcntl
 import os
 import re
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+
+from hydrobench.nodes.dds_profile import uses_fast_dds
 
 SHM_DIR = Path("/dev/shm")
 """Where Fast DDS keeps its shared memory on Linux."""
@@ -49,6 +52,19 @@ class Cleaned:
 
     def __bool__(self) -> bool:
         return bool(self.segments or self.ports)
+
+
+def clean_before_start(environ: Mapping[str, str]) -> str:
+    """:func:`clean_dead_files` of SHM_DIR before a graph whose processes have ``environ``
+    starts (only under Fast DDS); the line that says what went ('' if nothing)."""
+    if not uses_fast_dds(environ):
+        return ''
+    cleaned = clean_dead_files()
+    if not cleaned:
+        return ''
+    return (f'removed the shared memory dead DDS processes had left in {SHM_DIR} '
+            f'({cleaned.segments} participant segment(s), {cleaned.ports} port(s)): a port '
+            'a killed node left can hang every later node')
 
 
 def _held(path: Path) -> bool:

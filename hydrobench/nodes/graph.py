@@ -238,14 +238,9 @@ class Graph:
             prepare_bag_dir(self.output, self.overwrite)
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
-        if 'fastrtps' in self.env.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp'):
-            cleaned = dds_shm.clean_dead_files()
-            if cleaned:
-                self._housekeeping.append(
-                    f'removed the shared memory dead DDS processes had left in '
-                    f'{dds_shm.SHM_DIR} ({cleaned.segments} participant segment(s), '
-                    f'{cleaned.ports} port(s)): a port a killed node left can hang every '
-                    'later node')
+        cleaned = dds_shm.clean_before_start(self.env)
+        if cleaned:
+            self._housekeeping.append(cleaned)
         self.started_at = time.monotonic()
         # a Ctrl-C (SIGTERM) while the nodes start acts once each started one is in
         # ``procs``, so that ``stop`` stops it: none is left running on its own (a graph
