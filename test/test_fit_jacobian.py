@@ -58,6 +58,20 @@ def test_batched_fit_lands_where_the_central_one_does(short_crane: tuple) -> Non
         assert nrmse <= old.runs[0].nrmse_after[signal] * 1.001 + 1e-6, signal
 
 
+def test_both_methods_minimise_the_same_residuals(short_crane: tuple) -> None:
+    """The residual runs go at the fit's rtol with either Jacobian (only the batched
+    Jacobian's own runs at BATCH_RTOL): the same floats at the start point."""
+    sc, measured = short_crane
+    keys = list(HIDDEN)
+    start = with_parameters(sc, {k: f * HIDDEN[k] for k, f in zip(keys, (0.6, 1.5),
+                                                                    strict=True)})
+    old = FT.fit(start, measured, keys, jacobian="central", max_evaluations=1)
+    new = FT.fit(start, measured, keys, max_evaluations=1)
+    assert new.cost_before == old.cost_before
+    loose = FT.fit(start, measured, keys, max_evaluations=1, rtol=FJ.BATCH_RTOL)
+    assert loose.cost_before != old.cost_before
+
+
 def test_a_rest_state_solved_from_a_nearby_one_is_the_settled_one(short_crane: tuple) -> None:
     """The counterbalance crane's rest with the load 0.1 % heavier: from the nominal's rest
     state (root finder only) as from the full settle (march to rest, root finder)."""

@@ -22,16 +22,20 @@ may stall, so start it near, e.g. from a linear-loss fit).
 
 The Jacobian (:mod:`hydrobench.analysis.fit_jacobian`) is by default ``batched``: per
 record one compiled call runs each parameter perturbed by 0.1 % on common steps, so
-their differences are the parameters' effect alone and the runs go at ``rtol`` 1e-6.
+their differences are the parameters' effect alone and its runs go at ``rtol`` 1e-6.
 ``central`` is the first method: scipy's 3-point differences of 2 p whole adaptive runs
 at ``rtol`` 1e-7, where the step error of each run, about rtol, stays three decades below
-the change the step makes. Either way the runs (and the
-records of each) are independent: with ``workers`` they run at once.
+the change the step makes. The residuals themselves go at ``rtol`` 1e-7 with either: the
+common steps take the step-size control's noise out of the differences, not out of a
+residual, and at 1e-6 the cost of the float-centre, pressure-compensated crane of
+test/test_calibration_end_to_end.py moved by up to 2x between parameter sets 1e-5 apart
+(at 1e-7 by 2 %, as at 1e-9); so both methods minimise the same function. Either way the
+runs (and the records of each) are independent: with ``workers`` they run at once.
 
 The solve (:mod:`hydrobench.analysis.fit_stages`): scipy's trust-region reflective
 least squares, stopped once a step gains less than a tenth of a standard deviation's
 worth of cost; where a counterbalance valve's setting and pilot ratio are both fitted,
-in two stages (the ratio held first, then all keys by Levenberg-Marquardt).
+in two stages by Levenberg-Marquardt (the ratio held first, then all keys).
 
 Validation records (``validate``) are never used by the fit: after it, each is replayed
 on its own measured command with the start and the fitted parameters (the same replay, so
@@ -442,8 +446,9 @@ def fit(scenario: Any, measurement: Any | Sequence[Any], keys: list[str], *,
     method:
         Integrator of the replays: 'adaptive' or 'fixed'.
     rtol:
-        Relative tolerance of the adaptive integrator (default: RTOL with the central
-        Jacobian, :data:`~hydrobench.analysis.fit_jacobian.BATCH_RTOL` with the batched).
+        Relative tolerance of the adaptive integrator's residual runs (default RTOL);
+        the batched Jacobian's runs go at the looser of it and
+        :data:`~hydrobench.analysis.fit_jacobian.BATCH_RTOL`.
     max_evaluations:
         Most residual evaluations the least-squares solver may take.
     progress:
@@ -477,7 +482,8 @@ def fit(scenario: Any, measurement: Any | Sequence[Any], keys: list[str], *,
     if method != "adaptive":
         jacobian = "central"
     if rtol is None:
-        rtol = RTOL if jacobian == "central" else FJ.BATCH_RTOL
+        rtol = RTOL
+    batch_rtol = max(rtol, FJ.BATCH_RTOL)
     if loss not in LOSSES:
         raise AnalysisError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
     kind = "valve_test" if scenario.circuit == "valve_test" else scenario.actuator
@@ -555,7 +561,8 @@ def fit(scenario: Any, measurement: Any | Sequence[Any], keys: list[str], *,
 
     def batched(z: np.ndarray, columns: Sequence[int] | None = None) -> np.ndarray:
         points, steps = _difference_points(z, lo / scale, hi / scale, columns)
-        run = FJ.BatchReplay(scenario, windowed, tuple(keys), tuple(scale.tolist()), rtol,
+        run = FJ.BatchReplay(scenario, windowed, tuple(keys), tuple(scale.tolist()),
+                             batch_rtol,
                              FJ.Driving(driven, spool_driven, FIT_SIGNALS), input_spool)
         items = FJ.batch_items(z, points, steps, n_rec)
         flat = session.map(run, items)

@@ -13,7 +13,8 @@ own rest state (``Plant.settle``: a march to rest and a root finder, about 0.1 s
 compiled call (:func:`hydrobench.solver.batch.integrate_batch`) on common steps under
 one step-size control, so that each differs from the nominal only by its parameters'
 effect, smoothly (internal numerical differentiation): no step-control noise in the
-differences, at any tolerance, so the fit's runs go at rtol 1e-6 (BATCH_RTOL). Each
+differences, at any tolerance, so these runs go at rtol 1e-6 (BATCH_RTOL; the
+residuals themselves at the fit's rtol, see hydrobench.analysis.fit). Each
 perturbed set starts from its rest state solved by the root finder from the nominal's
 (``Plant.settle`` with a guess, no march). Sets whose schedule differs from the
 nominal's (a fitted dead time moves the valve's switching times) or whose active states
@@ -42,7 +43,7 @@ from hydrobench.analysis import AnalysisError
 JACOBIANS = ("batched", "central")
 """The fit's Jacobian methods (module docstring); the first is the default."""
 BATCH_RTOL = 1e-6
-"""Tolerance of the fit's runs with the batched Jacobian."""
+"""Tolerance of the batched Jacobian's runs."""
 APART_RTOL = 1e-9
 """Tolerance of the members that cannot share the nominal's steps."""
 DIFF_STEP = 1e-3
