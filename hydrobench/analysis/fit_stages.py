@@ -22,14 +22,16 @@ ratios (held at their start: no valley, the problem is well conditioned; the loa
 flows and the setting that best fits the lowering at that ratio), then all keys from
 there, which starts at the valley and moves along it. Any other set of keys is one stage.
 
-Solvers. The first stage (and a fit in one stage, or under a robust loss) is scipy's
-trust-region reflective ``least_squares``, which from a start far off keeps to the right
-basin (measured: Levenberg-Marquardt there ended in the other one from two of five
-starts). The last stage of a staged fit starts at the valley, along which the
-Gauss-Newton steps are short but keep their direction; there
-:func:`levenberg_marquardt` (Levenberg-Marquardt in the box, Nielsen's damping update,
-an extrapolating line search) takes it, each step tried further at 2, 4, 8 times its
-length for one model run each while the cost falls (a Jacobian costs 2 p runs).
+Solvers. Both stages of a staged fit (under the linear loss) are
+:func:`levenberg_marquardt` (Levenberg-Marquardt in the box, Nielsen's damping update, an
+extrapolating line search): each accepted step is tried further at 2, 4, 8 times its
+length for one model run each while the cost falls (a Jacobian costs 2 p runs). The last
+stage starts at the valley, along which the Gauss-Newton steps are short but keep their
+direction; the first one approaches the setting's lower bound (at the start's pilot
+ratio the valley lies below it), where scipy's trust-region reflective solver shortens
+every step by the distance to the bound and crawled (crane4 of benchmarks/bench_fit.py:
+37 Jacobians in the first stage, 13 this way). A fit in one stage, or under a robust
+loss, is scipy's trust-region reflective ``least_squares``.
 
 Stopping. scipy's ``ftol`` stops where a step lowers the cost F = 1/2 sum f^2 by less
 than ftol F. Near the solution F = (n - p) s^2 / 2 (s^2 the residual variance), and a
@@ -198,7 +200,7 @@ def solve(fun: Callable[[np.ndarray], np.ndarray],
     sol = None
     for k, free in enumerate(plan):
         last = k == len(plan) - 1
-        staged = last and len(plan) > 1 and options.get("loss", "linear") == "linear"
+        staged = len(plan) > 1 and options.get("loss", "linear") == "linear"
         solver: Callable[..., Any] = levenberg_marquardt if staged else least_squares
         options["ftol"] = tol if last else STAGE_FTOL
         if len(free) == z.size:
