@@ -14,12 +14,19 @@ Two cases, each fitted from starts off by x2 and x0.5 (alternately) of hidden va
 Baselines, timed in the same process: one replay of the records (the model run each
 residual evaluation costs), one whole-process ``hydrobench simulate`` of each record's
 scenario (a subprocess each, as a user runs them), and the central-difference fit.
+
+Every fit starts with no settled rest states kept (the rest-state cache, which would
+otherwise hold the points an earlier run of the same fit tried, is emptied before each),
+as a user's first fit of a record does. With ``--repeat N`` the batched fits (serial and
+parallel, alternately) run N times each and their shortest wall time is reported (the
+machine's other load only ever adds time); the central fit runs once.
 Reported per case and method: the fit's wall time serial (and with ``--jobs`` local
 processes for the batched one), the time in units of the baselines, the model runs,
 the fitted values with their standard deviations, the largest difference between the two
 methods' values in units of the batched fit's std, and the NRMSE per record and signal.
 
-Run: nice .venv/bin/python benchmarks/bench_fit.py [--jobs 2] [--json out.json]
+Run: nice .venv/bin/python benchmarks/bench_fit.py [--jobs 2] [--repeat 3] [--json out.json]
+(the defaults: 2 jobs, 3 repeats)
 """
 
 from __future__ import annotations
@@ -27,6 +34,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -96,7 +104,22 @@ def _simulate_seconds(files: list[Path], tmp: Path) -> float:
     return time.perf_counter() - started
 
 
-def _case(case: dict, jobs: int, tmp: Path) -> dict:
+def _cold_rest_cache() -> None:
+    """Empty the cache of settled rest states (the kernels' cache stays)."""
+    from hydrobench.model.cache import cache_root
+    from hydrobench.simulation.plant import REST_CACHE
+
+    shutil.rmtree(cache_root() / REST_CACHE, ignore_errors=True)
+
+
+def _nrmse_worse(new: dict, old: dict) -> dict:
+    """Per record and signal: how much larger the new fit's NRMSE is than the old one's,
+    relative (negative: smaller)."""
+    return {rec: {s: v / old[rec][s] - 1.0 for s, v in sig.items()}
+            for rec, sig in new.items()}
+
+
+def _case(case: dict, jobs: int, repeat: int, tmp: Path) -> dict:
     from hydrobench.analysis import fit as FT
     from hydrobench.analysis.parallel import Workers
 
@@ -109,34 +132,45 @@ def _case(case: dict, jobs: int, tmp: Path) -> dict:
     one = time.perf_counter() - t0
     _simulate_seconds(case["files"], tmp)                # warm the caches
     simulate_s = _simulate_seconds(case["files"], tmp)
-    runs = {}
-    plan = [("central", "central", 1), ("batched", "batched", 1)]
-    if jobs > 1:
-        plan.append((f"batched_jobs{jobs}", "batched", jobs))
+    plan = [("central", "central", 1)]
+    parallel = [(f"batched_jobs{jobs}", "batched", jobs)] if jobs > 1 else []
+    for _ in range(repeat):
+        plan += [("batched", "batched", 1), *parallel]
+    FT.fit(start, records, keys, bounds=case["bounds"], signals=case["signals"],
+           max_evaluations=1)                            # the batched kernel's warm-up
+    runs: dict[str, dict] = {}
     for label, jacobian, n in plan:
-        if label == "batched":
-            FT.fit(start, records, keys, bounds=case["bounds"], signals=case["signals"],
-                   max_evaluations=1)                    # the batched kernel's warm-up
+        _cold_rest_cache()
         t0 = time.perf_counter()
         res = FT.fit(start, records, keys, bounds=case["bounds"], signals=case["signals"],
                      jacobian=jacobian, workers=Workers(jobs=n))
         seconds = time.perf_counter() - t0
+        if label in runs:
+            runs[label]["all_s"].append(seconds)
+            runs[label]["fit_s"] = min(runs[label]["all_s"])
+            continue
         runs[label] = {
-            "fit_s": seconds, "in_replays": seconds / one, "in_simulates": seconds / simulate_s,
-            "model_runs": res.evaluations, "message": res.message,
+            "fit_s": seconds, "all_s": [seconds], "model_runs": res.evaluations,
+            "message": res.message, "cost": res.cost_after,
             "fitted": dict(zip(keys, res.fitted.tolist(), strict=True)),
             "std": dict(zip(keys, res.std.tolist(), strict=True)),
             "worst_relative_error": max(abs(v / case["hidden"][k] - 1.0)
                                         for k, v in zip(keys, res.fitted, strict=True)),
             "nrmse_after": {r.name: r.nrmse_after for r in res.runs}}
+    for run in runs.values():
+        run["in_replays"] = run["fit_s"] / one
+        run["in_simulates"] = run["fit_s"] / simulate_s
     new, old = runs["batched"], runs["central"]
     apart = max(abs(new["fitted"][k] - old["fitted"][k]) / new["std"][k] for k in keys)
+    worse = _nrmse_worse(new["nrmse_after"], old["nrmse_after"])
     return {"samples": [len(m.time) for m in records], "parameters": len(keys),
             "replay_s": one, "simulate_s": simulate_s, "runs": runs,
             "speedup_batched_over_central": old["fit_s"] / new["fit_s"],
             "parallel_over_serial": runs.get(f"batched_jobs{jobs}", new)["fit_s"]
             / new["fit_s"],
-            "methods_apart_in_std": apart}
+            "methods_apart_in_std": apart,
+            "nrmse_batched_over_central_minus_1": worse,
+            "nrmse_worst_increase": max(v for sig in worse.values() for v in sig.values())}
 
 
 def main() -> int:
@@ -145,6 +179,8 @@ def main() -> int:
     parser.add_argument("--jobs", type=int, default=2,
                         help="local processes of the parallel fit (1: serial only)")
     parser.add_argument("--case", choices=("crane4", "rig7", "both"), default="both")
+    parser.add_argument("--repeat", type=int, default=3,
+                        help="runs of each batched fit (the shortest is reported)")
     parser.add_argument("--json", help="write the figures to this JSON file")
     args = parser.parse_args()
     figures = {"load_average": os.getloadavg()}
@@ -153,7 +189,7 @@ def main() -> int:
             if args.case in (name, "both"):
                 folder = Path(tmp) / name
                 folder.mkdir()
-                figures[name] = _case(build(folder), args.jobs, folder)
+                figures[name] = _case(build(folder), args.jobs, args.repeat, folder)
     figures["load_average_after"] = os.getloadavg()
     print(json.dumps(figures, indent=1))
     import summary
