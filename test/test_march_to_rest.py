@@ -1,6 +1,6 @@
 """The march to rest that starts a placed-components bench's root finder (Plant._march_to_rest).
 
-It is error-controlled since session 13 (it was 10 000 fixed 0.2 ms steps). The bench is
+It is error-controlled (rtol 1e-6) since session 13 (it was 10 000 fixed 0.2 ms steps). The bench is
 the float-centre, pressure-compensated crane of test_calibration_end_to_end.py, with a
 counterbalance valve and its damped pilot, so every placed state (compensator spools, line
 nodes, pilot) is marched. The reference is scipy's Radau at rtol 1e-10 on the same

@@ -98,8 +98,9 @@ REST_CACHE = "rest"
 """The cache (folder below model.cache.cache_root) of settled states, see Plant.settle."""
 MARCH_S = 2.0
 """Simulated time of the march to rest (s), Plant._march_to_rest."""
-MARCH_RTOL = 1e-8
-"""Relative tolerance of the march's error-controlled steps."""
+MARCH_RTOL = 1e-6
+"""Relative tolerance of the march's error-controlled steps (the root finder polishes
+the marched state; test/test_march_to_rest.py checks it against Radau at 1e-10)."""
 MARCH_FIRST_STEP = 1e-4
 """The march's first step (s)."""
 MARCH_MAX_STEP = 0.01
@@ -298,10 +299,11 @@ class Plant:
         rest on stops where the rate is not smooth, which a Newton start far away does not
         cross; the root finder then polishes the marched state.
 
-        The march is error-controlled (MARCH_RTOL, steps up to MARCH_MAX_STEP): the
-        transients die out in the first tens of ms and the rest is taken in long steps,
-        about 15x faster than fixed 0.2 ms steps (a fit settles every parameter set it
-        tries). Where it fails, 0.2 ms fixed steps march instead.
+        The march is error-controlled (MARCH_RTOL, steps up to MARCH_MAX_STEP) instead of
+        10 000 fixed 0.2 ms steps, since a fit settles every parameter set it tries: 2-5 ms
+        a march against 20-30 ms at the points of rig7's fit (benchmarks/bench_fit.py),
+        where some held benches keep a valve oscillating for the whole 2 s (at rtol 1e-8
+        that took 2 500-11 000 steps). Where it fails, 0.2 ms fixed steps march instead.
         """
         held = self.params.copy()
         held[L.MASS if held[L.ACTUATOR] == 0.0 else L.INERTIA] = 1e12
