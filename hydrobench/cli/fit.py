@@ -189,7 +189,7 @@ def _arguments(p: argparse.ArgumentParser, *, report_required: bool) -> None:
     p.add_argument("--jacobian", choices=("batched", "central"), default="batched",
                    help="batched: the perturbed runs on common steps in one compiled call "
                         "per record (rtol 1e-6); central: 2 p whole runs (rtol 1e-7), the "
-                        "first method")
+                        "first method; the residuals at rtol 1e-7 with either")
     p.add_argument("--input-spool", action="store_true",
                    help="drive the hydraulics by each record's measured spool position "
                         "(mapped back through valve.spool_sensor) instead of its command: "
