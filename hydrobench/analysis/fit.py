@@ -29,7 +29,7 @@ the change the step makes. The residuals themselves go at ``rtol`` 1e-7 with eit
 common steps take the step-size control's noise out of the differences, not out of a
 residual, and at 1e-6 the cost of the float-centre, pressure-compensated crane of
 test/test_calibration_end_to_end.py moved by up to 2x between parameter sets 1e-5 apart
-(at 1e-7 by 2 %, as at 1e-9); so both methods minimise the same function. Either way the
+(at 1e-7 by 0.3 %); so both methods minimise the same function. Either way the
 runs (and the records of each) are independent: with ``workers`` they run at once.
 
 The solve (:mod:`hydrobench.analysis.fit_stages`): scipy's trust-region reflective
