@@ -20,6 +20,7 @@ otherwise hold the points an earlier run of the same fit tried, is emptied befor
 as a user's first fit of a record does. With ``--repeat N`` the batched fits (serial and
 parallel, alternately) run N times each and their shortest wall time is reported (the
 machine's other load only ever adds time); the central fit runs once.
+
 Reported per case and method: the fit's wall time serial (and with ``--jobs`` local
 processes for the batched one), the time in units of the baselines, the model runs,
 the fitted values with their standard deviations, the largest difference between the two
@@ -34,7 +35,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -106,10 +106,10 @@ def _simulate_seconds(files: list[Path], tmp: Path) -> float:
 
 def _cold_rest_cache() -> None:
     """Empty the cache of settled rest states (the kernels' cache stays)."""
-    from hydrobench.model.cache import cache_root
+    from hydrobench.model.cache import prune
     from hydrobench.simulation.plant import REST_CACHE
 
-    shutil.rmtree(cache_root() / REST_CACHE, ignore_errors=True)
+    prune(REST_CACHE, 0)
 
 
 def _nrmse_worse(new: dict, old: dict) -> dict:

@@ -28,7 +28,6 @@ sys.exit(recorder.main(sys.argv[1:]))
 '''
 
 
-
 def _recorder(bag: Path, parameter: str) -> subprocess.Popen[str]:
     """The RECORDER process recording into ``bag`` with one more ``parameter``
     (name:=value); its output on its stdout."""
@@ -36,6 +35,7 @@ def _recorder(bag: Path, parameter: str) -> subprocess.Popen[str]:
         [sys.executable, '-c', RECORDER, '--ros-args', '-p', f'output:={bag}',
          '-p', parameter],
         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
 
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_stops_a_waiting_node_at_once(ros_env: dict[str, str], tmp_path: Path,

@@ -308,13 +308,13 @@ class Plant:
         held = self.params.copy()
         held[L.MASS if held[L.ACTUATOR] == 0.0 else L.INERTIA] = 1e12
         out = np.empty(L.N_OUT)
-        z = y.copy()
-        z[L.V] = 0.0
+        start = y.copy()
+        start[L.V] = 0.0
+        z = start.copy()
         status, *_ = advance_adaptive(z, 0.0, MARCH_S, MARCH_FIRST_STEP, MARCH_MAX_STEP,
                                       z[L.U], held, self.integrator.edges, MARCH_RTOL, out)
         if status != OK:
-            z = y.copy()
-            z[L.V] = 0.0
+            z = start.copy()
             status, _, _ = advance_fixed(z, 0.0, MARCH_S, 2e-4, z[L.U], held,
                                          self.integrator.edges, out)
         if status != OK:
